@@ -1,0 +1,22 @@
+"""Scaling methods: the paper's road-plane calibration and the baselines it is compared with.
+
+Every method has ``estimate(frame: Frame) -> Calibration``, so one evaluation
+loop runs them all.
+"""
+
+from .baselines import FixedRoadPlane, GTMedianScale, GTSingleScale, RawScale
+from .frame import Frame
+from .result import Calibration, CalibrationFailed, Reason
+from .road import RoadCalibrator
+
+__all__ = [
+    "Calibration",
+    "CalibrationFailed",
+    "FixedRoadPlane",
+    "Frame",
+    "GTMedianScale",
+    "GTSingleScale",
+    "RawScale",
+    "Reason",
+    "RoadCalibrator",
+]

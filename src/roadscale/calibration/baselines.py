@@ -1,0 +1,138 @@
+"""The scaling methods the paper compares with, behind the same ``estimate(frame)`` interface.
+
+- ``RawScale``: the network's output as it is (scale 1).
+- ``GTMedianScale``: Monodepth2's per-frame ratio median(gt) / median(pred)
+  (uses the LiDAR at test time: an upper reference, not a deployable method).
+- ``GTSingleScale``: one scale, the median of per-frame GT ratios over a set
+  of frames (the training set, or the test set itself), applied to every frame.
+- ``FixedRoadPlane``: row (c) of the paper: a level road at the camera height
+  gives a pseudo-LiDAR depth on the road pixels; the scale is the median ratio
+  against it. Same road pixels as ``RoadCalibrator``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from ..geometry.intrinsics import as_intrinsics
+from ..metrics import evaluation_mask, median_scale, resize_prediction
+from .frame import Frame
+from .result import Calibration, Reason
+from .road import RoadCalibrator
+
+__all__ = ["RawScale", "GTMedianScale", "GTSingleScale", "FixedRoadPlane"]
+
+
+class RawScale:
+    """Scale 1: the relative depth as the network gives it."""
+
+    name = "raw"
+
+    def estimate(self, frame: Frame) -> Calibration:
+        return Calibration(scale=1.0, ok=True, method=self.name)
+
+
+class GTMedianScale:
+    """Per-frame median ratio against the ground truth, on Monodepth2's evaluation mask."""
+
+    name = "gt_median"
+
+    def __init__(self, crop: str | None = "garg"):
+        self.crop = crop
+
+    def ratio(self, frame: Frame) -> float | None:
+        """median(gt) / median(pred) for the frame, or None when it has no valid ground truth."""
+        if frame.gt_depth is None:
+            return None
+        gt = np.asarray(frame.gt_depth, dtype=np.float64)
+        mask = evaluation_mask(gt, crop=self.crop)
+        if not mask.any():
+            return None
+        pred = resize_prediction(frame.depth, gt.shape)
+        return median_scale(gt, pred, mask)
+
+    def estimate(self, frame: Frame) -> Calibration:
+        ratio = self.ratio(frame)
+        if ratio is None:
+            return Calibration.failed(self.name, Reason.NO_GROUND_TRUTH)
+        return Calibration(scale=ratio, ok=True, method=self.name)
+
+
+class GTSingleScale:
+    """One scale for every frame: the median of per-frame GT ratios over the frames it was fitted on.
+
+    Give ``scale`` directly, or call ``fit(frames)``; ``scale_`` and ``ratios_``
+    hold what was fitted.
+    """
+
+    def __init__(self, scale: float | None = None, name: str = "gt_single", crop="garg"):
+        if scale is not None and not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"scale must be a positive finite number, got {scale}")
+        self.name = name
+        self.crop = crop
+        self.scale_ = scale
+        self.ratios_: np.ndarray | None = None
+
+    def fit(self, frames: Iterable[Frame]) -> GTSingleScale:
+        per_frame = GTMedianScale(crop=self.crop)
+        ratios = [r for r in (per_frame.ratio(f) for f in frames) if r is not None]
+        return self.fit_ratios(ratios)
+
+    def fit_ratios(self, ratios: Iterable[float]) -> GTSingleScale:
+        """Fit from per-frame GT ratios already computed (e.g. ``GTMedianScale`` scales)."""
+        ratios = np.asarray([r for r in ratios if np.isfinite(r)], dtype=np.float64)
+        if ratios.size == 0:
+            raise ValueError("no frame with valid ground truth to fit a single scale on")
+        self.ratios_ = ratios
+        self.scale_ = float(np.median(ratios))
+        return self
+
+    def estimate(self, frame: Frame) -> Calibration:
+        if self.scale_ is None:
+            return Calibration.failed(self.name, Reason.NOT_FITTED)
+        return Calibration(scale=self.scale_, ok=True, method=self.name)
+
+
+class FixedRoadPlane:
+    """Scale from a level road at the camera height (pseudo-LiDAR on road pixels, median ratio)."""
+
+    name = "fixed_plane"
+
+    def __init__(
+        self,
+        camera_height: float = 1.65,
+        max_distance: float = 30.0,
+        max_lateral: float = 3.0,
+        min_points: int = 100,
+    ):
+        self._selector = RoadCalibrator(
+            camera_height=camera_height,
+            max_distance=max_distance,
+            max_lateral=max_lateral,
+            min_points=min_points,
+        )
+
+    @property
+    def camera_height(self) -> float:
+        return self._selector.camera_height
+
+    def calibrate(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> Calibration:
+        selected = self._selector.road_pixels(depth, road_mask, K)
+        count = int(np.count_nonzero(selected))
+        extra = {"num_points": count, "camera_height": float(self.camera_height)}
+        if count < self._selector.min_points:
+            return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
+        K = as_intrinsics(K)
+        rows = np.nonzero(selected)[0]
+        # A level road Y = h: every road pixel in row v is at depth Z = h * fy / (v - cy).
+        flat_depth = self.camera_height * K[1, 1] / (rows - K[1, 2])
+        pred = np.asarray(depth, dtype=np.float64)[selected]
+        scale = float(np.median(flat_depth) / np.median(pred))
+        return Calibration(scale=scale, ok=True, method=self.name, **extra)
+
+    def estimate(self, frame: Frame) -> Calibration:
+        if frame.road_mask is None or frame.K is None:
+            return Calibration.failed(self.name, Reason.NO_ROAD_MASK)
+        return self.calibrate(frame.depth, frame.road_mask, frame.K)

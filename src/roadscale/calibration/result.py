@@ -1,0 +1,99 @@
+"""The result every scaling method returns: a scale, or an explicit failure."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..plane import PlaneFit
+
+__all__ = ["Calibration", "CalibrationFailed", "Reason"]
+
+
+class Reason:
+    """Why a frame got no scale (``Calibration.reason``); "" when it did."""
+
+    OK = ""
+    TOO_FEW_POINTS = "too_few_points"
+    DEGENERATE_FIT = "degenerate_fit"
+    PLANE_TOO_STEEP = "plane_too_steep"
+    PLANE_NOT_BELOW_CAMERA = "plane_not_below_camera"
+    TOO_FEW_INLIERS = "too_few_inliers"
+    ROAD_NOT_PLANAR = "road_not_planar"
+    NO_GROUND_TRUTH = "no_ground_truth"
+    NO_ROAD_MASK = "no_road_mask"
+    NOT_FITTED = "not_fitted"
+
+
+class CalibrationFailed(RuntimeError):
+    """Raised when a failed calibration's scale is used as if it were good."""
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Scale of one frame's relative depth, with the road plane behind it when there is one.
+
+    Attributes:
+        scale: s with metric depth = s * relative depth; NaN when ``ok`` is False.
+        ok: whether the frame could be calibrated.
+        reason: "" when ok, else one of ``Reason``'s values.
+        method: the scaling method ("road", "gt_median", ...).
+        plane: the fitted road plane in the *relative* units of the input
+            depth (None for methods without a plane, or when no fit was possible).
+        pitch_deg, roll_deg: camera orientation to that plane (see
+            ``roadscale.geometry.orientation`` for the signs); NaN without a plane.
+        num_points: road points the plane was fitted to (0 without a plane).
+        inlier_ratio: share of them the robust fit kept (NaN without a plane).
+        camera_height: h in metres that the scale maps the plane to (NaN if unused).
+    """
+
+    scale: float
+    ok: bool
+    method: str
+    reason: str = Reason.OK
+    plane: PlaneFit | None = field(default=None, repr=False)
+    pitch_deg: float = math.nan
+    roll_deg: float = math.nan
+    num_points: int = 0
+    inlier_ratio: float = math.nan
+    camera_height: float = math.nan
+
+    @classmethod
+    def failed(cls, method: str, reason: str, **extra) -> Calibration:
+        return cls(scale=math.nan, ok=False, method=method, reason=reason, **extra)
+
+    @property
+    def metric_plane(self) -> PlaneFit | None:
+        """The road plane in metres (offset = camera height when ok), or None."""
+        if self.plane is None or not self.ok:
+            return None
+        return self.plane.scaled(self.scale)
+
+    def metric_depth(self, depth: np.ndarray) -> np.ndarray:
+        """``scale * depth`` in metres; raises CalibrationFailed on a failed frame."""
+        if not self.ok:
+            raise CalibrationFailed(
+                f"frame has no scale ({self.method}: {self.reason}); choose a fallback scale"
+            )
+        return np.asarray(depth, dtype=np.float64) * self.scale
+
+    def as_row(self) -> dict[str, object]:
+        """Flat dict for CSV/JSON (plane in relative units: normal_x/y/z, offset)."""
+        row: dict[str, object] = {
+            "method": self.method,
+            "ok": self.ok,
+            "reason": self.reason,
+            "scale": self.scale,
+            "pitch_deg": self.pitch_deg,
+            "roll_deg": self.roll_deg,
+            "num_points": self.num_points,
+            "inlier_ratio": self.inlier_ratio,
+        }
+        if self.plane is not None:
+            n = self.plane.normal
+            row.update(normal_x=n[0], normal_y=n[1], normal_z=n[2], offset=self.plane.offset)
+        else:
+            row.update(normal_x=math.nan, normal_y=math.nan, normal_z=math.nan, offset=math.nan)
+        return row

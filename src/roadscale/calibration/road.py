@@ -1,0 +1,172 @@
+"""The paper's method: scale = camera height / distance to the road plane fitted to predicted depth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..geometry.backproject import backproject
+from ..geometry.intrinsics import as_intrinsics
+from ..geometry.orientation import pitch_roll_from_normal, tilt_from_vertical
+from ..geometry.road_prior import flat_road_window
+from ..plane import DegenerateFitError, fit_plane
+from .frame import Frame
+from .result import Calibration, Reason
+
+__all__ = ["RoadCalibrator"]
+
+
+@lru_cache(maxsize=16)
+def _cached_window(K_bytes, shape, camera_height, max_distance, max_lateral):
+    # A video has one K: the window is computed once per camera, not once per frame.
+    K = np.frombuffer(K_bytes, dtype=np.float64).reshape(3, 3)
+    window = flat_road_window(K, shape, camera_height, max_distance, max_lateral)
+    window.setflags(write=False)
+    return window
+
+
+@dataclass(frozen=True)
+class RoadCalibrator:
+    """Calibrate relative depth on the road plane and the known camera height (McCraith et al.).
+
+    Road pixels are those of ``road_mask`` that have a valid depth and whose
+    flat-road position (from K and h alone) has |X| < max_lateral and
+    Z < max_distance; they are back-projected with the predicted depth, a
+    plane n . p = d is fitted robustly, and scale = camera_height / d.
+
+    Args:
+        camera_height: h, metres from the camera centre to the road (KITTI: 1.65).
+        max_distance: window depth limit Z, metres (paper: 30).
+        max_lateral: window half-width |X|, metres (paper: 3).
+        method: plane fit, "lmeds" (paper), "ransac" (MSAC) or "lstsq".
+        min_points: fewer road points than this -> ok=False, "too_few_points".
+        max_tilt_deg: plane normal further than this from the camera's down
+            axis -> ok=False, "plane_too_steep" (a wall or a bad mask, not a road).
+        min_inlier_ratio: fewer inliers than this share -> "too_few_inliers".
+        max_relative_residual: a robust residual scale above this fraction of
+            the plane's distance -> "road_not_planar" (the points are a cloud,
+            not a surface: the network's depth on the road is unusable).
+        num_hypotheses: minimal samples for the robust fit.
+        seed: the fit's random seed (results are deterministic for a seed).
+        max_fit_points: the plane is fitted to at most this many road points,
+            drawn at random (seeded) when there are more; thousands of points
+            already pin a plane down far below the depth network's noise.
+    """
+
+    camera_height: float = 1.65
+    max_distance: float = 30.0
+    max_lateral: float = 3.0
+    method: str = "lmeds"
+    min_points: int = 100
+    max_tilt_deg: float = 20.0
+    min_inlier_ratio: float = 0.3
+    max_relative_residual: float = 0.1
+    num_hypotheses: int = 300
+    seed: int = 0
+    max_fit_points: int = 4096
+
+    name = "road"
+
+    def __post_init__(self):
+        h = self.camera_height
+        if not (isinstance(h, int | float) and np.isfinite(h) and h > 0):
+            raise ValueError(f"camera_height must be a positive number of metres, got {h!r}")
+        if not (self.max_distance > 0 and self.max_lateral > 0):
+            raise ValueError(
+                f"max_distance and max_lateral must be > 0 metres, got "
+                f"{self.max_distance} and {self.max_lateral}"
+            )
+        if self.method not in ("lmeds", "ransac", "lstsq"):
+            raise ValueError(f"method must be 'lmeds', 'ransac' or 'lstsq', got {self.method!r}")
+        if self.min_points < 3:
+            raise ValueError(f"min_points must be >= 3, got {self.min_points}")
+
+    def road_pixels(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
+        """(h, w) bool: the pixels the plane is fitted to (mask, valid depth, flat-road window)."""
+        depth, road_mask, K = _check_inputs(depth, road_mask, K)
+        return self._select(depth, road_mask, K)
+
+    def _select(self, depth, road_mask, K):
+        window = _cached_window(
+            K.tobytes(), depth.shape, self.camera_height, self.max_distance, self.max_lateral
+        )
+        selected = window & road_mask
+        with np.errstate(invalid="ignore"):
+            selected[selected] = np.isfinite(depth[selected]) & (depth[selected] > 0)
+        return selected
+
+    def road_points(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
+        """(N, 3) camera points of the selected road pixels, in the depth's (relative) unit."""
+        depth, road_mask, K = _check_inputs(depth, road_mask, K)
+        return backproject(depth, K, self._select(depth, road_mask, K))
+
+    def calibrate(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> Calibration:
+        """Calibrate one frame.
+
+        Args:
+            depth: (h, w) predicted depth, relative unit (camera Z).
+            road_mask: (h, w) bool road pixels.
+            K: (3, 3) pixel intrinsics of the depth map.
+
+        Returns:
+            Calibration; ok=False with a reason when the road cannot be trusted.
+
+        Raises:
+            ValueError: shape mismatch, non-finite or malformed K, a mask that
+                is not boolean-like.
+        """
+        depth, road_mask, K = _check_inputs(depth, road_mask, K)
+        points = backproject(depth, K, self._select(depth, road_mask, K))
+        extra = {"num_points": len(points), "camera_height": float(self.camera_height)}
+        if len(points) < self.min_points:
+            return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
+        if len(points) > self.max_fit_points:
+            rng = np.random.default_rng(self.seed)
+            points = points[np.sort(rng.choice(len(points), self.max_fit_points, replace=False))]
+        try:
+            plane = fit_plane(
+                points, method=self.method, rng=self.seed, num_hypotheses=self.num_hypotheses
+            )
+        except DegenerateFitError:
+            return Calibration.failed(self.name, Reason.DEGENERATE_FIT, **extra)
+        pitch, roll = pitch_roll_from_normal(plane.normal)
+        extra.update(plane=plane, pitch_deg=pitch, roll_deg=roll, inlier_ratio=plane.inlier_ratio)
+        if plane.offset <= 0 or not np.isfinite(plane.offset):
+            return Calibration.failed(self.name, Reason.PLANE_NOT_BELOW_CAMERA, **extra)
+        if tilt_from_vertical(plane.normal) > self.max_tilt_deg:
+            return Calibration.failed(self.name, Reason.PLANE_TOO_STEEP, **extra)
+        if plane.inlier_ratio < self.min_inlier_ratio:
+            return Calibration.failed(self.name, Reason.TOO_FEW_INLIERS, **extra)
+        if plane.residual_scale > self.max_relative_residual * plane.offset:
+            return Calibration.failed(self.name, Reason.ROAD_NOT_PLANAR, **extra)
+        return Calibration(scale=self.camera_height / plane.offset, ok=True, method=self.name, **extra)
+
+    def estimate(self, frame: Frame) -> Calibration:
+        """The common scaling interface (see ``roadscale.calibration.baselines``)."""
+        if frame.road_mask is None or frame.K is None:
+            return Calibration.failed(self.name, Reason.NO_ROAD_MASK)
+        return self.calibrate(frame.depth, frame.road_mask, frame.K)
+
+
+def _check_inputs(depth, road_mask, K):
+    depth = np.asarray(depth)
+    if depth.ndim != 2:
+        raise ValueError(f"depth must be an (H, W) array, got shape {depth.shape}")
+    if depth.size == 0:
+        raise ValueError("depth map is empty (0 pixels); pass the network's (H, W) output")
+    if not np.issubdtype(depth.dtype, np.floating):
+        depth = depth.astype(np.float64)
+    road_mask = np.asarray(road_mask)
+    if road_mask.shape != depth.shape:
+        raise ValueError(
+            f"road_mask shape {road_mask.shape} does not match depth shape {depth.shape}; "
+            "resize the mask to the depth map (nearest neighbour) first"
+        )
+    if road_mask.dtype != bool:
+        if not np.issubdtype(road_mask.dtype, np.integer):
+            raise ValueError(f"road_mask must be boolean (or 0/1 integers), got {road_mask.dtype}")
+        road_mask = road_mask != 0
+    K = as_intrinsics(K)
+    return depth, road_mask, K

@@ -1,0 +1,30 @@
+"""The command line: parses arguments and calls the library, nothing more."""
+
+from __future__ import annotations
+
+import typer
+
+from .calibrate import calibrate
+
+app = typer.Typer(
+    name="roadscale",
+    help="Metric depth from a self-supervised monocular depth network, calibrated on the road.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=True,
+)
+
+
+@app.callback()
+def _root() -> None:
+    """Metric depth from a self-supervised monocular depth network, calibrated on the road."""
+
+
+app.command()(calibrate)
+
+
+def main() -> None:
+    app()
+
+
+__all__ = ["app", "main"]

@@ -1,0 +1,82 @@
+"""Pixel rays and back-projection of depth maps (camera frame: X right, Y down, Z forward)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .intrinsics import as_intrinsics
+
+__all__ = ["pixel_rays", "backproject", "valid_depth_mask", "project"]
+
+
+def pixel_rays(K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Rays through every pixel centre, scaled to unit Z.
+
+    Args:
+        K: (3, 3) pixel intrinsics.
+        shape: (H, W) of the image.
+
+    Returns:
+        (H, W, 3) float64 array of (x, y, 1) with x = (u - cx) / fx and
+        y = (v - cy) / fy (a zero-skew K is assumed for speed; skew is applied
+        exactly when present).
+    """
+    K = as_intrinsics(K)
+    h, w = shape
+    u = np.arange(w, dtype=np.float64)
+    v = np.arange(h, dtype=np.float64)
+    y = (v - K[1, 2]) / K[1, 1]
+    rays = np.empty((h, w, 3))
+    rays[..., 1] = y[:, None]
+    rays[..., 0] = (u[None, :] - K[0, 2] - K[0, 1] * y[:, None]) / K[0, 0]
+    rays[..., 2] = 1.0
+    return rays
+
+
+def valid_depth_mask(depth: np.ndarray) -> np.ndarray:
+    """Boolean mask of pixels holding a depth: finite and > 0."""
+    depth = np.asarray(depth)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(depth) & (depth > 0)
+
+
+def backproject(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """Back-project a depth map (Z along the optical axis) to camera points.
+
+    Args:
+        depth: (H, W) depth (camera Z, any unit).
+        K: (3, 3) pixel intrinsics of that map.
+        mask: optional (H, W) bool; only those pixels are returned.
+
+    Returns:
+        (H, W, 3) points, or (N, 3) points for the masked pixels in row-major
+        order, in the unit of ``depth``.
+    """
+    depth = np.asarray(depth, dtype=np.float64)
+    if depth.ndim != 2:
+        raise ValueError(f"depth must be (H, W), got shape {depth.shape}")
+    if mask is None:
+        return pixel_rays(K, depth.shape) * depth[..., None]
+    mask = np.asarray(mask, dtype=bool)
+    if mask.shape != depth.shape:
+        raise ValueError(f"mask shape {mask.shape} does not match depth shape {depth.shape}")
+    # Only the masked pixels' rays: a full (H, W, 3) ray grid would cost more than the plane fit.
+    K = as_intrinsics(K)
+    flat = np.flatnonzero(mask)
+    v, u = np.divmod(flat, depth.shape[1])
+    z = depth.ravel()[flat]
+    y = (v - K[1, 2]) / K[1, 1]
+    points = np.empty((len(z), 3))
+    points[:, 0] = (u - K[0, 2] - K[0, 1] * y) / K[0, 0] * z
+    points[:, 1] = y * z
+    points[:, 2] = z
+    return points
+
+
+def project(points: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Project (..., 3) camera points to (..., 2) pixel coordinates (u, v)."""
+    K = as_intrinsics(K)
+    points = np.asarray(points, dtype=np.float64)
+    uvw = points @ K.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return uvw[..., :2] / uvw[..., 2:3]

@@ -1,0 +1,26 @@
+"""File input and output: atomic writes, depth and mask files."""
+
+from .atomic import atomic_open, save_npy, write_json, write_text
+from .images import (
+    InputError,
+    depth_from_disparity,
+    read_depth_file,
+    read_mask_png,
+    read_rgb,
+    write_depth_png16,
+    write_png,
+)
+
+__all__ = [
+    "InputError",
+    "atomic_open",
+    "depth_from_disparity",
+    "read_depth_file",
+    "read_mask_png",
+    "read_rgb",
+    "save_npy",
+    "write_depth_png16",
+    "write_json",
+    "write_png",
+    "write_text",
+]
