@@ -127,7 +127,7 @@ def run() -> list[dict]:
 def main() -> None:
     rows = run()
     print(f"plane fit, 5000 points, 30% outliers, sigma 0.02 m, {TRIALS} point sets, 1 thread")
-    print(f"| method | median ms | normal error (deg, median) | offset error (%) | time / roadscale |")
+    print("| method | median ms | normal error (deg, median) | offset error (%) | time / roadscale |")
     print("| --- | --- | --- | --- | --- |")
     for r in rows:
         print(
