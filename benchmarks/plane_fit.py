@@ -92,32 +92,39 @@ def run() -> list[dict]:
         "roadscale ransac (msac)": _roadscale("ransac"),
         "open3d segment_plane (1000 it)": _open3d(),
         "sklearn RANSACRegressor": _sklearn(),
+        "lstsq on true inliers (floor)": "floor",
     }
+    for name in [n for n, fn in methods.items() if fn is None]:
+        print(f"  ({name}: not installed, skipped; pip install -e '.[bench]')")
+        del methods[name]
     datasets = [noisy_plane_points(5000, 0.3, 0.02, 1.65, *TILT, rng=s) for s in range(TRIALS)]
-    rows = []
-    for name, fn in [*methods.items(), ("lstsq on true inliers (floor)", None)]:
-        if name != "lstsq on true inliers (floor)" and fn is None:
-            print(f"  ({name}: not installed, skipped; pip install -e '.[bench]')")
-            continue
-        times, n_err, d_err = [], [], []
-        for seed, (points, normal, inliers) in enumerate(datasets):
-            if fn is None:
-                call = lambda p=points, s=seed, i=inliers: _lstsq_true_inliers(p, s, i)  # noqa: E731
+    times = {name: [] for name in methods}
+    n_err = {name: [] for name in methods}
+    d_err = {name: [] for name in methods}
+    # Round robin over the methods for every point set, so that clock drift and cache warmth
+    # fall on all of them alike.
+    for seed, (points, normal, inliers) in enumerate(datasets):
+        for name, fn in methods.items():
+            if fn == "floor":
+                call = lambda p=points, i=inliers: _lstsq_true_inliers(p, 0, i)  # noqa: E731
             else:
                 call = lambda p=points, s=seed, f=fn: f(p, s)  # noqa: E731
             est_n, est_d = _offset_of(*call())
-            n_err.append(angle_deg(est_n, normal))
-            d_err.append(abs(est_d / 1.65 - 1))
-            start = time.perf_counter()
+            n_err[name].append(angle_deg(est_n, normal))
+            d_err[name].append(abs(est_d / 1.65 - 1))
             for _ in range(REPEATS):
+                start = time.perf_counter()
                 call()
-            times.append((time.perf_counter() - start) / REPEATS)
-        rows.append({
+                times[name].append(time.perf_counter() - start)
+    rows = [
+        {
             "method": name,
-            "ms": 1e3 * float(np.median(times)),
-            "normal_err_deg": float(np.median(n_err)),
-            "offset_err_pct": 100 * float(np.median(d_err)),
-        })
+            "ms": 1e3 * float(np.median(times[name])),
+            "normal_err_deg": float(np.median(n_err[name])),
+            "offset_err_pct": 100 * float(np.median(d_err[name])),
+        }
+        for name in methods
+    ]
     base = rows[0]["ms"]
     for row in rows:
         row["time_vs_roadscale"] = row["ms"] / base

@@ -56,7 +56,9 @@ def test_bad_intrinsics_raise_clearly(bad, message):
 
 @settings(max_examples=50, deadline=None)
 @given(
-    x=st.floats(-20, 20), y=st.floats(-5, 5), z=st.floats(0.5, 100),
+    x=st.floats(-20, 20),
+    y=st.floats(-5, 5),
+    z=st.floats(0.5, 100),
 )
 def test_backproject_inverts_project(x, y, z):
     K = rescale_intrinsics(K_KITTI, (375, 1242), (192, 640))

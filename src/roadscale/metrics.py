@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .imaging import resize_bilinear
+
 __all__ = [
     "METRIC_NAMES",
     "MIN_DEPTH",
@@ -112,27 +114,6 @@ def evaluation_mask(
     elif crop is not None:
         raise ValueError(f"crop must be 'garg' or None, got {crop!r}")
     return mask
-
-
-def _linear_taps(n_in: int, n_out: int):
-    # Pixel-edge aligned (cv2 INTER_LINEAR / align_corners=False), clamped at the borders.
-    src = (np.arange(n_out) + 0.5) * (n_in / n_out) - 0.5
-    src = np.clip(src, 0.0, n_in - 1)
-    i0 = np.floor(src).astype(np.intp)
-    i1 = np.minimum(i0 + 1, n_in - 1)
-    return i0, i1, src - i0
-
-
-def resize_bilinear(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Bilinear resize of an (H, W) array to ``shape`` as cv2.resize(INTER_LINEAR) does."""
-    image = np.asarray(image, dtype=np.float64)
-    if image.ndim != 2:
-        raise ValueError(f"expected an (H, W) array, got shape {image.shape}")
-    h_out, w_out = shape
-    y0, y1, wy = _linear_taps(image.shape[0], h_out)
-    x0, x1, wx = _linear_taps(image.shape[1], w_out)
-    rows = image[y0] * (1.0 - wy)[:, None] + image[y1] * wy[:, None]
-    return rows[:, x0] * (1.0 - wx) + rows[:, x1] * wx
 
 
 def resize_prediction(depth: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

@@ -63,7 +63,7 @@ class RoadCalibrator:
     max_tilt_deg: float = 20.0
     min_inlier_ratio: float = 0.3
     max_relative_residual: float = 0.1
-    num_hypotheses: int = 300
+    num_hypotheses: int = 200
     seed: int = 0
     max_fit_points: int = 4096
 
@@ -126,9 +126,7 @@ class RoadCalibrator:
             rng = np.random.default_rng(self.seed)
             points = points[np.sort(rng.choice(len(points), self.max_fit_points, replace=False))]
         try:
-            plane = fit_plane(
-                points, method=self.method, rng=self.seed, num_hypotheses=self.num_hypotheses
-            )
+            plane = fit_plane(points, method=self.method, rng=self.seed, num_hypotheses=self.num_hypotheses)
         except DegenerateFitError:
             return Calibration.failed(self.name, Reason.DEGENERATE_FIT, **extra)
         pitch, roll = pitch_roll_from_normal(plane.normal)

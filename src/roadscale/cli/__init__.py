@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from .calibrate import calibrate
+from .evaluate import evaluate, export_gt
 
 app = typer.Typer(
     name="roadscale",
@@ -21,6 +22,8 @@ def _root() -> None:
 
 
 app.command()(calibrate)
+app.command()(evaluate)
+app.command("export-gt")(export_gt)
 
 
 def main() -> None:

@@ -89,8 +89,11 @@ def calibrate(
         if intrinsics_size:
             K = rescale_intrinsics(K, parse_size(intrinsics_size), depth.shape)
     calibrator = RoadCalibrator(
-        camera_height=camera_height, max_distance=max_distance, max_lateral=max_lateral,
-        method=method, seed=seed,
+        camera_height=camera_height,
+        max_distance=max_distance,
+        max_lateral=max_lateral,
+        method=method,
+        seed=seed,
     )
     cal = calibrator.calibrate(depth, mask, K)
     _print(cal, truth)

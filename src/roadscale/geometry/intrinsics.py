@@ -42,9 +42,7 @@ def as_intrinsics(K: np.ndarray) -> np.ndarray:
     return K
 
 
-def rescale_intrinsics(
-    K: np.ndarray, from_size: tuple[int, int], to_size: tuple[int, int]
-) -> np.ndarray:
+def rescale_intrinsics(K: np.ndarray, from_size: tuple[int, int], to_size: tuple[int, int]) -> np.ndarray:
     """Intrinsics of an image resized from ``from_size`` to ``to_size``.
 
     Sizes are (height, width) in pixels. Resizing maps pixel edges to pixel

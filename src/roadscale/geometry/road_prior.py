@@ -61,9 +61,7 @@ def flat_road_window(
     """
     h = _check_height(camera_height)
     if not (max_distance > 0 and max_lateral > 0):
-        raise ValueError(
-            f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}"
-        )
+        raise ValueError(f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}")
     K = as_intrinsics(K)
     rows, cols = shape
     y = (np.arange(rows) - K[1, 2]) / K[1, 1]

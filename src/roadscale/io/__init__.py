@@ -1,6 +1,6 @@
 """File input and output: atomic writes, depth and mask files."""
 
-from .atomic import atomic_open, save_npy, write_json, write_text
+from .atomic import atomic_open, save_npy, write_bytes, write_json, write_text
 from .images import (
     InputError,
     depth_from_disparity,
@@ -19,6 +19,7 @@ __all__ = [
     "read_mask_png",
     "read_rgb",
     "save_npy",
+    "write_bytes",
     "write_depth_png16",
     "write_json",
     "write_png",

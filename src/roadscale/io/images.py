@@ -74,9 +74,7 @@ def read_depth_file(path: str | os.PathLike, kind: str) -> np.ndarray:
         except (UnidentifiedImageError, OSError):
             raise InputError(f"{path}: not a readable PNG") from None
         if array.dtype != np.uint16 and array.dtype != np.int32:
-            raise InputError(
-                f"{path}: expected a 16-bit PNG (KITTI depth, metres x 256), got {array.dtype}"
-            )
+            raise InputError(f"{path}: expected a 16-bit PNG (KITTI depth, metres x 256), got {array.dtype}")
         return array.astype(np.float64) / KITTI_PNG_DEPTH_SCALE
     raise InputError(f"{path}: unsupported depth file type {suffix!r} (use .npy or 16-bit .png)")
 

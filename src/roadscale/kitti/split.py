@@ -50,9 +50,7 @@ def read_split_file(path: str | os.PathLike) -> list[SplitEntry]:
             if not parts:
                 continue
             if len(parts) not in (2, 3) or not parts[1].isdigit():
-                raise InputError(
-                    f"{path}:{line_no}: expected 'folder frame [l|r]', got {line.strip()!r}"
-                )
+                raise InputError(f"{path}:{line_no}: expected 'folder frame [l|r]', got {line.strip()!r}")
             side = parts[2] if len(parts) == 3 else "l"
             if side not in CAMERA_OF_SIDE:
                 raise InputError(f"{path}:{line_no}: side must be 'l' or 'r', got {side!r}")
@@ -102,7 +100,10 @@ class KittiRawLayout:
     def projected_depth_path(self, entry: SplitEntry) -> Path | None:
         """packnet-sfm's ``proj_depth/velodyne/image_0X/<frame>.npz`` if present."""
         path = (
-            self.drive_dir(entry) / "proj_depth" / "velodyne" / f"image_0{entry.camera}"
+            self.drive_dir(entry)
+            / "proj_depth"
+            / "velodyne"
+            / f"image_0{entry.camera}"
             / f"{entry.frame:010d}.npz"
         )
         return path if path.is_file() else None

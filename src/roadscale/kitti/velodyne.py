@@ -45,14 +45,16 @@ def load_velodyne_points(path: str | os.PathLike) -> np.ndarray:
 
 
 def project_velodyne(
-    points: np.ndarray, calib: CameraCalibration, vel_depth: bool = True
-) -> np.ndarray:
-    """(M, 3) u, v (0-based pixel after the round-minus-one rule, float) and depth of the kept points.
+    points: np.ndarray, calib: CameraCalibration, vel_depth: bool = True, return_index: bool = False
+):
+    """(M, 3) u, v (0-based pixel after the round-minus-one rule) and depth of the kept points.
 
-    Kept: x >= 0 and inside the image. Order is the scan's order.
+    Kept: x >= 0 and inside the image, in the scan's order. With ``return_index``
+    also returns the (M,) indices of the kept points in ``points``.
     """
     velo = np.asarray(points, dtype=np.float64)
-    velo = velo[velo[:, 0] >= 0]
+    index = np.flatnonzero(velo[:, 0] >= 0)
+    velo = velo[index]
     homog = np.column_stack([velo[:, :3], np.ones(len(velo))])
     proj = homog @ calib.velo_to_image.T
     uv = proj[:, :2] / proj[:, 2:3]
@@ -62,7 +64,8 @@ def project_velodyne(
     v = np.round(uv[:, 1]) - 1
     h, w = calib.image_size
     keep = (u >= 0) & (v >= 0) & (u < w) & (v < h)
-    return np.column_stack([u[keep], v[keep], depth[keep]])
+    projected = np.column_stack([u[keep], v[keep], depth[keep]])
+    return (projected, index[keep]) if return_index else projected
 
 
 def depth_map_from_velodyne(
@@ -79,9 +82,7 @@ def depth_map_from_velodyne(
     depth[rows, cols] = values
 
     quirky = rows * (w - 1) + cols - 1
-    _, first, inverse, counts = np.unique(
-        quirky, return_index=True, return_inverse=True, return_counts=True
-    )
+    _, first, inverse, counts = np.unique(quirky, return_index=True, return_inverse=True, return_counts=True)
     groups = np.flatnonzero(counts > 1)
     if groups.size:
         group_min = np.full(len(counts), np.inf)

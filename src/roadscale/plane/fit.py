@@ -2,8 +2,9 @@
 
 Both draw many minimal samples (3 points) at once and score every hypothesis
 with the residuals laid out (hypotheses, points) in float32, keep the best one,
-then refit by total least squares on its inliers: the robust search makes the
-fit safe, the refit makes it accurate.
+then refine it by iteratively reweighted total least squares (Tukey's
+biweight, the robust scale held fixed): the robust search makes the fit safe,
+the refinement makes it accurate and independent of the random sample.
 
 LMedS scores in two stages to stay under a millisecond: every hypothesis on a
 small random subset, then the best few on a larger one by their median. The
@@ -29,6 +30,12 @@ _INLIER_SIGMAS = 2.5
 _COARSE_SUBSET = 128
 _COARSE_QUANTILE = 0.4
 _FINE_CANDIDATES = 16
+# Tukey biweight tuning constant (95% Gaussian efficiency), in robust sigmas.
+_TUKEY_C = 4.685
+# The hard refits run on at most this many random points when there are many more.
+_REFIT_SUBSET = 1024
+# Hard-inlier refits that shrink the LMedS scale towards the noise before the biweight.
+_HARD_ROUNDS = 3
 
 
 def _as_points(points: np.ndarray) -> np.ndarray:
@@ -86,23 +93,27 @@ def fit_plane_lstsq(points: np.ndarray) -> PlaneFit:
     )
 
 
-def _hypotheses(points: np.ndarray, count: int, rng: np.random.Generator):
-    """Planes through ``count`` random point triplets: (M, 3) unit normals and (M,) offsets."""
-    idx = rng.integers(0, len(points), size=(3, count))
-    p0 = points[idx[0]]
-    a = (points[idx[1]] - p0).T
-    b = (points[idx[2]] - p0).T
-    # The cross product written out: np.cross is several times slower on small arrays.
+def _hypotheses(pht: np.ndarray, count: int, rng: np.random.Generator):
+    """Planes through ``count`` random point triplets: (M, 3) unit normals and (M,) offsets.
+
+    ``pht`` is the (4, N) homogeneous point array; working on its contiguous
+    coordinate rows keeps every step a flat vector operation.
+    """
+    x, y, z = pht[0], pht[1], pht[2]
+    i0, i1, i2 = rng.integers(0, pht.shape[1], size=(3, count))
+    x0, y0, z0 = x[i0], y[i0], z[i0]
+    ax, ay, az = x[i1] - x0, y[i1] - y0, z[i1] - z0
+    bx, by, bz = x[i2] - x0, y[i2] - y0, z[i2] - z0
     normals = np.empty((count, 3))
-    normals[:, 0] = a[1] * b[2] - a[2] * b[1]
-    normals[:, 1] = a[2] * b[0] - a[0] * b[2]
-    normals[:, 2] = a[0] * b[1] - a[1] * b[0]
+    normals[:, 0] = ay * bz - az * by
+    normals[:, 1] = az * bx - ax * bz
+    normals[:, 2] = ax * by - ay * bx
     norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
     # |a x b| = |a||b| sin(angle): reject nearly collinear or repeated triplets, whatever the unit.
-    lengths = np.sqrt(np.einsum("ij,ij->j", a, a) * np.einsum("ij,ij->j", b, b))
+    lengths = np.sqrt((ax * ax + ay * ay + az * az) * (bx * bx + by * by + bz * bz))
     good = norms > 1e-6 * lengths
     normals = normals[good] / norms[good, None]
-    offsets = np.einsum("ij,ij->i", normals, p0[good])
+    offsets = normals[:, 0] * x0[good] + normals[:, 1] * y0[good] + normals[:, 2] * z0[good]
     return normals, offsets
 
 
@@ -130,15 +141,34 @@ def _subset(points: np.ndarray, size: int, rng: np.random.Generator) -> np.ndarr
 
 
 def _lmeds_search(points, normals, offsets, score_subset, rng):
+    """The hypothesis with the smallest median residual (two-stage scoring, see the module doc).
+
+    Returns its normal, offset, median absolute residual and the scoring subset (on which the
+    median was taken: all points when there are fewer than ``score_subset``).
+    """
     coarse = _subset(points, min(_COARSE_SUBSET, score_subset), rng)
     medians = _row_quantiles(_residual_table(normals, offsets, coarse), _COARSE_QUANTILE)
+    subset = coarse
     if len(normals) > _FINE_CANDIDATES and score_subset > _COARSE_SUBSET:
         keep = np.argpartition(medians, _FINE_CANDIDATES - 1)[:_FINE_CANDIDATES]
         normals, offsets = normals[keep], offsets[keep]
-        fine = _subset(points, score_subset, rng)
-        medians = _row_quantiles(_residual_table(normals, offsets, fine))
+        subset = _subset(points, score_subset, rng)
+        medians = _row_quantiles(_residual_table(normals, offsets, subset))
+    else:
+        medians = _row_quantiles(_residual_table(normals, offsets, subset))
     best = int(np.argmin(medians))
-    return normals[best], float(offsets[best])
+    return normals[best], float(offsets[best]), float(medians[best]), subset
+
+
+def _robust_sigma(median_sq: float, n: int) -> float:
+    """Rousseeuw's LMedS scale estimate from the median squared residual of n points."""
+    return _MAD_TO_SIGMA * (1.0 + 5.0 / max(n - 3, 1)) * float(np.sqrt(median_sq))
+
+
+def _median_sq(pht, normal, offset) -> float:
+    residuals_sq = np.square(np.append(normal, -offset) @ pht)
+    half = len(residuals_sq) // 2
+    return float(np.partition(residuals_sq, half)[half])
 
 
 def _msac_search(points, normals, offsets, score_subset, threshold, rng):
@@ -150,37 +180,79 @@ def _msac_search(points, normals, offsets, score_subset, threshold, rng):
     return normals[best], float(offsets[best])
 
 
-def _refit(pht, normal, offset, sigma, iterations):
-    """Alternate inlier selection (|r| <= 2.5 sigma) and TLS refits; returns plane, inliers, sigma."""
-    plane = np.append(normal, -offset)
-    inliers = np.abs(plane @ pht) <= _INLIER_SIGMAS * sigma
+def _hard_refit(pht, normal, offset, sigma):
+    """One total least squares refit on |r| <= 2.5 sigma, and the residual scale of those inliers."""
+    inliers = np.abs(np.append(normal, -offset) @ pht) <= _INLIER_SIGMAS * sigma
+    try:
+        normal, offset = _plane_from_moments((pht * inliers) @ pht.T)
+    except DegenerateFitError:
+        return normal, offset, sigma
+    residuals = (np.append(normal, -offset) @ pht)[inliers]
+    return normal, offset, float(np.sqrt(np.sum(residuals * residuals) / max(len(residuals) - 3, 1)))
+
+
+def _biweight(pht, normal, offset, cutoff, iterations, tolerance):
+    """Tukey-biweight iteratively reweighted total least squares with a fixed cutoff."""
     for _ in range(iterations):
-        weights = inliers.astype(np.float64)
+        u = (np.append(normal, -offset) @ pht) / cutoff
+        weights = np.square(np.maximum(1.0 - u * u, 0.0))
         try:
-            normal, offset = _plane_from_moments((pht * weights) @ pht.T)
+            new_normal, new_offset = _plane_from_moments((pht * weights) @ pht.T)
         except DegenerateFitError:
             break
-        plane = np.append(normal, -offset)
-        residuals = plane @ pht
-        dof = max(np.count_nonzero(inliers) - 3, 1)
-        sigma = float(np.sqrt(np.dot(residuals * residuals, weights) / dof))
-        if sigma == 0.0:
+        moved = abs(new_offset - offset) + abs(offset) * float(np.linalg.norm(new_normal - normal))
+        normal, offset = new_normal, new_offset
+        if moved < tolerance:
             break
-        new_inliers = np.abs(residuals) <= _INLIER_SIGMAS * sigma
-        if np.array_equal(new_inliers, inliers):
+    return normal, offset
+
+
+def _refine(pht, normal, offset, sigma, iterations, pht_subset=None):
+    """From the robust start: a hard-inlier refit for the scale, then Tukey-biweight IRLS.
+
+    The LMedS scale overestimates the noise when outliers are many (the median
+    residual then sits near the outliers), so the scale is re-measured on the
+    2.5-sigma inliers of up to three refits first, until it stops shrinking. The final weights are a smooth
+    redescending biweight with that scale held fixed (an M-step) rather than a
+    hard cut: on a road that is not quite one plane (camber, a kerb inside the
+    mask) a hard cut keeps whichever nearby mode the best sample happened to
+    seed, so the result would move with the seed by a percent or two, while
+    the biweight settles on the same plane from any start in the basin.
+    The hard refits and the first biweight rounds may run on ``pht_subset``
+    (a random subset, for speed); the last two biweight rounds use every point.
+    Returns plane, inliers (|r| <= 2.5 sigma) and their residual scale.
+    """
+    for _ in range(_HARD_ROUNDS):
+        normal, offset, new_sigma = _hard_refit(
+            pht if pht_subset is None else pht_subset, normal, offset, sigma
+        )
+        done = new_sigma >= 0.95 * sigma
+        sigma = max(new_sigma, 1e-9 * abs(offset))
+        if done:
             break
-        inliers = new_inliers
-    return normal, offset, inliers, sigma
+    cutoff = _TUKEY_C * sigma
+    # Biweight rounds on the subset until the plane settles, then on every point: the last
+    # rounds start next to the optimum, so two of them reach it.
+    if pht_subset is not None:
+        normal, offset = _biweight(pht_subset, normal, offset, cutoff, iterations, 1e-2 * sigma)
+    normal, offset = _biweight(
+        pht, normal, offset, cutoff, 2 if pht_subset is not None else iterations, 1e-2 * sigma
+    )
+    residuals = np.append(normal, -offset) @ pht
+    inliers = np.abs(residuals) <= _INLIER_SIGMAS * sigma
+    dof = max(np.count_nonzero(inliers) - 3, 1)
+    scale = float(np.sqrt(np.sum(np.square(residuals[inliers])) / dof))
+    return normal, offset, inliers, scale
 
 
 def fit_plane(
     points: np.ndarray,
     method: str = "lmeds",
     rng: np.random.Generator | int | None = 0,
-    num_hypotheses: int = 300,
+    num_hypotheses: int = 200,
     score_subset: int = 1024,
     threshold: float | None = None,
-    refit_iterations: int = 3,
+    refit_iterations: int = 10,
 ) -> PlaneFit:
     """Fit a plane robustly to 3D points.
 
@@ -196,7 +268,7 @@ def fit_plane(
         threshold: MSAC inlier threshold in the unit of the points; by default
             1% of the points' median distance from the origin, so that it
             follows the unknown scale of relative depth.
-        refit_iterations: rounds of inlier selection + total least squares.
+        refit_iterations: at most this many reweighted total least squares rounds.
 
     Returns:
         PlaneFit with the normal pointing down (+Y) and the robust residual scale.
@@ -215,32 +287,36 @@ def fit_plane(
     rng = np.random.default_rng(rng)
     n = len(points)
 
-    normals, offsets = _hypotheses(points, num_hypotheses, rng)
+    pht = _homogeneous_t(points)
+    normals, offsets = _hypotheses(pht, num_hypotheses, rng)
     if len(normals) == 0:
         raise DegenerateFitError("every sampled triplet was collinear: the points span no plane")
 
-    pht = _homogeneous_t(points)
     if method == "lmeds":
-        normal, offset = _lmeds_search(points, normals, offsets, score_subset, rng)
-        residuals_sq = np.square(np.append(normal, -offset) @ pht)
-        half = n // 2
-        median_sq = float(np.partition(residuals_sq, half)[half])
-        sigma = _MAD_TO_SIGMA * (1.0 + 5.0 / max(n - 3, 1)) * np.sqrt(median_sq)
+        normal, offset, median_abs, subset = _lmeds_search(points, normals, offsets, score_subset, rng)
+        sigma = _robust_sigma(median_abs * median_abs, len(subset))
     else:
         if threshold is None:
             threshold = 0.01 * float(np.median(np.linalg.norm(points, axis=1)))
         if not threshold > 0:
             raise ValueError(f"threshold must be > 0, got {threshold}")
         normal, offset = _msac_search(points, normals, offsets, score_subset, threshold, rng)
-        sigma = threshold / _INLIER_SIGMAS
+        # The scale of the hypothesis' own inliers, not the threshold: the refinement's weights
+        # must follow the noise, or obstacles just above the road would pull the plane up.
+        residuals = np.abs(np.append(normal, -offset) @ pht)
+        inside = residuals[residuals < threshold]
+        sigma = _MAD_TO_SIGMA * float(np.median(inside)) if inside.size >= 3 else threshold / _INLIER_SIGMAS
 
-    if sigma <= 0:
-        # At least half of the points lie exactly on the plane: they are the fit.
-        normal, offset = _orient_down(normal, offset)
-        inliers = np.abs(points @ normal - offset) <= 1e-9 * np.abs(offset)
-        return PlaneFit(normal, float(offset), inliers, 0.0, method)
+    # Exact (noise-free) points: a scale of rounding error, not zero, so the refinement is defined.
+    sigma = max(sigma, 1e-9 * float(np.abs(points).max()))
 
-    normal, offset, inliers, sigma = _refit(pht, normal, offset, sigma, refit_iterations)
+    if n <= 2 * _REFIT_SUBSET:
+        pht_subset = None
+    elif method == "lmeds" and len(subset) >= _REFIT_SUBSET:
+        pht_subset = _homogeneous_t(subset[:_REFIT_SUBSET])  # the scoring subset is a random draw too
+    else:
+        pht_subset = _homogeneous_t(_subset(points, _REFIT_SUBSET, rng))
+    normal, offset, inliers, sigma = _refine(pht, normal, offset, sigma, refit_iterations, pht_subset)
     normal, offset = _orient_down(normal, offset)
     return PlaneFit(
         normal=normal,

@@ -111,9 +111,7 @@ def _render(shape, K, camera_height, pitch_deg, roll_deg, road_half_width, num_b
         pts = rays * face_z[..., None]
         height = camera_height - pts @ normal
         across = pts @ right
-        inside = (
-            np.isfinite(face_z) & (height > 0) & (height < 1.5) & (np.abs(across - side) < 0.9)
-        )
+        inside = np.isfinite(face_z) & (height > 0) & (height < 1.5) & (np.abs(across - side) < 0.9)
         closer = inside & (face_z < depth)
         depth = np.where(closer, face_z, depth)
         road_mask &= ~closer

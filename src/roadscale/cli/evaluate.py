@@ -1,0 +1,131 @@
+"""`roadscale evaluate` and `roadscale export-gt`: the paper's evaluation on a KITTI split."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.table import Table
+from tqdm import tqdm
+
+from ..evaluation import EvalConfig, GroundTruthFile, MaskFolder, PredictionSource, export_ground_truth
+from ..evaluation.kitti_eval import evaluate_kitti, lidar_road_source, mask_folder_source
+from ..evaluation.paper import ROW_LABELS
+from ..evaluation.report import write_report
+from ..kitti import KittiFrames, read_split_file
+from ..metrics import METRIC_NAMES
+from .common import UserError, check_height, console, reports_errors
+
+
+def _progress(desc: str):
+    return lambda it: tqdm(it, desc=desc, unit="frame", dynamic_ncols=True, leave=False)
+
+
+def _frames(split: Path, kitti_root: Path | None, object_root: Path | None, gt_kind: str) -> KittiFrames:
+    entries = read_split_file(split)
+    return KittiFrames(entries, raw_root=kitti_root, object_root=object_root, gt_kind=gt_kind)
+
+
+def print_table1(result) -> None:
+    table = Table(title="Table 1 (ours; paper's value in brackets)", show_edge=False)
+    table.add_column("row")
+    table.add_column("frames", justify="right")
+    for m in METRIC_NAMES:
+        table.add_column(m, justify="right")
+    for name, row in result.rows.items():
+        cells = []
+        for j, m in enumerate(METRIC_NAMES):
+            ours = "n/a" if row["frames_used"] == 0 else f"{row[m]:.3f}"
+            cells.append(ours + (f" [{row['paper'][j]:.3f}]" if row.get("paper") else ""))
+        table.add_row(ROW_LABELS[name], f"{row['frames_used']}/{row['frames_total']}", *cells)
+    console.print(table)
+
+
+@reports_errors
+def evaluate(
+    split: Path = typer.Option(..., help="Split file: 'folder frame l|r' per line (Eigen format)."),
+    predictions: Path = typer.Option(
+        ..., help="(N, h, w) .npy in split order, or a folder of per-frame files."
+    ),
+    pred_kind: str = typer.Option(..., help="What the predictions hold: 'depth' or 'disparity'."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder for the report and the cache."),
+    kitti_root: Path = typer.Option(None, help="KITTI raw root (holding 2011_09_26/...)."),
+    object_root: Path = typer.Option(None, help="KITTI object root (holding training/...)."),
+    road_masks: Path = typer.Option(None, help="Folder of road mask PNGs named like the predictions."),
+    road_source: str = typer.Option(
+        None, help="'lidar': oracle road from the LiDAR ground plane (instead of --road-masks)."
+    ),
+    road_class: int = typer.Option(None, help="Road masks are label images: this id is road."),
+    gt_file: Path = typer.Option(None, help="Ground truth from `roadscale export-gt` (else from the scans)."),
+    gt_kind: str = typer.Option("forward", help="Velodyne depth: 'forward' (Monodepth2) or 'camera_z'."),
+    camera_height: float = typer.Option(1.65, help="Camera height above the road, metres."),
+    max_distance: float = typer.Option(30.0, help="Flat-road window: max Z, metres."),
+    max_lateral: float = typer.Option(3.0, help="Flat-road window: max |X|, metres."),
+    train_scale: float = typer.Option(None, help="Row (a): the GT single scale of a training set."),
+    on_failure: str = typer.Option(
+        "none",
+        help="Frames the road method cannot calibrate: 'none' (excluded, the paper's protocol), "
+        "'last' (last good scale) or 'median' (the sequence's median scale).",
+    ),
+    ablations: bool = typer.Option(True, help="Run Tables 3 and 4 (the distance and width sweeps)."),
+    seed: int = typer.Option(0, help="Seed of the robust plane fits."),
+):
+    """Every scaling method on a split: Table 1, Tables 3-4, Figure 1, per-frame CSV, JSON, Markdown."""
+    check_height(camera_height)
+    frames = _frames(split, kitti_root, object_root, gt_kind)
+    preds = PredictionSource(predictions, pred_kind, frames.entries)
+    if road_masks is not None and road_source is not None:
+        raise UserError("give --road-masks or --road-source, not both")
+    if road_masks is not None:
+        road, road_key = (
+            mask_folder_source(MaskFolder(road_masks, frames.entries, road_class)),
+            str(road_masks),
+        )
+    elif road_source == "lidar":
+        road, road_key = lidar_road_source(), "lidar"
+    elif road_source is not None:
+        raise UserError(f"--road-source must be 'lidar', got {road_source!r}")
+    else:
+        road, road_key = None, "none"
+        console.print("[yellow]no road masks given: the road rows will be n/a[/]")
+    gt = GroundTruthFile(gt_file) if gt_file is not None else None
+    config = EvalConfig(
+        camera_height=camera_height,
+        max_distance=max_distance,
+        max_lateral=max_lateral,
+        seed=seed,
+        train_scale=train_scale,
+        on_failure=on_failure,
+        **({} if ablations else {"distances": (), "laterals": ()}),
+    )
+    if on_failure not in ("none", "last", "median"):
+        raise UserError(f"--on-failure must be none, last or median, got {on_failure!r}")
+    result = evaluate_kitti(
+        frames,
+        preds,
+        road,
+        config,
+        cache_dir=out / "cache",
+        gt_file=gt,
+        road_key=road_key,
+        progress=_progress("evaluate"),
+    )
+    paths = write_report(result, out, title=f"{split.name}: per-frame scale")
+    print_table1(result)
+    failures = sum(result.failures.values())
+    console.print(f"road method failed on {failures} of {len(result.names)} frames {result.failures or ''}")
+    console.print(f"report: {paths['markdown']}  figure: {paths['figure']}  per-frame: {paths['csv']}")
+
+
+@reports_errors
+def export_gt(
+    split: Path = typer.Option(..., help="Split file (Eigen format)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output .npz (sparse, no pickles)."),
+    kitti_root: Path = typer.Option(None, help="KITTI raw root."),
+    object_root: Path = typer.Option(None, help="KITTI object root."),
+    gt_kind: str = typer.Option("forward", help="'forward' (Monodepth2) or 'camera_z'."),
+):
+    """Write the ground truth of a split to one file that any current NumPy reads."""
+    frames = _frames(split, kitti_root, object_root, gt_kind)
+    export_ground_truth(out, frames.entries, lambda i: frames.ground_truth(i)[0], _progress("export-gt"))
+    console.print(f"wrote {len(frames)} ground-truth maps to {out}")

@@ -1,0 +1,84 @@
+"""Evaluate predictions on a KITTI split: frames, ground truth, road masks -> ``evaluate_frames``."""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..imaging import resize_mask
+from ..io import InputError
+from ..kitti import KittiFrames, lidar_ground
+from .inputs import GroundTruthFile, MaskFolder, PredictionSource
+from .runner import EvalConfig, EvalResult, FrameInputs, evaluate_frames
+
+__all__ = ["evaluate_kitti", "RoadSource", "lidar_road_source", "mask_folder_source"]
+
+#: ``road(i, frames, shape) -> (h, w) bool`` road mask of frame i on the prediction's grid.
+RoadSource = Callable[[int, KittiFrames, tuple[int, int]], np.ndarray]
+
+
+def mask_folder_source(folder: MaskFolder) -> RoadSource:
+    def road(i: int, frames: KittiFrames, shape: tuple[int, int]) -> np.ndarray:
+        mask = folder.mask(i)
+        return mask if mask.shape == tuple(shape) else resize_mask(mask, shape)
+
+    return road
+
+
+def lidar_road_source(ground_tolerance: float = 0.10) -> RoadSource:
+    """Oracle road: pixels of Velodyne points within ``ground_tolerance`` of the LiDAR's ground plane."""
+
+    def road(i: int, frames: KittiFrames, shape: tuple[int, int]) -> np.ndarray:
+        points = frames.velodyne(i)
+        if points is None:
+            raise InputError(f"split line '{frames.entries[i].line()}': the LiDAR road needs a Velodyne scan")
+        ground = lidar_ground(points, frames.calibration(i), ground_tolerance=ground_tolerance)
+        return resize_mask(ground.ground_mask, shape)
+
+    return road
+
+
+def _check_prediction(depth: np.ndarray, frames: KittiFrames, i: int) -> None:
+    h, w = frames.image_size(i)
+    if depth.ndim != 2:
+        raise InputError(f"prediction of split line {i + 1} has shape {depth.shape}, expected (h, w)")
+    ratio = (depth.shape[1] / depth.shape[0]) / (w / h)
+    if not 0.9 < ratio < 1.1:
+        raise InputError(
+            f"prediction of split line {i + 1} '{frames.entries[i].line()}' is {depth.shape[0]}x"
+            f"{depth.shape[1]}, which does not match the image's aspect ({h}x{w})"
+        )
+
+
+def evaluate_kitti(
+    frames: KittiFrames,
+    predictions: PredictionSource,
+    road: RoadSource | None,
+    config: EvalConfig,
+    cache_dir: str | Path | None = None,
+    gt_file: GroundTruthFile | None = None,
+    road_key: str = "",
+    progress=None,
+) -> EvalResult:
+    """Run the paper's evaluation over ``frames`` (see ``evaluate_frames``)."""
+    if gt_file is not None and len(gt_file) != len(frames):
+        raise InputError(f"{gt_file.path}: holds {len(gt_file)} frames but the split has {len(frames)} lines")
+    names = [e.name for e in frames.entries]
+    sequences = [e.folder for e in frames.entries]
+    gt_id = str(gt_file.path.stat().st_mtime_ns) if gt_file is not None else frames.gt_kind
+    key = hashlib.sha256(f"{predictions.identity()}|{road_key}|{gt_id}".encode()).hexdigest()
+
+    def load(i: int) -> FrameInputs:
+        depth = predictions.depth(i)
+        _check_prediction(depth, frames, i)
+        K = frames.calibration(i).K_for(depth.shape)
+        mask = road(i, frames, depth.shape) if road is not None else None
+        gt = gt_file.depth(i) if gt_file is not None else frames.ground_truth(i)[0]
+        return FrameInputs(
+            name=names[i], sequence=sequences[i], depth=depth, K=K, road_mask=mask, gt_depth=gt
+        )
+
+    return evaluate_frames(names, load, config, cache_dir, key, progress)

@@ -1,0 +1,309 @@
+"""The evaluation loop: every scaling method on every frame, resumable, then the paper's tables.
+
+Two stages. Per frame (cached, so an interrupted run resumes): the scale of
+every method and of every ablation setting, and the frame's evaluated pixels
+(ground truth and prediction on the evaluation mask). Then, over the cached
+frames: the test-set single scale, the failure policy, and every row's errors.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..calibration import Calibration, FixedRoadPlane, GTMedianScale, RoadCalibrator
+from ..calibration.frame import Frame
+from ..io import atomic_open, write_json
+from ..metrics import METRIC_NAMES, compute_errors, evaluation_mask, resize_prediction
+from . import paper
+
+__all__ = ["EvalConfig", "FrameInputs", "EvalResult", "evaluate_frames", "FAILURE_POLICIES"]
+
+FAILURE_POLICIES = ("none", "last", "median")
+_CACHE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Options of an evaluation (the paper's protocol by default)."""
+
+    camera_height: float = 1.65
+    max_distance: float = 30.0
+    max_lateral: float = 3.0
+    fit_method: str = "lmeds"
+    seed: int = 0
+    min_points: int = 100
+    distances: tuple[float, ...] = tuple(paper.ABLATION_DISTANCE)
+    laterals: tuple[float, ...] = tuple(paper.ABLATION_LATERAL)
+    train_scale: float | None = None
+    on_failure: str = "none"
+    min_depth: float = 1e-3
+    max_depth: float = 80.0
+    crop: str | None = "garg"
+
+    def __post_init__(self):
+        if self.on_failure not in FAILURE_POLICIES:
+            raise ValueError(f"on_failure must be one of {FAILURE_POLICIES}, got {self.on_failure!r}")
+
+    def calibrator(self, max_distance=None, max_lateral=None) -> RoadCalibrator:
+        return RoadCalibrator(
+            camera_height=self.camera_height,
+            max_distance=self.max_distance if max_distance is None else max_distance,
+            max_lateral=self.max_lateral if max_lateral is None else max_lateral,
+            method=self.fit_method,
+            min_points=self.min_points,
+            seed=self.seed,
+        )
+
+    def scaling_key(self) -> str:
+        """Hash of what the per-frame scales depend on (not the failure policy or train scale)."""
+        d = asdict(self)
+        for k in ("train_scale", "on_failure"):
+            d.pop(k)
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass
+class FrameInputs:
+    """What the loop needs for one frame (loaded lazily by the caller's ``load``)."""
+
+    name: str
+    sequence: str
+    depth: np.ndarray
+    K: np.ndarray
+    road_mask: np.ndarray | None
+    gt_depth: np.ndarray
+
+
+@dataclass
+class EvalResult:
+    """Everything an evaluation produced."""
+
+    config: EvalConfig
+    names: list[str]
+    sequences: list[str]
+    per_frame: list[dict]
+    rows: dict[str, dict]
+    ablation_distance: dict[float, dict]
+    ablation_lateral: dict[float, dict]
+    failures: dict[str, int] = field(default_factory=dict)
+    gt_single_test_scale: float = math.nan
+
+
+def _calibration_record(cal: Calibration) -> dict:
+    return {
+        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in cal.as_row().items()
+    }
+
+
+def _scale_of(record: dict) -> float:
+    s = record.get("scale")
+    return math.nan if s is None or not record.get("ok") else float(s)
+
+
+def _frame_stage(inputs: FrameInputs, config: EvalConfig) -> tuple[dict, np.ndarray, np.ndarray]:
+    gt = np.asarray(inputs.gt_depth, dtype=np.float64)
+    mask = evaluation_mask(gt, config.min_depth, config.max_depth, config.crop)
+    pred_full = resize_prediction(inputs.depth, gt.shape)
+    gt_values, pred_values = gt[mask], pred_full[mask]
+    frame = Frame(depth=inputs.depth, K=inputs.K, road_mask=inputs.road_mask, gt_depth=gt)
+    record: dict = {"name": inputs.name, "sequence": inputs.sequence, "num_gt_pixels": int(mask.sum())}
+    gt_median = GTMedianScale(crop=config.crop).estimate(frame)
+    record["gt_median"] = _calibration_record(gt_median)
+    fixed = FixedRoadPlane(config.camera_height, config.max_distance, config.max_lateral, config.min_points)
+    record["fixed_plane"] = _calibration_record(fixed.estimate(frame))
+    record["road"] = _calibration_record(config.calibrator().estimate(frame))
+    record["distance"] = {
+        str(d): _scale_of(_calibration_record(config.calibrator(max_distance=d).estimate(frame)))
+        for d in config.distances
+    }
+    record["lateral"] = {
+        str(lat): _scale_of(_calibration_record(config.calibrator(max_lateral=lat).estimate(frame)))
+        for lat in config.laterals
+    }
+    return record, gt_values.astype(np.float32), pred_values.astype(np.float32)
+
+
+def _errors(gt: np.ndarray, pred: np.ndarray, scale: float, config: EvalConfig) -> tuple[float, ...] | None:
+    if not (math.isfinite(scale) and scale > 0) or gt.size == 0:
+        return None
+    scaled = np.clip(pred.astype(np.float64) * scale, config.min_depth, config.max_depth)
+    return compute_errors(gt.astype(np.float64), scaled).as_tuple()
+
+
+def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> list[float]:
+    """Fill failed (NaN) scales: 'none' keeps them, 'last' uses the last good one, 'median' the sequence's."""
+    if policy == "none":
+        return list(scales)
+    out = list(scales)
+    if policy == "last":
+        last = math.nan
+        for i, s in enumerate(scales):
+            if math.isfinite(s):
+                last = s
+            else:
+                out[i] = last
+        return out
+    by_seq: dict[str, list[float]] = {}
+    for s, q in zip(scales, sequences, strict=True):
+        if math.isfinite(s):
+            by_seq.setdefault(q, []).append(s)
+    return [
+        s if math.isfinite(s) else float(np.median(by_seq[q])) if q in by_seq else math.nan
+        for s, q in zip(scales, sequences, strict=True)
+    ]
+
+
+def _summarise(errors: list[tuple | None], n_frames: int) -> dict:
+    used = [e for e in errors if e is not None]
+    out = {"frames_used": len(used), "frames_total": n_frames}
+    if used:
+        out.update(dict(zip(METRIC_NAMES, np.mean(np.array(used), axis=0).tolist(), strict=True)))
+    else:
+        out.update({m: math.nan for m in METRIC_NAMES})
+    return out
+
+
+class _FrameCache:
+    """Per-frame results on disk: ``<dir>/<name>.json`` + ``<name>.npz``, written atomically."""
+
+    def __init__(self, folder: Path | None, key: str):
+        self.folder = folder
+        self.key = key
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+
+    def load(self, name: str):
+        if self.folder is None:
+            return None
+        jpath, npath = self.folder / f"{name}.json", self.folder / f"{name}.npz"
+        if not (jpath.is_file() and npath.is_file()):
+            return None
+        try:
+            record = json.loads(jpath.read_text())
+            if record.get("_key") != self.key:
+                return None
+            with np.load(npath) as data:
+                return record, data["gt"], data["pred"]
+        except (ValueError, OSError, KeyError):
+            return None  # a damaged entry is recomputed
+
+    def store(self, name: str, record: dict, gt: np.ndarray, pred: np.ndarray) -> None:
+        if self.folder is None:
+            return
+        with atomic_open(self.folder / f"{name}.npz", "wb") as f:
+            np.savez(f, gt=gt, pred=pred)
+        write_json(self.folder / f"{name}.json", {**record, "_key": self.key})
+
+
+def evaluate_frames(
+    names: list[str],
+    load: Callable[[int], FrameInputs],
+    config: EvalConfig,
+    cache_dir: str | Path | None = None,
+    cache_key: str = "",
+    progress: Callable[[Iterable], Iterable] | None = None,
+) -> EvalResult:
+    """Run every method on every frame and build Table 1 and the two ablations.
+
+    Args:
+        names: unique frame names, in split order.
+        load: ``load(i)`` returns the ``FrameInputs`` of frame i (only called
+            for frames not found in the cache).
+        config: the options.
+        cache_dir: per-frame results are kept here; a rerun with the same
+            inputs and options resumes from them.
+        cache_key: identifies the inputs (predictions, masks, ground truth).
+        progress: wraps the frame iterator (e.g. tqdm).
+    """
+    if len(set(names)) != len(names):
+        raise ValueError("frame names must be unique")
+    key = hashlib.sha256(f"{_CACHE_VERSION}|{config.scaling_key()}|{cache_key}".encode()).hexdigest()[:20]
+    cache = _FrameCache(Path(cache_dir) if cache_dir is not None else None, key)
+    records, arrays = [], []
+    iterator = range(len(names)) if progress is None else progress(range(len(names)))
+    for i in iterator:
+        cached = cache.load(names[i])
+        if cached is None:
+            record, gt, pred = _frame_stage(load(i), config)
+            cache.store(names[i], record, gt, pred)
+        else:
+            record, gt, pred = cached
+        records.append(record)
+        arrays.append((gt, pred))
+    return _build_result(names, records, arrays, config)
+
+
+def _build_result(names, records, arrays, config: EvalConfig) -> EvalResult:
+    n = len(records)
+    sequences = [r["sequence"] for r in records]
+    gt_scales = [_scale_of(r["gt_median"]) for r in records]
+    finite_gt = [s for s in gt_scales if math.isfinite(s)]
+    single_test = float(np.median(finite_gt)) if finite_gt else math.nan
+
+    def row(scales: list[float]) -> tuple[dict, list]:
+        errs = [_errors(gt, pred, s, config) for (gt, pred), s in zip(arrays, scales, strict=True)]
+        return _summarise(errs, n), errs
+
+    road_scales = _apply_policy([_scale_of(r["road"]) for r in records], sequences, config.on_failure)
+    fixed_scales = _apply_policy([_scale_of(r["fixed_plane"]) for r in records], sequences, config.on_failure)
+    row_scales = {
+        "raw": [1.0] * n,
+        "gt_single_train": [config.train_scale if config.train_scale else math.nan] * n,
+        "gt_single_test": [single_test] * n,
+        "fixed_plane": fixed_scales,
+        "road": road_scales,
+        "gt_median": gt_scales,
+    }
+    rows, per_row_errors = {}, {}
+    for name, scales in row_scales.items():
+        if name == "gt_single_train" and not config.train_scale:
+            continue
+        rows[name], per_row_errors[name] = row(scales)
+        rows[name]["paper"] = paper.TABLE1.get(name)
+
+    def sweep(key: str, values) -> dict:
+        out = {}
+        for v in values:
+            raw = [r[key][str(v)] for r in records]
+            scales = [math.nan if s is None else float(s) for s in raw]  # JSON keeps NaN as null
+            scales = _apply_policy(scales, sequences, config.on_failure)
+            out[v] = row(scales)[0]
+        return out
+
+    per_frame = []
+    for errs_i, r in enumerate(records):
+        item = {
+            "name": r["name"],
+            "sequence": r["sequence"],
+            "num_gt_pixels": r["num_gt_pixels"],
+            "gt_median_scale": _scale_of(r["gt_median"]),
+            "fixed_plane_scale": _scale_of(r["fixed_plane"]),
+            "road_scale_used": road_scales[errs_i],
+            **{f"road_{k}": v for k, v in r["road"].items() if k != "method"},
+        }
+        for name in ("gt_median", "road", "fixed_plane"):
+            e = per_row_errors[name][errs_i]
+            item[f"{name}_abs_rel"] = e[0] if e is not None else math.nan
+        per_frame.append(item)
+    failures: dict[str, int] = {}
+    for r in records:
+        if not r["road"]["ok"]:
+            failures[r["road"]["reason"]] = failures.get(r["road"]["reason"], 0) + 1
+    return EvalResult(
+        config=config,
+        names=list(names),
+        sequences=sequences,
+        per_frame=per_frame,
+        rows=rows,
+        ablation_distance=sweep("distance", config.distances),
+        ablation_lateral=sweep("lateral", config.laterals),
+        failures=failures,
+        gt_single_test_scale=single_test,
+    )
