@@ -1,4 +1,4 @@
-"""End to end on the real KITTI frames: `roadscale evaluate` in a real process, pseudo-predictions from LiDAR."""
+"""End to end on the real KITTI frames: `roadscale evaluate` as a process, pseudo-predictions from LiDAR."""
 
 import csv
 import json

@@ -22,6 +22,7 @@ class Reason:
     PLANE_NOT_BELOW_CAMERA = "plane_not_below_camera"
     TOO_FEW_INLIERS = "too_few_inliers"
     ROAD_NOT_PLANAR = "road_not_planar"
+    DISAGREES_WITH_FLAT_ROAD = "disagrees_with_flat_road"
     NO_GROUND_TRUTH = "no_ground_truth"
     NO_ROAD_MASK = "no_road_mask"
     NOT_FITTED = "not_fitted"

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..geometry.backproject import backproject
 from ..geometry.intrinsics import as_intrinsics
-from ..geometry.orientation import pitch_roll_from_normal, tilt_from_vertical
+from ..geometry.orientation import normal_from_pitch_roll, pitch_roll_from_normal
 from ..geometry.road_prior import flat_road_window
 from ..plane import DegenerateFitError, fit_plane
 from .frame import Frame
@@ -42,8 +42,16 @@ class RoadCalibrator:
         max_lateral: window half-width |X|, metres (paper: 3).
         method: plane fit, "lmeds" (paper), "ransac" (MSAC) or "lstsq".
         min_points: fewer road points than this -> ok=False, "too_few_points".
-        max_tilt_deg: plane normal further than this from the camera's down
-            axis -> ok=False, "plane_too_steep" (a wall or a bad mask, not a road).
+        max_tilt_deg: plane normal further than this from the expected road
+            normal -> ok=False, "plane_too_steep" (a wall, a bad mask, or a strip
+            of road too short to fix the plane's tilt; a car-mounted camera is
+            within a few degrees of its road).
+        expected_pitch_deg, expected_roll_deg: the camera's nominal mounting
+            relative to the road (0, 0 for a level camera, as KITTI's).
+        max_flat_ratio: the scale may differ from the level-road scale of the
+            same pixels (``FixedRoadPlane``) by at most this factor, else
+            "disagrees_with_flat_road": a tilt error of a few degrees on a short
+            strip of road moves the plane's distance by a factor of several.
         min_inlier_ratio: fewer inliers than this share -> "too_few_inliers".
         max_relative_residual: a robust residual scale above this fraction of
             the plane's distance -> "road_not_planar" (the points are a cloud,
@@ -60,7 +68,10 @@ class RoadCalibrator:
     max_lateral: float = 3.0
     method: str = "lmeds"
     min_points: int = 100
-    max_tilt_deg: float = 20.0
+    max_tilt_deg: float = 10.0
+    expected_pitch_deg: float = 0.0
+    expected_roll_deg: float = 0.0
+    max_flat_ratio: float = 1.5
     min_inlier_ratio: float = 0.3
     max_relative_residual: float = 0.1
     num_hypotheses: int = 200
@@ -133,13 +144,19 @@ class RoadCalibrator:
         extra.update(plane=plane, pitch_deg=pitch, roll_deg=roll, inlier_ratio=plane.inlier_ratio)
         if plane.offset <= 0 or not np.isfinite(plane.offset):
             return Calibration.failed(self.name, Reason.PLANE_NOT_BELOW_CAMERA, **extra)
-        if tilt_from_vertical(plane.normal) > self.max_tilt_deg:
+        expected = normal_from_pitch_roll(self.expected_pitch_deg, self.expected_roll_deg)
+        if np.degrees(np.arccos(np.clip(plane.normal @ expected, -1.0, 1.0))) > self.max_tilt_deg:
             return Calibration.failed(self.name, Reason.PLANE_TOO_STEEP, **extra)
         if plane.inlier_ratio < self.min_inlier_ratio:
             return Calibration.failed(self.name, Reason.TOO_FEW_INLIERS, **extra)
         if plane.residual_scale > self.max_relative_residual * plane.offset:
             return Calibration.failed(self.name, Reason.ROAD_NOT_PLANAR, **extra)
-        return Calibration(scale=self.camera_height / plane.offset, ok=True, method=self.name, **extra)
+        scale = self.camera_height / plane.offset
+        # The level-road scale of the same points: Z_flat = h Z / Y along each pixel's ray.
+        flat_scale = np.median(self.camera_height * points[:, 2] / points[:, 1]) / np.median(points[:, 2])
+        if not 1.0 / self.max_flat_ratio <= scale / flat_scale <= self.max_flat_ratio:
+            return Calibration.failed(self.name, Reason.DISAGREES_WITH_FLAT_ROAD, **extra)
+        return Calibration(scale=scale, ok=True, method=self.name, **extra)
 
     def estimate(self, frame: Frame) -> Calibration:
         """The common scaling interface (see ``roadscale.calibration.baselines``)."""

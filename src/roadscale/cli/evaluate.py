@@ -8,10 +8,19 @@ import typer
 from rich.table import Table
 from tqdm import tqdm
 
+from ..calibration import Frame, GTMedianScale, GTSingleScale
 from ..evaluation import EvalConfig, GroundTruthFile, MaskFolder, PredictionSource, export_ground_truth
-from ..evaluation.kitti_eval import evaluate_kitti, lidar_road_source, mask_folder_source
+from ..evaluation.kitti_eval import (
+    ModelPredictions,
+    evaluate_kitti,
+    ground_road_source,
+    lidar_road_source,
+    mask_folder_source,
+    segmenter_road_source,
+)
 from ..evaluation.paper import ROW_LABELS
 from ..evaluation.report import write_report
+from ..ground import GroundDetector
 from ..kitti import KittiFrames, read_split_file
 from ..metrics import METRIC_NAMES
 from .common import UserError, check_height, console, reports_errors
@@ -45,15 +54,21 @@ def print_table1(result) -> None:
 def evaluate(
     split: Path = typer.Option(..., help="Split file: 'folder frame l|r' per line (Eigen format)."),
     predictions: Path = typer.Option(
-        ..., help="(N, h, w) .npy in split order, or a folder of per-frame files."
+        None, help="(N, h, w) .npy in split order, or a folder of per-frame files."
     ),
-    pred_kind: str = typer.Option(..., help="What the predictions hold: 'depth' or 'disparity'."),
+    pred_kind: str = typer.Option(None, help="What the predictions hold: 'depth' or 'disparity'."),
+    depth_model: Path = typer.Option(
+        None, help="Instead of --predictions: a Monodepth2-style checkpoint folder run on the images."
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder for the report and the cache."),
     kitti_root: Path = typer.Option(None, help="KITTI raw root (holding 2011_09_26/...)."),
     object_root: Path = typer.Option(None, help="KITTI object root (holding training/...)."),
     road_masks: Path = typer.Option(None, help="Folder of road mask PNGs named like the predictions."),
     road_source: str = typer.Option(
-        None, help="'lidar': oracle road from the LiDAR ground plane (instead of --road-masks)."
+        None,
+        help="Instead of --road-masks: 'lidar' (oracle road from the LiDAR ground plane), 'ground' "
+        "(the segmentation-free detector on the predicted depth) or a road model KIND:PATH[@HxW], "
+        "e.g. espnetv2:espnetv2_s_2.0_city_1024x512.pth.",
     ),
     road_class: int = typer.Option(None, help="Road masks are label images: this id is road."),
     gt_file: Path = typer.Option(None, help="Ground truth from `roadscale export-gt` (else from the scans)."),
@@ -62,6 +77,9 @@ def evaluate(
     max_distance: float = typer.Option(30.0, help="Flat-road window: max Z, metres."),
     max_lateral: float = typer.Option(3.0, help="Flat-road window: max |X|, metres."),
     train_scale: float = typer.Option(None, help="Row (a): the GT single scale of a training set."),
+    train_split: Path = typer.Option(
+        None, help="Row (a) from these frames instead: their median GT ratio (needs --depth-model)."
+    ),
     on_failure: str = typer.Option(
         "none",
         help="Frames the road method cannot calibrate: 'none' (excluded, the paper's protocol), "
@@ -73,7 +91,14 @@ def evaluate(
     """Every scaling method on a split: Table 1, Tables 3-4, Figure 1, per-frame CSV, JSON, Markdown."""
     check_height(camera_height)
     frames = _frames(split, kitti_root, object_root, gt_kind)
-    preds = PredictionSource(predictions, pred_kind, frames.entries)
+    if (predictions is None) == (depth_model is None):
+        raise UserError("give --predictions (with --pred-kind) or --depth-model, one of them")
+    if predictions is not None:
+        if pred_kind is None:
+            raise UserError("say what the predictions hold: --pred-kind depth or --pred-kind disparity")
+        preds = PredictionSource(predictions, pred_kind, frames.entries)
+    else:
+        preds = ModelPredictions(load_depth_model(depth_model), frames, str(depth_model))
     if road_masks is not None and road_source is not None:
         raise UserError("give --road-masks or --road-source, not both")
     if road_masks is not None:
@@ -83,12 +108,22 @@ def evaluate(
         )
     elif road_source == "lidar":
         road, road_key = lidar_road_source(), "lidar"
+    elif road_source == "ground":
+        road, road_key = ground_road_source(GroundDetector(camera_height=camera_height)), "ground"
     elif road_source is not None:
-        raise UserError(f"--road-source must be 'lidar', got {road_source!r}")
+        road, road_key = segmenter_road_source(load_road_model(road_source)), road_source
     else:
         road, road_key = None, "none"
         console.print("[yellow]no road masks given: the road rows will be n/a[/]")
     gt = GroundTruthFile(gt_file) if gt_file is not None else None
+    if train_split is not None:
+        if depth_model is None or train_scale is not None:
+            raise UserError("--train-split needs --depth-model, and replaces --train-scale")
+        train_frames = _frames(train_split, kitti_root, object_root, gt_kind)
+        train_scale = single_scale_of(train_frames, ModelPredictions(preds.model, train_frames, ""))
+        console.print(
+            f"GT single scale of {train_split.name} ({len(train_frames)} frames): {train_scale:.3f}"
+        )
     config = EvalConfig(
         camera_height=camera_height,
         max_distance=max_distance,
@@ -129,3 +164,27 @@ def export_gt(
     frames = _frames(split, kitti_root, object_root, gt_kind)
     export_ground_truth(out, frames.entries, lambda i: frames.ground_truth(i)[0], _progress("export-gt"))
     console.print(f"wrote {len(frames)} ground-truth maps to {out}")
+
+
+def single_scale_of(frames: KittiFrames, predictions) -> float:
+    """Median per-frame GT ratio of a set of frames (the paper's row (a) on a training set)."""
+    ratios = []
+    for i in tqdm(range(len(frames)), desc="train scale", unit="frame", leave=False):
+        frame = Frame(depth=predictions.depth(i), gt_depth=frames.ground_truth(i)[0])
+        ratio = GTMedianScale().ratio(frame)
+        if ratio is not None:
+            ratios.append(ratio)
+    return GTSingleScale().fit_ratios(ratios).scale_
+
+
+def load_depth_model(folder: Path):
+    # torch is imported only by the commands that run networks.
+    from ..networks import load_depth_model as load
+
+    return load(folder)
+
+
+def load_road_model(spec: str):
+    from ..networks.segmentation import load_road_model as load
+
+    return load(spec)

@@ -14,16 +14,24 @@ from ..kitti import KittiFrames, lidar_ground
 from .inputs import GroundTruthFile, MaskFolder, PredictionSource
 from .runner import EvalConfig, EvalResult, FrameInputs, evaluate_frames
 
-__all__ = ["evaluate_kitti", "RoadSource", "lidar_road_source", "mask_folder_source"]
+__all__ = [
+    "evaluate_kitti",
+    "RoadSource",
+    "ModelPredictions",
+    "lidar_road_source",
+    "mask_folder_source",
+    "segmenter_road_source",
+    "ground_road_source",
+]
 
-#: ``road(i, frames, shape) -> (h, w) bool`` road mask of frame i on the prediction's grid.
-RoadSource = Callable[[int, KittiFrames, tuple[int, int]], np.ndarray]
+#: ``road(i, frames, depth, K) -> (h, w) bool`` road mask of frame i on the prediction's grid.
+RoadSource = Callable[[int, KittiFrames, np.ndarray, np.ndarray], np.ndarray]
 
 
 def mask_folder_source(folder: MaskFolder) -> RoadSource:
-    def road(i: int, frames: KittiFrames, shape: tuple[int, int]) -> np.ndarray:
+    def road(i, frames, depth, K):
         mask = folder.mask(i)
-        return mask if mask.shape == tuple(shape) else resize_mask(mask, shape)
+        return mask if mask.shape == depth.shape else resize_mask(mask, depth.shape)
 
     return road
 
@@ -31,14 +39,47 @@ def mask_folder_source(folder: MaskFolder) -> RoadSource:
 def lidar_road_source(ground_tolerance: float = 0.10) -> RoadSource:
     """Oracle road: pixels of Velodyne points within ``ground_tolerance`` of the LiDAR's ground plane."""
 
-    def road(i: int, frames: KittiFrames, shape: tuple[int, int]) -> np.ndarray:
+    def road(i, frames, depth, K):
         points = frames.velodyne(i)
         if points is None:
             raise InputError(f"split line '{frames.entries[i].line()}': the LiDAR road needs a Velodyne scan")
         ground = lidar_ground(points, frames.calibration(i), ground_tolerance=ground_tolerance)
-        return resize_mask(ground.ground_mask, shape)
+        return resize_mask(ground.ground_mask, depth.shape)
 
     return road
+
+
+def segmenter_road_source(segmenter) -> RoadSource:
+    """A road segmentation network run on each frame's image (``segmenter.road_mask(image)``)."""
+
+    def road(i, frames, depth, K):
+        return resize_mask(segmenter.road_mask(frames.image(i)), depth.shape)
+
+    return road
+
+
+def ground_road_source(detector) -> RoadSource:
+    """The segmentation-free ground detector on the predicted depth itself."""
+
+    def road(i, frames, depth, K):
+        return detector.road_mask(depth, K)
+
+    return road
+
+
+class ModelPredictions:
+    """Predictions made on the fly by a depth network (``DepthModel``) from each frame's image."""
+
+    def __init__(self, model, frames: KittiFrames, folder: str):
+        self.model = model
+        self.frames = frames
+        self.folder = folder
+
+    def identity(self) -> str:
+        return f"model:{Path(self.folder).resolve()}:{self.model.arch}"
+
+    def depth(self, i: int) -> np.ndarray:
+        return self.model.predict_depth(self.frames.image(i))[0]
 
 
 def _check_prediction(depth: np.ndarray, frames: KittiFrames, i: int) -> None:
@@ -55,7 +96,7 @@ def _check_prediction(depth: np.ndarray, frames: KittiFrames, i: int) -> None:
 
 def evaluate_kitti(
     frames: KittiFrames,
-    predictions: PredictionSource,
+    predictions: PredictionSource | ModelPredictions,
     road: RoadSource | None,
     config: EvalConfig,
     cache_dir: str | Path | None = None,
@@ -75,7 +116,7 @@ def evaluate_kitti(
         depth = predictions.depth(i)
         _check_prediction(depth, frames, i)
         K = frames.calibration(i).K_for(depth.shape)
-        mask = road(i, frames, depth.shape) if road is not None else None
+        mask = road(i, frames, depth, K) if road is not None else None
         gt = gt_file.depth(i) if gt_file is not None else frames.ground_truth(i)[0]
         return FrameInputs(
             name=names[i], sequence=sequences[i], depth=depth, K=K, road_mask=mask, gt_depth=gt

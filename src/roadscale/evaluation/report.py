@@ -25,7 +25,7 @@ def _fmt(v) -> str:
 
 def table1_markdown(result: EvalResult, with_paper: bool = True) -> str:
     """Table 1: ours beside the paper's numbers (the paper's on the 697-frame Eigen split)."""
-    lines = [_HEADER, "| --- " * 10 + "|"]
+    lines = [_HEADER, "| --- " * 9 + "|"]
     for name, row in result.rows.items():
         label = paper.ROW_LABELS[name]
         used = f"{row['frames_used']}/{row['frames_total']}"

@@ -66,6 +66,8 @@ class EvalConfig:
         d = asdict(self)
         for k in ("train_scale", "on_failure"):
             d.pop(k)
+        # The calibrator's full settings too, so that a changed default invalidates old caches.
+        d["calibrator"] = repr(self.calibrator())
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
