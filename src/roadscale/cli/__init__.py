@@ -6,6 +6,7 @@ import typer
 
 from .calibrate import calibrate
 from .evaluate import evaluate, export_gt
+from .predict import predict
 
 app = typer.Typer(
     name="roadscale",
@@ -23,6 +24,7 @@ def _root() -> None:
 
 app.command()(calibrate)
 app.command()(evaluate)
+app.command()(predict)
 app.command("export-gt")(export_gt)
 
 

@@ -3,6 +3,7 @@
 from .atomic import atomic_open, save_npy, write_bytes, write_json, write_text
 from .images import (
     InputError,
+    colorize,
     depth_from_disparity,
     read_depth_file,
     read_mask_png,
@@ -13,6 +14,7 @@ from .images import (
 
 __all__ = [
     "InputError",
+    "colorize",
     "atomic_open",
     "depth_from_disparity",
     "read_depth_file",

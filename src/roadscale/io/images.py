@@ -24,6 +24,7 @@ __all__ = [
     "write_depth_png16",
     "write_png",
     "depth_from_disparity",
+    "colorize",
 ]
 
 KITTI_PNG_DEPTH_SCALE = 256.0
@@ -124,3 +125,23 @@ def write_depth_png16(path: str | os.PathLike, depth: np.ndarray) -> None:
     values = np.zeros(depth.shape, dtype=np.uint16)
     values[valid] = np.clip(np.round(depth[valid] * KITTI_PNG_DEPTH_SCALE), 1, 65535)
     write_bytes(path, _png_bytes(Image.fromarray(values)))
+
+
+def colorize(values: np.ndarray, vmin: float | None = None, vmax: float | None = None, cmap: str = "magma"):
+    """(H, W) values -> (H, W, 3) uint8 through a matplotlib colour map (NaN -> black).
+
+    Defaults: vmin the 1st and vmax the 95th percentile of the finite values,
+    as Monodepth2 shows inverse depth.
+    """
+    from matplotlib import colormaps
+
+    values = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(values)
+    if not finite.any():
+        return np.zeros(values.shape + (3,), dtype=np.uint8)
+    lo = np.percentile(values[finite], 1) if vmin is None else vmin
+    hi = np.percentile(values[finite], 95) if vmax is None else vmax
+    scaled = np.clip((values - lo) / max(hi - lo, 1e-12), 0.0, 1.0)
+    rgb = colormaps[cmap](np.where(finite, scaled, 0.0))[..., :3]
+    rgb[~finite] = 0.0
+    return (rgb * 255).astype(np.uint8)

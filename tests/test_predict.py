@@ -1,0 +1,108 @@
+"""`roadscale predict` as a real process: real frames end to end, and bad input."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import KITTI_OBJECT, KITTI_RAW, MODELS, requires_shared
+from PIL import Image
+
+from roadscale.networks import DepthModel, build_depth_networks, save_depth_model
+
+DRIVE23 = KITTI_RAW / "2011_09_26" / "2011_09_26_drive_0023_sync"
+RTMONO = MODELS / "rtmonodepth-s" / "mono_640x192"
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "roadscale", "predict", *map(str, args)],
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+
+
+def _one_line_error(proc, fragment):
+    assert proc.returncode == 2, proc.stderr
+    assert fragment in proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+@requires_shared
+def test_real_drive_end_to_end(tmp_path):
+    out = tmp_path / "out"
+    espnet = MODELS / "espnetv2" / "espnetv2_s_2.0_city_1024x512.pth"
+    proc = _run(DRIVE23, "--depth-model", RTMONO, "--road-source", f"espnetv2:{espnet}", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    with open(out / "calibration.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["frame"] for r in rows] == [f"{i:010d}" for i in range(7)]
+    for r in rows:
+        assert r["ok"] == "True"
+        assert 13.5 < float(r["scale"]) < 17.5  # the LiDAR's per-frame ratio is 15.2-16.3 here
+        assert abs(float(r["pitch_deg"])) < 3 and abs(float(r["roll_deg"])) < 3
+        metric = np.load(out / "depth" / f"{r['frame']}.npy")
+        assert metric.shape == (192, 640) and metric.dtype == np.float32
+        png = np.asarray(Image.open(out / "depth" / f"{r['frame']}.png"))
+        assert png.dtype == np.uint16
+        np.testing.assert_allclose(png / 256.0, metric, atol=1 / 512 + 1e-6)
+        assert np.asarray(Image.open(out / "road" / f"{r['frame']}.png")).any()
+        assert np.asarray(Image.open(out / "vis" / f"{r['frame']}.png")).shape == (192, 640, 3)
+    assert json.loads((out / "calibration.json").read_text())[0]["frame"] == "0000000000"
+    # An existing output folder is not overwritten without --overwrite; --resume continues it.
+    _one_line_error(_run(DRIVE23, "--depth-model", RTMONO, "--out", out), "--overwrite")
+    lines = (out / "frames.jsonl").read_text().splitlines()
+    (out / "frames.jsonl").write_text("\n".join(lines[:3]) + "\n")
+    again = _run(DRIVE23, "--depth-model", RTMONO, "--road-source", f"espnetv2:{espnet}", "--out", out,
+                 "--resume")  # fmt: skip
+    assert again.returncode == 0
+    with open(out / "calibration.csv") as f:
+        assert [r["scale"] for r in csv.DictReader(f)] == [r["scale"] for r in rows]
+
+
+@requires_shared
+def test_object_frame_with_its_calibration_and_the_ground_detector(tmp_path):
+    image = KITTI_OBJECT / "image_2" / "000001.png"
+    proc = _run(image, "--depth-model", RTMONO, "--calib", KITTI_OBJECT / "calib" / "000001.txt",
+                "--out", tmp_path / "o")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    row = json.loads((tmp_path / "o" / "calibration.json").read_text())[0]
+    assert row["ok"] and row["num_points"] > 1000
+
+
+@pytest.fixture
+def tiny_model(tmp_path):
+    encoder, decoder = build_depth_networks("rtmonodepth-s")
+    save_depth_model(tmp_path / "model", DepthModel(encoder, decoder, 64, 192, "rtmonodepth-s"))
+    return tmp_path / "model"
+
+
+def test_bad_inputs(tmp_path, tiny_model):
+    image = tmp_path / "frame.png"
+    Image.fromarray(np.zeros((120, 360, 3), dtype=np.uint8)).save(image)
+    cam = ["--intrinsics", "200,200,180,60"]
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "encoder.pth").write_bytes((tiny_model / "encoder.pth").read_bytes())
+    _one_line_error(_run(image, "--depth-model", tmp_path / "broken", *cam, "--out", tmp_path / "a"),
+                    "depth.pth: checkpoint file not found")  # fmt: skip
+    fake = tmp_path / "fake.png"
+    fake.write_text("not an image")
+    _one_line_error(
+        _run(fake, "--depth-model", tiny_model, *cam, "--out", tmp_path / "b"), "not a readable image"
+    )
+    calib = tmp_path / "calib.txt"
+    calib.write_text("P0: 1 0 0 0 0 1 0 0 0 0 1 0\nR0_rect: 1 0 0 0 1 0 0 0 1\n")
+    _one_line_error(_run(image, "--depth-model", tiny_model, "--calib", calib, "--out", tmp_path / "c"),
+                    "has no camera 2")  # fmt: skip
+    _one_line_error(_run(image, "--depth-model", tiny_model, *cam, "--camera-height", "-1", "--out", tmp_path / "d"),
+                    "camera-height")  # fmt: skip
+    assert not (tmp_path / "a").exists() and not (tmp_path / "d").exists()
+
+
+def test_a_frame_without_road_is_a_row_not_a_crash(tmp_path, tiny_model):
+    image = tmp_path / "sky.png"
+    Image.fromarray(np.full((120, 360, 3), 200, dtype=np.uint8)).save(image)
+    proc = _run(image, "--depth-model", tiny_model, "--intrinsics", "200,200,180,60", "--out", tmp_path / "o")
+    assert proc.returncode == 0, proc.stderr
+    row = json.loads((tmp_path / "o" / "calibration.json").read_text())[0]
+    assert row["ok"] is False and row["reason"]
+    assert not (tmp_path / "o" / "depth" / "sky.npy").exists()
