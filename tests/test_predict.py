@@ -93,7 +93,8 @@ def test_bad_inputs(tmp_path, tiny_model):
     calib.write_text("P0: 1 0 0 0 0 1 0 0 0 0 1 0\nR0_rect: 1 0 0 0 1 0 0 0 1\n")
     _one_line_error(_run(image, "--depth-model", tiny_model, "--calib", calib, "--out", tmp_path / "c"),
                     "has no camera 2")  # fmt: skip
-    _one_line_error(_run(image, "--depth-model", tiny_model, *cam, "--camera-height", "-1", "--out", tmp_path / "d"),
+    bad_height = ["--camera-height", "-1", "--out", tmp_path / "d"]
+    _one_line_error(_run(image, "--depth-model", tiny_model, *cam, *bad_height),
                     "camera-height")  # fmt: skip
     assert not (tmp_path / "a").exists() and not (tmp_path / "d").exists()
 

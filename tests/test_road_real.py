@@ -65,3 +65,26 @@ def test_espnetv2_checkpoint_loads_strictly(tmp_path):
     torch.save(state, tmp_path / "broken.pth")
     with pytest.raises(CheckpointError, match="missing: bu_dec_l4.merge_layer.3.bias"):
         ESPNetv2Road(tmp_path / "broken.pth")
+
+
+def _object_frame():
+    from conftest import KITTI_OBJECT
+
+    from roadscale.kitti import SplitEntry
+
+    frames = KittiFrames([SplitEntry("training", 1)], object_root=KITTI_OBJECT.parent)
+    return frames.image(0), lidar_ground(frames.velodyne(0), frames.calibration(0))
+
+
+def test_espnet_and_adas_find_the_highway():
+    from roadscale.networks.segmentation import load_road_model
+
+    image, ground = _object_frame()
+    espnet = load_road_model(f"espnet:{MODELS / 'espnet_p_2_q_8.pth'}@312x1024")
+    adas_xml = MODELS / "road-segmentation-adas-0001" / "road-segmentation-adas-0001.xml"
+    adas = load_road_model(f"adas:{adas_xml}")
+    for model, min_recall in ((espnet, 0.9), (adas, 0.9)):
+        mask = model.road_mask(image)
+        assert mask.shape == image.shape[:2]
+        assert mask[ground.window_mask].mean() >= min_recall, model.name
+        assert mask[ground.obstacle_mask].mean() <= 0.15, model.name

@@ -8,6 +8,7 @@ default). ``load_road_model("espnetv2:PATH")`` builds one from a spec string.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,15 @@ from ...io import InputError
 from ..checkpoint import CheckpointError, check_state_dict, load_state_dict_file
 from .espnetv2 import ESPNetv2Segmentation
 
-__all__ = ["ESPNetv2Road", "load_road_model", "ROAD_MODEL_KINDS", "CITYSCAPES_ROAD"]
+__all__ = [
+    "AdasRoad",
+    "CITYSCAPES_ROAD",
+    "ESPNetRoad",
+    "ESPNetv2Road",
+    "ROAD_MODEL_KINDS",
+    "SegFormerRoad",
+    "load_road_model",
+]
 
 CITYSCAPES_ROAD = 0
 _IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
@@ -81,7 +90,146 @@ class ESPNetv2Road:
         return self.labels(image) == CITYSCAPES_ROAD
 
 
-ROAD_MODEL_KINDS = ("espnetv2",)
+class ESPNetRoad:
+    """The original ESPNet (p = 2, q = 8) trained on Cityscapes, road = class 0.
+
+    Preprocessing as the ESPNet repository: BGR, minus its mean, over its
+    std, bilinear resize, / 255. oneDNN is switched off for its forward: its
+    dilated convolutions are several times slower there on this CPU (logits
+    change by at most 2e-3). Default input 624x2048: the only size at which it
+    finds most of the KITTI road (see docs/networks.md), at a price in time.
+    """
+
+    name = "espnet"
+    _MEAN = np.array([72.3923111, 82.90893555, 73.15840149], dtype=np.float32)
+    _STD = np.array([45.3192215, 46.15289307, 44.91483307], dtype=np.float32)
+
+    def __init__(self, weights, input_size: tuple[int, int] = (624, 2048), device="cpu"):
+        from .espnet import ESPNet
+
+        self.input_size = _check_size(input_size, 8, "ESPNet")
+        state = load_state_dict_file(weights)
+        self.model = ESPNet(classes=20, p=2, q=8)
+        self.model.load_state_dict(check_state_dict(state, self.model, weights), strict=False)
+        self.model.to(device).eval()
+        self.device = device
+
+    def road_mask(self, image: np.ndarray) -> np.ndarray:
+        image = _check_image(image)
+        bgr = (image[..., ::-1].astype(np.float32) - self._MEAN) / self._STD
+        x = torch.from_numpy(bgr.transpose(2, 0, 1).copy())[None]
+        x = torch.nn.functional.interpolate(x, size=self.input_size, mode="bilinear", align_corners=False)
+        x = (x / 255.0).to(self.device)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # torch warns about TF32 when flags are set
+            with torch.no_grad(), torch.backends.mkldnn.flags(enabled=False):
+                labels = self.model(x)[0].argmax(0).cpu().numpy().astype(np.uint8)
+        return resize_nearest(labels, image.shape[:2]) == CITYSCAPES_ROAD
+
+
+class AdasRoad:
+    """Intel's road-segmentation-adas-0001 (OpenVINO IR): background, road, curb, marking.
+
+    Needs the ``openvino`` runtime (``pip install 'roadscale[openvino]'``).
+    Input BGR 0-255, NCHW, no normalisation, sides multiples of 64; run at f32
+    precision (this CPU's default would be bf16, off by up to 0.16). Road and
+    marking pixels are road. Default input 256x896.
+    """
+
+    name = "adas"
+    ROAD_CLASSES = (1, 3)
+
+    def __init__(self, xml_path, input_size: tuple[int, int] = (256, 896), device="CPU"):
+        try:
+            import openvino as ov
+        except ImportError:
+            raise InputError(
+                "the adas road model needs OpenVINO: pip install 'roadscale[openvino]'"
+            ) from None
+        self.input_size = _check_size(input_size, 64, "road-segmentation-adas-0001")
+        xml_path = Path(xml_path)
+        if not xml_path.with_suffix(".bin").is_file():
+            raise InputError(f"{xml_path.with_suffix('.bin')}: the IR's weights file is missing")
+        core = ov.Core()
+        try:
+            model = core.read_model(str(xml_path))
+        except RuntimeError as exc:
+            raise InputError(
+                f"{xml_path}: not a readable OpenVINO IR ({str(exc).splitlines()[0][:120]})"
+            ) from None
+        model.reshape({model.inputs[0].get_any_name(): [1, 3, *self.input_size]})
+        self.compiled = core.compile_model(model, "CPU", {"INFERENCE_PRECISION_HINT": "f32"})
+
+    def road_mask(self, image: np.ndarray) -> np.ndarray:
+        image = _check_image(image)
+        h, w = self.input_size
+        resized = np.asarray(Image.fromarray(image).resize((w, h), Image.BILINEAR))
+        x = resized[..., ::-1].transpose(2, 0, 1)[None].astype(np.float32)
+        scores = self.compiled([x])[self.compiled.outputs[0]][0]
+        labels = scores.argmax(0).astype(np.uint8)
+        return np.isin(resize_nearest(labels, image.shape[:2]), self.ROAD_CLASSES)
+
+
+class SegFormerRoad:
+    """A Hugging Face SegFormer checkpoint from a local folder; the road class found by name.
+
+    Needs ``transformers`` (``pip install 'roadscale[segformer]'``). The class
+    whose ``id2label`` name is "road" (first comma-separated word, any case:
+    Cityscapes' "road", ADE20K's "road, route") is road. Preprocessing from the
+    folder's ``preprocessor_config.json`` when present (else 512x512, ImageNet
+    mean and std); logits are upsampled bilinearly to the image's size.
+    """
+
+    name = "segformer"
+
+    def __init__(self, folder, input_size: tuple[int, int] | None = None, device="cpu"):
+        try:
+            from transformers import SegformerForSemanticSegmentation
+        except ImportError:
+            raise InputError(
+                "the segformer road model needs transformers: pip install 'roadscale[segformer]'"
+            ) from None
+        folder = Path(folder)
+        if not (folder / "config.json").is_file():
+            raise InputError(f"{folder}: not a Hugging Face model folder (no config.json)")
+        self.model = SegformerForSemanticSegmentation.from_pretrained(str(folder), local_files_only=True)
+        self.model.to(device).eval()
+        self.device = device
+        labels = {int(k): str(v) for k, v in self.model.config.id2label.items()}
+        road = [k for k, v in labels.items() if v.split(",")[0].strip().lower() == "road"]
+        if not road:
+            raise InputError(
+                f"{folder}: no class named 'road' in id2label ({', '.join(list(labels.values())[:8])}...)"
+            )
+        self.road_class = road[0]
+        mean, std, size = _IMAGENET_MEAN, _IMAGENET_STD, (512, 512)
+        pre = folder / "preprocessor_config.json"
+        if pre.is_file():
+            import json
+
+            cfg = json.loads(pre.read_text())
+            mean = np.asarray(cfg.get("image_mean", mean), dtype=np.float32)
+            std = np.asarray(cfg.get("image_std", std), dtype=np.float32)
+            s = cfg.get("size", {})
+            if isinstance(s, dict) and "height" in s:
+                size = (int(s["height"]), int(s["width"]))
+        self.mean, self.std = mean, std
+        self.input_size = tuple(input_size) if input_size else size
+
+    def road_mask(self, image: np.ndarray) -> np.ndarray:
+        image = _check_image(image)
+        h, w = self.input_size
+        resized = np.asarray(Image.fromarray(image).resize((w, h), Image.BILINEAR), dtype=np.float32)
+        x = torch.from_numpy(((resized / 255.0 - self.mean) / self.std).transpose(2, 0, 1).copy())[None]
+        with torch.no_grad():
+            logits = self.model(pixel_values=x.to(self.device)).logits
+            logits = torch.nn.functional.interpolate(
+                logits, size=image.shape[:2], mode="bilinear", align_corners=False
+            )
+        return (logits[0].argmax(0) == self.road_class).cpu().numpy()
+
+
+ROAD_MODEL_KINDS = ("espnetv2", "espnet", "adas", "segformer")
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -105,4 +253,10 @@ def load_road_model(spec: str, device: str = "cpu"):
     kwargs = {"input_size": _parse_size(size)} if size else {}
     if kind == "espnetv2":
         return ESPNetv2Road(path, device=device, **kwargs)
+    if kind == "espnet":
+        return ESPNetRoad(path, device=device, **kwargs)
+    if kind == "adas":
+        return AdasRoad(path, **kwargs)
+    if kind == "segformer":
+        return SegFormerRoad(path, device=device, **kwargs)
     raise InputError(f"unknown road model kind {kind!r}; choose one of {', '.join(ROAD_MODEL_KINDS)}")
