@@ -6,7 +6,8 @@ project's PyTorch, so it runs in a second virtual environment:
     python3.11 -m venv /tmp/venv_tv && /tmp/venv_tv/bin/pip install torch==2.14.1 torchvision==0.29.1 numpy
     git clone <monodepth2> /tmp/monodepth2            # its code is read, never committed here
     python scripts/monodepth2_compat.py ours-save --out /tmp/compat
-    /tmp/venv_tv/bin/python scripts/monodepth2_compat.py original --monodepth2 /tmp/monodepth2 --out /tmp/compat
+    /tmp/venv_tv/bin/python scripts/monodepth2_compat.py original \
+        --monodepth2 /tmp/monodepth2 --out /tmp/compat
     python scripts/monodepth2_compat.py ours-check --out /tmp/compat
 
 ``ours-save`` writes a random-weight checkpoint from roadscale's networks;
@@ -37,8 +38,13 @@ def _input(out: Path) -> torch.Tensor:
 
 
 def ours_save(out: Path) -> None:
-    from roadscale.networks import DepthModel, build_depth_networks, new_pose_model, save_depth_model
-    from roadscale.networks import save_pose_model
+    from roadscale.networks import (
+        DepthModel,
+        build_depth_networks,
+        new_pose_model,
+        save_depth_model,
+        save_pose_model,
+    )
 
     torch.manual_seed(1)
     for arch in ("resnet18", "resnet50"):
@@ -134,14 +140,19 @@ def ours_check(out: Path) -> int:
     print("| --- | --- | --- | --- |")
     for source, runner, output, diff in rows:
         saver = "original code" if source.startswith("original") else "roadscale"
-        print(f"| {saver} ({source}) | {runner} | disp scale {output} | {diff:.2e} |"
-              if isinstance(output, int) else f"| {saver} | {runner} | pose {output} | {diff:.2e} |")
+        print(
+            f"| {saver} ({source}) | {runner} | disp scale {output} | {diff:.2e} |"
+            if isinstance(output, int)
+            else f"| {saver} | {runner} | pose {output} | {diff:.2e} |"
+        )
     print(f"\nworst difference {worst:.2e} (target <= 1e-5): {'OK' if worst <= 1e-5 else 'FAILED'}")
     return 0 if worst <= 1e-5 else 1
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("mode", choices=["ours-save", "original", "ours-check"])
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--monodepth2", type=Path, help="folder of the original code (mode original)")

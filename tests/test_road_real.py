@@ -88,3 +88,10 @@ def test_espnet_and_adas_find_the_highway():
         assert mask.shape == image.shape[:2]
         assert mask[ground.window_mask].mean() >= min_recall, model.name
         assert mask[ground.obstacle_mask].mean() <= 0.15, model.name
+
+
+def test_pinned_download_hashes_match_the_real_weights():
+    from roadscale.networks.weights import KNOWN_WEIGHTS, sha256_of
+
+    assert sha256_of(ESPNETV2) == KNOWN_WEIGHTS["espnetv2"].sha256
+    assert sha256_of(MODELS / "espnet_p_2_q_8.pth") == KNOWN_WEIGHTS["espnet"].sha256
