@@ -7,6 +7,7 @@ import typer
 from .calibrate import calibrate
 from .evaluate import evaluate, export_gt
 from .predict import predict
+from .synth import synth
 
 app = typer.Typer(
     name="roadscale",
@@ -25,6 +26,7 @@ def _root() -> None:
 app.command()(calibrate)
 app.command()(evaluate)
 app.command()(predict)
+app.command()(synth)
 app.command("export-gt")(export_gt)
 
 

@@ -20,8 +20,13 @@ __all__ = ["atomic_open", "write_json", "write_text", "save_npy", "write_bytes"]
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
-    """Open a temporary file for writing that replaces ``path`` when the block exits cleanly."""
+def atomic_open(path: str | os.PathLike, mode: str = "w", durable: bool = True) -> Iterator[IO]:
+    """Open a temporary file for writing that replaces ``path`` when the block exits cleanly.
+
+    ``durable`` also flushes the file to the disk before the rename (survives a
+    power cut); bulk writers of many small files may skip it: the rename alone
+    already guarantees that no reader sees a partial file.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -29,7 +34,8 @@ def atomic_open(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
         with os.fdopen(fd, mode) as handle:
             yield handle
             handle.flush()
-            os.fsync(handle.fileno())
+            if durable:
+                os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -37,8 +43,8 @@ def atomic_open(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
         raise
 
 
-def write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    with atomic_open(path, "wb") as f:
+def write_bytes(path: str | os.PathLike, data: bytes, durable: bool = True) -> None:
+    with atomic_open(path, "wb", durable) as f:
         f.write(data)
 
 
@@ -73,6 +79,6 @@ def _nan_to_none(value):
     return value
 
 
-def save_npy(path: str | os.PathLike, array: np.ndarray) -> None:
-    with atomic_open(path, "wb") as f:
+def save_npy(path: str | os.PathLike, array: np.ndarray, durable: bool = True) -> None:
+    with atomic_open(path, "wb", durable) as f:
         np.save(f, np.asarray(array), allow_pickle=False)

@@ -1,6 +1,19 @@
-"""Synthetic scenes with exact ground truth."""
+"""Synthetic scenes and a synthetic driving world with exact ground truth."""
 
 from .plane_points import noisy_plane_points
 from .plane_scene import PlaneScene, plane_scene
+from .world import LABELS, CameraState, SynthFrame, SynthWorld
+from .writer import SYNTH_DATE, drive_folder, write_sequence
 
-__all__ = ["PlaneScene", "noisy_plane_points", "plane_scene"]
+__all__ = [
+    "LABELS",
+    "SYNTH_DATE",
+    "CameraState",
+    "PlaneScene",
+    "SynthFrame",
+    "SynthWorld",
+    "drive_folder",
+    "noisy_plane_points",
+    "plane_scene",
+    "write_sequence",
+]

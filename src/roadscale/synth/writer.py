@@ -1,0 +1,151 @@
+"""Synthetic sequences written in the KITTI raw layout, so every KITTI reader uses them unchanged.
+
+``<root>/2030_01_01/`` holds ``calib_cam_to_cam.txt`` (P_rect_02 = K, S_rect_02,
+identity R_rect_00) and ``calib_velo_to_cam.txt``; each sequence is a drive
+``2030_01_01_drive_<seed>_sync/`` with ``image_02/data/*.png`` (RGB),
+``proj_depth/velodyne/image_02/*.npz`` (the sparse 64-beam depth, key
+``velodyne_depth``, camera Z: the evaluation's ground truth, like KITTI's),
+``depth/*.npy`` (dense float32 depth, metres, 0 = sky), ``semantic/*.png``
+(Cityscapes train ids), ``poses.txt`` (camera-to-world, 12 numbers per line)
+and ``truth.jsonl`` (per frame: camera height, pitch, roll, the road's tangent
+plane and the window plane, in camera coordinates). ``splits/<name>.txt`` lists
+the frames in the Eigen format.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from ..io import InputError, atomic_open, save_npy, write_bytes, write_text
+from ..kitti.split import SplitEntry, write_split_file
+from .world import SynthWorld
+
+__all__ = ["write_sequence", "SYNTH_DATE", "drive_folder"]
+
+SYNTH_DATE = "2030_01_01"
+
+
+def drive_folder(seed: int) -> str:
+    return f"{SYNTH_DATE}/{SYNTH_DATE}_drive_{seed:04d}_sync"
+
+
+def _png(path: Path, array: np.ndarray) -> None:
+    buffer = io.BytesIO()
+    Image.fromarray(array).save(buffer, format="PNG")
+    write_bytes(path, buffer.getvalue(), durable=False)
+
+
+def _write_calibration(date_dir: Path, K: np.ndarray, shape: tuple[int, int]) -> None:
+    h, w = shape
+    P = np.hstack([K, np.zeros((3, 1))])
+    text = (
+        "calib_time: synthetic\n"
+        f"S_rect_00: {w:.6e} {h:.6e}\n"
+        "R_rect_00: 1 0 0 0 1 0 0 0 1\n"
+        f"P_rect_00: {' '.join(f'{v:.12e}' for v in P.ravel())}\n"
+        f"S_rect_02: {w:.6e} {h:.6e}\n"
+        "R_rect_02: 1 0 0 0 1 0 0 0 1\n"
+        f"P_rect_02: {' '.join(f'{v:.12e}' for v in P.ravel())}\n"
+    )
+    path = date_dir / "calib_cam_to_cam.txt"
+    if path.is_file() and path.read_text() != text:
+        raise InputError(f"{path}: holds another camera; write sequences of another size to another root")
+    write_text(path, text)
+    # The scanner sits at the camera (x forward, y left, z up in its own frame).
+    write_text(date_dir / "calib_velo_to_cam.txt", "R: 0 -1 0 0 0 -1 1 0 0\nT: 0 0 0\n")
+
+
+_WORKER: dict = {}
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _init_worker(seed, speed, camera_height):
+    _WORKER["world"] = SynthWorld(seed=seed, speed=speed, camera_height=camera_height)
+
+
+def _render_and_write(args):
+    k, drive_dir, shape = args
+    frame = _WORKER["world"].render(k, shape)
+    name = f"{k:010d}"
+    _png(drive_dir / "image_02" / "data" / f"{name}.png", frame.rgb)
+    _png(drive_dir / "semantic" / f"{name}.png", frame.labels)
+    # Frames are many and small: atomic renames, no per-file fsync (see atomic_open).
+    save_npy(drive_dir / "depth" / f"{name}.npy", frame.depth, durable=False)
+    with atomic_open(
+        drive_dir / "proj_depth" / "velodyne" / "image_02" / f"{name}.npz", "wb", durable=False
+    ) as f:
+        np.savez_compressed(f, velodyne_depth=frame.lidar_depth)
+    cam = frame.camera
+    normal, offset = frame.window_plane
+    truth = {
+        "frame": k,
+        "camera_height": cam.camera_height,
+        "pitch_deg": cam.pitch_deg,
+        "roll_deg": cam.roll_deg,
+        "road_normal_cam": cam.road_normal_cam.tolist(),
+        "window_plane_normal": normal.tolist(),
+        "window_plane_offset": float(offset),
+    }
+    return k, cam.pose[:3].ravel().tolist(), truth, frame.K
+
+
+def write_sequence(
+    root: str | os.PathLike,
+    seed: int,
+    frames: int,
+    shape: tuple[int, int] = (192, 640),
+    speed: float = 1.0,
+    camera_height: float = 1.65,
+    workers: int | None = None,
+    progress=None,
+) -> list[SplitEntry]:
+    """Render ``frames`` frames of the world of ``seed`` into ``root``; returns the split entries.
+
+    Frames render in ``workers`` processes (default: every core); each file is
+    written atomically, and the same seed gives identical files.
+    """
+    if frames < 1:
+        raise InputError(f"frames must be >= 1, got {frames}")
+    root = Path(root)
+    drive_dir = root / drive_folder(seed)
+    workers = workers or os.cpu_count() or 1
+    jobs = [(k, drive_dir, tuple(shape)) for k in range(frames)]
+    results = []
+    if workers == 1:
+        _init_worker(seed, speed, camera_height)
+        iterator = map(_render_and_write, jobs)
+        results = list(progress(iterator, frames) if progress else iterator)
+    else:
+        # Fresh worker processes with one BLAS thread each: forked ones would inherit the parent's
+        # thread pool, and two processes each using both cores run slower than one.
+        saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+        os.environ.update({k: "1" for k in _THREAD_VARS})
+        try:
+            context = multiprocessing.get_context("spawn")
+            pool = ProcessPoolExecutor(
+                workers, mp_context=context, initializer=_init_worker, initargs=(seed, speed, camera_height)
+            )
+            with pool as ex:
+                iterator = ex.map(_render_and_write, jobs, chunksize=max(1, frames // (4 * workers)))
+                results = list(progress(iterator, frames) if progress else iterator)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+    results.sort(key=lambda r: r[0])
+    _write_calibration(root / SYNTH_DATE, results[0][3], tuple(shape))
+    write_text(drive_dir / "poses.txt", "".join(" ".join(f"{v:.9e}" for v in r[1]) + "\n" for r in results))
+    write_text(drive_dir / "truth.jsonl", "".join(json.dumps(r[2]) + "\n" for r in results))
+    entries = [SplitEntry(drive_folder(seed), k, "l") for k in range(frames)]
+    write_split_file(root / "splits" / f"synth_{seed:04d}.txt", entries)
+    return entries
