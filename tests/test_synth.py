@@ -57,12 +57,12 @@ def test_road_points_lie_on_the_stated_planes(world):
         near = points[:, 2] < 8.0
         tangent = points[near] @ cam.road_normal_cam - cam.camera_height
         assert near.sum() > 1000 and np.abs(tangent).max() < 0.01  # the road curves: mm, not m
-        # The sidewalk stands a kerb's height above the road.
+        # The sidewalk stands a kerb's height above the ground (its kerb faces are labelled sidewalk
+        # too: they are the few points in between).
         walk = backproject(frame.depth, frame.K, frame.labels == LABELS["sidewalk"])
-        walk = walk[(walk[:, 2] < 8.0) & (np.abs(walk @ cam.road_normal_cam - cam.camera_height) < 0.5)]
-        assert len(walk) > 100
-        lift = cam.camera_height - walk @ cam.road_normal_cam  # the kerb's faces are labelled sidewalk too
-        assert np.percentile(np.abs(lift - 0.15), 90) < 0.012
+        world_points = walk @ cam.R_wc.T + cam.p_wc
+        lift = world_points[:, 2] - world.ground_z(world_points[:, 0], world_points[:, 1])
+        assert len(walk) > 100 and np.mean(np.abs(lift - 0.15) < 1e-3) > 0.5
         normal, offset = frame.window_plane
         window = (points[:, 2] < 30.0) & (np.abs(points[:, 0]) < 3.0)
         assert np.abs(points[window] @ normal - offset).max() < 0.01
