@@ -8,6 +8,7 @@ from .calibrate import calibrate
 from .evaluate import evaluate, export_gt
 from .predict import predict
 from .synth import synth
+from .train import train
 
 app = typer.Typer(
     name="roadscale",
@@ -27,6 +28,7 @@ app.command()(calibrate)
 app.command()(evaluate)
 app.command()(predict)
 app.command()(synth)
+app.command()(train)
 app.command("export-gt")(export_gt)
 
 

@@ -1,0 +1,283 @@
+"""The Monodepth2 monocular recipe, readable in one place.
+
+Frames {0, -1, +1}; a depth network on frame 0 and a separate pose ResNet on
+each (source, target) pair; for every decoder scale the disparity is upsampled
+to full resolution, turned into depth by disp_to_depth(0.1, 100), and the
+sources are warped into the target; the loss is the per-pixel minimum
+reprojection error (0.85 SSIM + 0.15 L1), auto-masked by the identity
+reprojection, plus 1e-3 edge-aware smoothness on the mean-normalised disparity
+divided by 2^scale, averaged over scales. Adam 1e-4 with a step decay. Runs in
+one process, or under ``torchrun`` with DistributedDataParallel (gloo on CPU,
+nccl on GPU).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+from torch.utils.data import DataLoader
+from torch.utils.data.distributed import DistributedSampler
+from tqdm import tqdm
+
+from ..io import atomic_open, write_json
+from ..kitti import KittiFrames, read_split_file
+from ..metrics import evaluate_scaled, evaluation_mask, median_scale, resize_prediction
+from ..networks import DepthModel, build_depth_networks, new_pose_model, save_depth_model, save_pose_model
+from ..networks.checkpoint import check_state_dict, load_state_dict_file
+from ..networks.layers import disp_to_depth
+from .config import TrainConfig
+from .data import MonoDataset
+from .geometry import transformation_from_parameters, warp
+from .losses import min_reprojection_with_automask, smoothness_loss
+
+__all__ = ["MonoDepthSystem", "Trainer", "compute_losses"]
+
+
+class MonoDepthSystem(nn.Module):
+    """Depth encoder + decoder and pose encoder + decoder as one module (one DDP wrapper)."""
+
+    def __init__(self, arch: str, pose_layers: int = 18):
+        super().__init__()
+        self.depth_encoder, self.depth_decoder = build_depth_networks(arch)
+        pose = new_pose_model(pose_layers)
+        self.pose_encoder, self.pose_decoder = pose.encoder, pose.decoder
+        # The ResNets' ImageNet classifiers (fc) are kept for the checkpoint format but never used:
+        # frozen, so that DDP does not wait for their gradients.
+        for encoder in (self.depth_encoder, self.pose_encoder):
+            fc = getattr(getattr(encoder, "encoder", None), "fc", None)
+            if fc is not None:
+                fc.requires_grad_(False)
+
+    def forward(self, inputs: dict, frame_ids=(0, -1, 1)):
+        disparities = self.depth_decoder(self.depth_encoder(inputs[("color_aug", 0, 0)]))
+        poses = {}
+        for f in frame_ids[1:]:
+            pair = [inputs[("color_aug", f, 0)], inputs[("color_aug", 0, 0)]]
+            if f > 0:
+                pair = pair[::-1]
+            axisangle, translation = self.pose_decoder([self.pose_encoder(torch.cat(pair, 1))])
+            poses[f] = transformation_from_parameters(axisangle[:, 0], translation[:, 0], invert=f < 0)
+        return disparities, poses
+
+
+def compute_losses(inputs: dict, disparities: dict, poses: dict, config: TrainConfig) -> dict:
+    """The recipe's loss for one batch; returns {"loss": total, ("loss", s): per scale}."""
+    target = inputs[("color", 0, 0)]
+    h, w = target.shape[-2:]
+    sources = [f for f in poses]
+    losses = {}
+    total = 0.0
+    for s in config.scales:
+        disp = F.interpolate(disparities[s], (h, w), mode="bilinear", align_corners=False)
+        _, depth = disp_to_depth(disp, config.min_depth, config.max_depth)
+        warped = [warp(inputs[("color", f, 0)], depth, inputs[("K", 0)], inputs[("inv_K", 0)], poses[f])
+                  for f in sources]  # fmt: skip
+        identity = [inputs[("color", f, 0)] for f in sources] if config.automask else None
+        reprojection, _ = min_reprojection_with_automask(target, warped, identity, config.ssim_weight)
+        smooth = smoothness_loss(disparities[s], inputs[("color", 0, s)])
+        losses[("loss", s)] = reprojection + config.disparity_smoothness * smooth / (2**s)
+        total = total + losses[("loss", s)]
+    losses["loss"] = total / len(config.scales)
+    return losses
+
+
+def _distributed() -> tuple[int, int, int]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    return int(os.environ.get("RANK", "0")), world, int(os.environ.get("LOCAL_RANK", "0"))
+
+
+class Trainer:
+    """Train a depth network (from scratch) with the recipe; checkpoints in Monodepth2's folder layout.
+
+    ``out/models/weights_<epoch>/`` holds encoder.pth (with height, width), depth.pth,
+    pose_encoder.pth, pose.pth, adam.pth and trainer_state.json; ``out/models/latest.json``
+    names the newest. ``out/log.csv`` has the loss, learning rate and validation Abs Rel.
+    """
+
+    def __init__(self, config: TrainConfig, resume: bool = False):
+        self.config = config.validate()
+        self.rank, self.world_size, local_rank = _distributed()
+        use_cuda = config.device == "cuda" or (config.device == "auto" and torch.cuda.is_available())
+        self.device = torch.device(f"cuda:{local_rank}" if use_cuda else "cpu")
+        if self.world_size > 1 and not torch.distributed.is_initialized():
+            torch.distributed.init_process_group("nccl" if use_cuda else "gloo")
+        torch.manual_seed(config.seed)
+        self.out = Path(config.out)
+        self.system = MonoDepthSystem(config.arch, config.pose_layers).to(self.device)
+        self.model = self.system
+        if self.world_size > 1:
+            self.model = nn.parallel.DistributedDataParallel(
+                self.system, device_ids=[local_rank] if use_cuda else None
+            )
+        self.optimizer = torch.optim.Adam(self.system.parameters(), config.learning_rate)
+        self.scheduler = torch.optim.lr_scheduler.StepLR(
+            self.optimizer, config.scheduler_step_size, config.scheduler_gamma
+        )
+        entries = read_split_file(config.split)
+        self.dataset = MonoDataset(
+            entries, config.data_path, config.height, config.width, config.scales,
+            augment=config.augment, cache=config.cache_images, seed=config.seed,
+        )  # fmt: skip
+        self.sampler = (
+            DistributedSampler(self.dataset, self.world_size, self.rank, shuffle=True, seed=config.seed)
+            if self.world_size > 1 else None
+        )  # fmt: skip
+        self.step = 0
+        self.epoch = 0
+        if resume:
+            self._resume()
+
+    # ---- checkpoints ----------------------------------------------------------------------
+
+    def _folder(self, epoch: int) -> Path:
+        return self.out / "models" / f"weights_{epoch}"
+
+    def depth_model(self) -> DepthModel:
+        c = self.config
+        return DepthModel(self.system.depth_encoder, self.system.depth_decoder, c.height, c.width, c.arch)
+
+    def save(self) -> Path:
+        folder = self._folder(self.epoch)
+        save_depth_model(folder, self.depth_model())
+        from ..networks.checkpoint import PoseModel
+
+        save_pose_model(folder, PoseModel(self.system.pose_encoder, self.system.pose_decoder))
+        with atomic_open(folder / "adam.pth", "wb") as f:
+            torch.save(
+                {"optimizer": self.optimizer.state_dict(), "scheduler": self.scheduler.state_dict()}, f
+            )
+        write_json(folder / "trainer_state.json", {"epoch": self.epoch, "step": self.step,
+                                                   "lr": self.optimizer.param_groups[0]["lr"],
+                                                   "config": self.config.as_dict()})  # fmt: skip
+        write_json(self.out / "models" / "latest.json", {"folder": folder.name, "epoch": self.epoch})
+        return folder
+
+    def _resume(self) -> None:
+        latest = self.out / "models" / "latest.json"
+        if not latest.is_file():
+            return
+        folder = self.out / "models" / json.loads(latest.read_text())["folder"]
+        s = self.system
+        for module, name in ((s.depth_encoder, "encoder.pth"), (s.depth_decoder, "depth.pth"),
+                             (s.pose_encoder, "pose_encoder.pth"), (s.pose_decoder, "pose.pth")):  # fmt: skip
+            state = load_state_dict_file(folder / name)
+            module.load_state_dict(check_state_dict(state, module, folder / name), strict=False)
+        opt = torch.load(folder / "adam.pth", map_location=self.device, weights_only=True)
+        self.optimizer.load_state_dict(opt["optimizer"])
+        self.scheduler.load_state_dict(opt["scheduler"])
+        state = json.loads((folder / "trainer_state.json").read_text())
+        self.epoch, self.step = int(state["epoch"]), int(state["step"])
+
+    # ---- validation -----------------------------------------------------------------------
+
+    @torch.no_grad()
+    def validate(self) -> float:
+        """Mean per-frame GT-median Abs Rel on the validation split (NaN without one)."""
+        if not self.config.val_split:
+            return math.nan
+        frames = KittiFrames(read_split_file(self.config.val_split), raw_root=self.config.data_path)
+        model = self.depth_model()
+        self.system.eval()
+        errors = []
+        for i in range(len(frames)):
+            depth = model.predict_depth(frames.image(i))[0]
+            gt, _ = frames.ground_truth(i)
+            pred = resize_prediction(depth, gt.shape)
+            mask = evaluation_mask(gt, crop=self.config.val_crop or None)
+            if mask.any():
+                errors.append(evaluate_scaled(gt, pred, median_scale(gt, pred, mask), mask).abs_rel)
+        self.system.train()
+        return float(np.mean(errors)) if errors else math.nan
+
+    # ---- the loop --------------------------------------------------------------------------
+
+    def _log(self, row: dict) -> None:
+        path = self.out / "log.csv"
+        new = not path.exists()
+        with open(path, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=["step", "epoch", "loss", "lr", "val_abs_rel", "seconds"])
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        if self._tensorboard is not None:
+            for key in ("loss", "lr", "val_abs_rel"):
+                if row.get(key) not in (None, "") and not (
+                    isinstance(row[key], float) and math.isnan(row[key])
+                ):
+                    self._tensorboard.add_scalar(key, row[key], row["step"])
+
+    def train(self) -> dict:
+        c = self.config
+        main = self.rank == 0
+        self.out.mkdir(parents=True, exist_ok=True)
+        self._tensorboard = None
+        if main:
+            write_json(self.out / "config.json", c.as_dict())
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+
+                self._tensorboard = SummaryWriter(str(self.out / "tensorboard"))
+            except ImportError:  # tensorboard is optional: the CSV log has the same scalars
+                pass
+        loader_args = dict(batch_size=c.batch_size, num_workers=c.num_workers, drop_last=True)
+        start, last = time.perf_counter(), {}
+        self.system.train()
+        while self.epoch < c.num_epochs:
+            self.dataset.set_epoch(self.epoch)
+            if self.sampler is not None:
+                self.sampler.set_epoch(self.epoch)
+            generator = torch.Generator().manual_seed(c.seed + self.epoch)
+            loader = DataLoader(self.dataset, sampler=self.sampler, shuffle=self.sampler is None,
+                                generator=generator, **loader_args)  # fmt: skip
+            bar = tqdm(loader, desc=f"epoch {self.epoch}", unit="batch", disable=not main, leave=False)
+            for inputs in bar:
+                inputs = {k: v.to(self.device) if torch.is_tensor(v) else v for k, v in inputs.items()}
+                disparities, poses = self.model(inputs)
+                losses = compute_losses(inputs, disparities, poses, c)
+                self.optimizer.zero_grad()
+                losses["loss"].backward()
+                self.optimizer.step()
+                self.step += 1
+                loss = float(losses["loss"].detach())
+                bar.set_postfix(loss=f"{loss:.4f}")
+                last = {"step": self.step, "epoch": self.epoch, "loss": loss,
+                        "lr": self.optimizer.param_groups[0]["lr"], "val_abs_rel": "",
+                        "seconds": round(time.perf_counter() - start, 1)}  # fmt: skip
+                if main and self.step % c.log_frequency == 0:
+                    self._log(last)
+                if self._out_of_budget(start):
+                    break
+            self.scheduler.step()
+            self.epoch += 1
+            if main:
+                val = self.validate()
+                last.update(val_abs_rel=val, epoch=self.epoch, seconds=round(time.perf_counter() - start, 1))
+                self._log(last)
+                if self.epoch % c.save_frequency == 0 or self.epoch == c.num_epochs:
+                    self.save()
+            if self._out_of_budget(start):
+                if main and self.epoch % c.save_frequency != 0:
+                    self.save()
+                break
+        if self._tensorboard is not None:
+            self._tensorboard.close()
+        return last
+
+    def _out_of_budget(self, start: float) -> bool:
+        c = self.config
+        if c.max_steps and self.step >= c.max_steps:
+            return True
+        return bool(c.max_minutes) and (time.perf_counter() - start) / 60.0 >= c.max_minutes
+
+    def parameter_checksum(self) -> float:
+        """Sum of all parameters (replicas of a DDP run must agree on it)."""
+        return float(sum(p.detach().double().sum() for p in self.system.parameters()))
