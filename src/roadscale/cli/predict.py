@@ -123,6 +123,7 @@ def predict(
     depth_model: Path = typer.Option(
         ..., help="Monodepth2-style checkpoint folder (encoder.pth, depth.pth)."
     ),
+    arch: str = typer.Option(None, help="Insist on an architecture (default: read from the checkpoint)."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
     road_source: str = typer.Option(
         "ground", help="'ground' (no network) or a road model KIND:PATH[@HxW], e.g. espnetv2:weights.pth."
@@ -163,7 +164,7 @@ def predict(
     from ..networks import load_depth_model
     from ..pipeline import MetricDepthPipeline
 
-    model = load_depth_model(depth_model, device=dev)
+    model = load_depth_model(depth_model, arch=arch, device=dev)
     road = _road_source(road_source, camera_height, dev)
     out.mkdir(parents=True, exist_ok=True)
     progress_file = out / "frames.jsonl"

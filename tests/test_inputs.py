@@ -1,0 +1,65 @@
+"""Prediction, mask and ground-truth files for `evaluate`; the failure policies."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import KITTI_RAW, requires_shared
+from PIL import Image
+
+from roadscale.evaluation import GroundTruthFile, PredictionSource, export_ground_truth
+from roadscale.evaluation.runner import _apply_policy
+from roadscale.io import InputError, read_depth_file, write_depth_png16
+from roadscale.kitti import KittiFrames, SplitEntry
+
+
+def test_kitti_png_depth_round_trip(tmp_path):
+    depth = np.array([[0.0, 1.0, 12.3456], [80.0, 255.0, np.nan]])
+    write_depth_png16(tmp_path / "d.png", depth)
+    raw = np.asarray(Image.open(tmp_path / "d.png"))
+    assert raw.dtype == np.uint16 and raw[0, 2] == round(12.3456 * 256) and raw[1, 2] == 0
+    back = read_depth_file(tmp_path / "d.png", "depth")
+    finite = np.isfinite(depth)
+    np.testing.assert_allclose(back[finite], depth[finite], atol=1 / 512)
+    Image.fromarray(np.zeros((2, 2), np.uint8)).save(tmp_path / "eight.png")
+    with pytest.raises(InputError, match="16-bit"):
+        read_depth_file(tmp_path / "eight.png", "depth")
+    with pytest.raises(InputError, match="'depth' or 'disparity'"):
+        read_depth_file(tmp_path / "d.png", "auto")
+
+
+def test_monodepth2_disparity_array_is_read_in_split_order(tmp_path):
+    entries = [SplitEntry("a/b", i) for i in range(3)]
+    disps = np.stack([np.full((192, 640), 0.01 * (i + 1), np.float32) for i in range(3)])
+    np.save(tmp_path / "disps.npy", disps)
+    source = PredictionSource(tmp_path / "disps.npy", "disparity", entries)
+    for i in range(3):
+        np.testing.assert_allclose(source.depth(i), 1.0 / (0.01 * (i + 1)), rtol=1e-6)
+    with pytest.raises(InputError, match="holds 3 predictions but the split has 2"):
+        PredictionSource(tmp_path / "disps.npy", "disparity", entries[:2])
+    with pytest.raises(InputError, match="--pred-kind"):
+        PredictionSource(tmp_path / "disps.npy", "inverse", entries)
+
+
+@requires_shared
+def test_exported_ground_truth_reads_back_exactly(tmp_path):
+    entries = [SplitEntry("2011_09_26/2011_09_26_drive_0060_sync", i) for i in (0, 5)]
+    entries.append(SplitEntry("2011_09_26/2011_09_26_drive_0023_sync", 2))
+    frames = KittiFrames(entries, KITTI_RAW)
+    export_ground_truth(tmp_path / "gt.npz", entries, lambda i: frames.ground_truth(i)[0])
+    stored = GroundTruthFile(tmp_path / "gt.npz")
+    assert len(stored) == 3 and stored.lines[0] == entries[0].line()
+    for i in range(3):
+        np.testing.assert_array_equal(stored.depth(i), frames.ground_truth(i)[0])
+    with np.load(tmp_path / "gt.npz", allow_pickle=False) as data:  # plain arrays, no pickles
+        assert set(data.files) == {"shapes", "offsets", "index", "depth", "lines"}
+
+
+def test_failure_policies():
+    nan = math.nan
+    scales = [10.0, nan, 12.0, nan, 30.0, nan]
+    seqs = ["a", "a", "a", "b", "b", "c"]
+    assert _apply_policy(scales, seqs, "none")[1] != _apply_policy(scales, seqs, "none")[1]  # NaN stays
+    assert _apply_policy(scales, seqs, "last") == [10.0, 10.0, 12.0, 12.0, 30.0, 30.0]
+    median = _apply_policy(scales, seqs, "median")
+    assert median[:5] == [10.0, 11.0, 12.0, 30.0, 30.0] and math.isnan(median[5])
