@@ -9,28 +9,18 @@ every frame) and a warm one (a video from one camera), and the plane fit alone.
 from __future__ import annotations
 
 import os
-import time
 
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 
 import numpy as np  # noqa: E402
+from timing import median_ms  # noqa: E402
 
 from roadscale import RoadCalibrator, fit_plane  # noqa: E402
 from roadscale.calibration import road as road_module  # noqa: E402
 from roadscale.synth import plane_scene  # noqa: E402
 
 REPEATS = 300
-
-
-def _median_ms(fn, repeats=REPEATS):
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
 
 
 def main() -> None:
@@ -44,10 +34,10 @@ def main() -> None:
         road_module._cached_window.cache_clear()
         return calibrator.calibrate(depth, scene.road_mask, scene.K)
 
-    warm = _median_ms(lambda: calibrator.calibrate(depth, scene.road_mask, scene.K))
-    cold_ms = _median_ms(cold)
+    warm = median_ms(lambda: calibrator.calibrate(depth, scene.road_mask, scene.K), REPEATS)
+    cold_ms = median_ms(cold, REPEATS)
     sub = points[: calibrator.max_fit_points]
-    fit_ms = _median_ms(lambda: fit_plane(sub, rng=0))
+    fit_ms = median_ms(lambda: fit_plane(sub, rng=0), REPEATS)
     cal = calibrator.calibrate(depth, scene.road_mask, scene.K)
     print(f"RoadCalibrator.calibrate, 192x640, {len(points)} road points in the window, 1 thread")
     print("| step | median ms |")

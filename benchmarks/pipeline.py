@@ -11,25 +11,14 @@ calibration's share of a frame's total for each road source.
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
-import numpy as np
 import torch
+from timing import median_ms
 
 from roadscale import RoadCalibrator
 from roadscale.imaging import resize_mask
 from roadscale.networks import DepthModel, build_depth_networks, load_depth_model
-
-
-def _ms(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
 
 
 def main() -> None:
@@ -55,13 +44,13 @@ def main() -> None:
         model = DepthModel(enc, dec, 192, 640, arch).eval()
         with torch.no_grad():
             rows.append(
-                (f"depth: Monodepth2 {arch} @ 640x192", _ms(lambda m=model: m.forward(x), args.repeats))
+                (f"depth: Monodepth2 {arch} @ 640x192", median_ms(lambda m=model: m.forward(x), args.repeats))
             )
     rt = load_depth_model(models / "rtmonodepth-s" / "mono_640x192")
     with torch.no_grad():
-        rows.append(("depth: RT-MonoDepth-S @ 640x192", _ms(lambda: rt.forward(x), args.repeats)))
+        rows.append(("depth: RT-MonoDepth-S @ 640x192", median_ms(lambda: rt.forward(x), args.repeats)))
     rows.append(
-        ("depth: RT-MonoDepth-S incl. image resize", _ms(lambda: rt.predict_depth(image), args.repeats))
+        ("depth: RT-MonoDepth-S incl. image resize", median_ms(lambda: rt.predict_depth(image), args.repeats))
     )
     depth = rt.predict_depth(image)[0]
     K = frames.calibration(0).K_for(depth.shape)
@@ -73,15 +62,15 @@ def main() -> None:
         f"adas:{models}/road-segmentation-adas-0001/road-segmentation-adas-0001.xml",
     ):
         seg = load_road_model(spec)
-        road_ms[seg.name] = _ms(lambda s=seg: s.road_mask(image), max(3, args.repeats // 3))
+        road_ms[seg.name] = median_ms(lambda s=seg: s.road_mask(image), max(3, args.repeats // 3))
         masks[seg.name] = resize_mask(seg.road_mask(image), depth.shape)
         rows.append((f"road: {seg.name} @ {seg.input_size[0]}x{seg.input_size[1]}", road_ms[seg.name]))
     detector = GroundDetector()
-    road_ms["ground"] = _ms(lambda: detector.road_mask(depth, K), args.repeats)
+    road_ms["ground"] = median_ms(lambda: detector.road_mask(depth, K), args.repeats)
     masks["ground"] = detector.road_mask(depth, K)
     rows.append(("road: ground detector @ 192x640", road_ms["ground"]))
     calibrator = RoadCalibrator()
-    cal_ms = _ms(lambda: calibrator.calibrate(depth, masks["espnetv2"], K), 50)
+    cal_ms = median_ms(lambda: calibrator.calibrate(depth, masks["espnetv2"], K), 50)
     rows.append(("calibration (RoadCalibrator.calibrate, 192x640)", cal_ms))
     print(f"CPU ms per frame, {args.threads} threads, one frame of drive 0023:")
     print("| stage | ms |")
