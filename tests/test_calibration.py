@@ -94,6 +94,14 @@ def test_a_wall_labelled_road_is_rejected_as_too_steep(tilted):
     assert cal.pitch_deg == pytest.approx(40.0, abs=0.01)
 
 
+def test_a_scale_far_from_the_level_road_scale_is_refused():
+    pitched = plane_scene(pitch_deg=3.0)  # the level-road scale is off by ~20% here
+    loose = RoadCalibrator().calibrate(pitched.depth / 7.0, pitched.road_mask, pitched.K)
+    assert loose.ok and loose.scale == pytest.approx(7.0, rel=1e-6)
+    strict = RoadCalibrator(max_flat_ratio=1.05).calibrate(pitched.depth / 7.0, pitched.road_mask, pitched.K)
+    assert not strict.ok and strict.reason == Reason.DISAGREES_WITH_FLAT_ROAD
+
+
 def test_collinear_road_points_are_a_degenerate_fit(tilted):
     mask = np.zeros_like(tilted.road_mask)
     col = int(tilted.K[0, 2])
