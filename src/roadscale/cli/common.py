@@ -12,7 +12,10 @@ from rich.console import Console
 from ..io import InputError
 
 console = Console()
-err_console = Console(stderr=True)
+if not console.is_terminal:
+    # Piped or logged output: rich would wrap tables at 80 columns; keep Table 1 on one line a row.
+    console = Console(width=160)
+err_console = Console(stderr=True, width=None if Console(stderr=True).is_terminal else 200)
 
 
 class UserError(InputError):
