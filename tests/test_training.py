@@ -188,3 +188,19 @@ def test_two_process_ddp_keeps_replicas_identical(tiny_synth, tmp_path):
     assert sums[0]["step"] == sums[1]["step"] == 3
     assert sums[0]["checksum"] == sums[1]["checksum"]
     assert np.isfinite(sums[0]["checksum"])
+
+
+def test_forward_pose_init_starts_driving_forward():
+    from roadscale.training.trainer import MonoDepthSystem
+
+    torch.manual_seed(0)
+    plain = MonoDepthSystem("rtmonodepth-s")
+    forward = MonoDepthSystem("rtmonodepth-s", pose_init_forward=0.05)
+    frames = {("color_aug", f, 0): torch.rand(1, 3, 64, 192) for f in (0, -1, 1)}
+    forward.eval(), plain.eval()
+    with torch.no_grad():
+        _, poses = forward(frames)
+        _, plain_poses = plain(frames)
+    # Target -> source: the next frame is ahead (points come closer: -Z), the previous one behind (+Z).
+    assert poses[1][0, 2, 3].item() < -0.03 and poses[-1][0, 2, 3].item() > 0.03
+    assert abs(plain_poses[1][0, 2, 3].item()) < 0.02

@@ -28,6 +28,10 @@ class TrainConfig:
     ssim_weight: float = 0.85
     disparity_smoothness: float = 1e-3
     automask: bool = True
+    # Initial forward translation of the pose decoder (network units per frame, applied through its
+    # 0.01 output scale): 0 is Monodepth2's init; a small value starts a from-scratch pose network
+    # in the basin of a car driving forward instead of a sideways-motion local minimum.
+    pose_init_forward: float = 0.0
     learning_rate: float = 1e-4
     scheduler_step_size: int = 15
     scheduler_gamma: float = 0.1

@@ -45,7 +45,7 @@ __all__ = ["MonoDepthSystem", "Trainer", "compute_losses"]
 class MonoDepthSystem(nn.Module):
     """Depth encoder + decoder and pose encoder + decoder as one module (one DDP wrapper)."""
 
-    def __init__(self, arch: str, pose_layers: int = 18):
+    def __init__(self, arch: str, pose_layers: int = 18, pose_init_forward: float = 0.0):
         super().__init__()
         self.depth_encoder, self.depth_decoder = build_depth_networks(arch)
         pose = new_pose_model(pose_layers)
@@ -56,6 +56,13 @@ class MonoDepthSystem(nn.Module):
             fc = getattr(getattr(encoder, "encoder", None), "fc", None)
             if fc is not None:
                 fc.requires_grad_(False)
+        if pose_init_forward:
+            # Output channels per frame: axis-angle (3) then translation (3); pairs are ordered earlier ->
+            # later, so forward motion is -Z for every pair. The decoder scales its output by 0.01.
+            last = self.pose_decoder.net[3]
+            with torch.no_grad():
+                for frame in range(last.bias.shape[0] // 6):
+                    last.bias[6 * frame + 5] = -pose_init_forward / 0.01
 
     def forward(self, inputs: dict, frame_ids=(0, -1, 1)):
         disparities = self.depth_decoder(self.depth_encoder(inputs[("color_aug", 0, 0)]))
@@ -112,7 +119,8 @@ class Trainer:
             torch.distributed.init_process_group("nccl" if use_cuda else "gloo")
         torch.manual_seed(config.seed)
         self.out = Path(config.out)
-        self.system = MonoDepthSystem(config.arch, config.pose_layers).to(self.device)
+        system = MonoDepthSystem(config.arch, config.pose_layers, config.pose_init_forward)
+        self.system = system.to(self.device)
         self.model = self.system
         if self.world_size > 1:
             self.model = nn.parallel.DistributedDataParallel(
