@@ -87,7 +87,7 @@ def _check_prediction(depth: np.ndarray, frames: KittiFrames, i: int) -> None:
     if depth.ndim != 2:
         raise InputError(f"prediction of split line {i + 1} has shape {depth.shape}, expected (h, w)")
     ratio = (depth.shape[1] / depth.shape[0]) / (w / h)
-    if not 0.9 < ratio < 1.1:
+    if not 0.8 < ratio < 1.25:  # networks train at slightly other aspects (640x192 for 1242x375)
         raise InputError(
             f"prediction of split line {i + 1} '{frames.entries[i].line()}' is {depth.shape[0]}x"
             f"{depth.shape[1]}, which does not match the image's aspect ({h}x{w})"
