@@ -165,12 +165,6 @@ def _robust_sigma(median_sq: float, n: int) -> float:
     return _MAD_TO_SIGMA * (1.0 + 5.0 / max(n - 3, 1)) * float(np.sqrt(median_sq))
 
 
-def _median_sq(pht, normal, offset) -> float:
-    residuals_sq = np.square(np.append(normal, -offset) @ pht)
-    half = len(residuals_sq) // 2
-    return float(np.partition(residuals_sq, half)[half])
-
-
 def _msac_search(points, normals, offsets, score_subset, threshold, rng):
     subset = _subset(points, score_subset, rng)
     table = _residual_table(normals, offsets, subset)

@@ -17,7 +17,7 @@ from PIL import Image
 
 from ...imaging import resize_nearest
 from ...io import InputError
-from ..checkpoint import CheckpointError, check_state_dict, load_state_dict_file
+from ..checkpoint import check_state_dict, load_state_dict_file
 from .espnetv2 import ESPNetv2Segmentation
 
 __all__ = [
@@ -64,10 +64,7 @@ class ESPNetv2Road:
         self.input_size = _check_size(input_size, 16, "ESPNetv2")
         state = load_state_dict_file(weights)
         self.model = ESPNetv2Segmentation(s=2.0, classes=20)
-        try:
-            self.model.load_state_dict(check_state_dict(state, self.model, weights))
-        except RuntimeError as exc:  # pragma: no cover - check_state_dict catches mismatches first
-            raise CheckpointError(f"{weights}: {exc}") from None
+        self.model.load_state_dict(check_state_dict(state, self.model, weights))
         self.model.to(device).eval()
         self.device = device
 
