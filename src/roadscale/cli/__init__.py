@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from .calibrate import calibrate
+from .demo import demo
 from .evaluate import evaluate, export_gt
 from .predict import predict
 from .synth import synth
@@ -24,6 +25,7 @@ def _root() -> None:
     """Metric depth from a self-supervised monocular depth network, calibrated on the road."""
 
 
+app.command()(demo)
 app.command()(calibrate)
 app.command()(evaluate)
 app.command()(predict)

@@ -19,6 +19,16 @@ import numpy as np
 __all__ = ["atomic_open", "write_json", "write_text", "save_npy", "write_bytes"]
 
 
+def _default_mode() -> int:
+    # mkstemp makes 0600 files; an output should get the permissions open() would give it.
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+_FILE_MODE = _default_mode()
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "w", durable: bool = True) -> Iterator[IO]:
     """Open a temporary file for writing that replaces ``path`` when the block exits cleanly.
@@ -31,6 +41,7 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", durable: bool = True) 
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, _FILE_MODE)
         with os.fdopen(fd, mode) as handle:
             yield handle
             handle.flush()

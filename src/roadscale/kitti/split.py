@@ -109,6 +109,28 @@ class KittiRawLayout:
         return path if path.is_file() else None
 
 
+    def frames_with_ground_truth(self, side: str = "l") -> list[SplitEntry]:
+        """Every frame of every drive under the root that has a Velodyne scan or a projected depth.
+
+        Drives are ``<date>/<date>_drive_XXXX_sync`` folders; the result is sorted by drive and frame.
+        """
+        camera = CAMERA_OF_SIDE[side]
+        entries = []
+        for drive in sorted(self.root.glob("*/*_drive_*_sync")):
+            images = drive / f"image_0{camera}" / "data"
+            if not images.is_dir():
+                continue
+            folder = f"{drive.parent.name}/{drive.name}"
+            for image in sorted(images.iterdir()):
+                if image.suffix not in (".png", ".jpg") or not image.stem.isdigit():
+                    continue
+                entry = SplitEntry(folder, int(image.stem), side)
+                scan = drive / "velodyne_points" / "data" / f"{image.stem}.bin"
+                if scan.is_file() or self.projected_depth_path(entry) is not None:
+                    entries.append(entry)
+        return entries
+
+
 class KittiObjectLayout:
     """Paths of the object benchmark: ``<root>/<folder>/{image_2,velodyne,calib}/<frame>.*``."""
 

@@ -228,14 +228,23 @@ def _save(path: Path, state: dict) -> None:
         torch.save(state, f)
 
 
-def save_depth_model(folder: str | os.PathLike, model: DepthModel) -> None:
-    """Write ``encoder.pth`` (with height, width, use_stereo) and ``depth.pth`` in the official form."""
+def _stored(tensor: torch.Tensor, half: bool) -> torch.Tensor:
+    tensor = tensor.detach().cpu()
+    return tensor.half() if half and tensor.is_floating_point() else tensor
+
+
+def save_depth_model(folder: str | os.PathLike, model: DepthModel, half: bool = False) -> None:
+    """Write ``encoder.pth`` (with height, width, use_stereo) and ``depth.pth`` in the official form.
+
+    ``half`` stores the floating-point tensors in float16 (half the size on disk; they load back
+    into float32 networks, the official loader casts them the same way).
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    enc = {k: v.detach().cpu() for k, v in model.encoder.state_dict().items()}
+    enc = {k: _stored(v, half) for k, v in model.encoder.state_dict().items()}
     enc.update(height=model.height, width=model.width, use_stereo=model.use_stereo)
     _save(folder / "encoder.pth", enc)
-    _save(folder / "depth.pth", {k: v.detach().cpu() for k, v in model.decoder.state_dict().items()})
+    _save(folder / "depth.pth", {k: _stored(v, half) for k, v in model.decoder.state_dict().items()})
 
 
 @dataclass

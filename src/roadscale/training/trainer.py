@@ -184,6 +184,14 @@ class Trainer:
         self.scheduler.load_state_dict(opt["scheduler"])
         state = json.loads((folder / "trainer_state.json").read_text())
         self.epoch, self.step = int(state["epoch"]), int(state["step"])
+        # The config wins over the saved schedule, so a run can be resumed with a later decay;
+        # the learning rate is then where that schedule puts it at this epoch.
+        c = self.config
+        self.scheduler.step_size, self.scheduler.gamma = c.scheduler_step_size, c.scheduler_gamma
+        lr = c.learning_rate * c.scheduler_gamma ** (self.epoch // c.scheduler_step_size)
+        self.scheduler.base_lrs = [c.learning_rate for _ in self.optimizer.param_groups]
+        for group in self.optimizer.param_groups:
+            group["lr"] = group["initial_lr"] = lr
 
     # ---- validation -----------------------------------------------------------------------
 

@@ -1,0 +1,104 @@
+"""`roadscale demo`: the first thing to run; no data, no downloads."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+from rich.table import Table
+from tqdm import tqdm
+
+from ..metrics import METRIC_NAMES
+from .common import UserError, check_height, console, parse_size, reports_errors
+
+
+def _progress(iterable, desc: str, total: int | None = None):
+    return tqdm(iterable, desc=desc, total=total, unit="frame", dynamic_ncols=True, leave=False)
+
+
+def print_demo_table(rows: dict) -> None:
+    table = Table(title="Table 1 on the demo's frames", show_edge=False)
+    table.add_column("row")
+    table.add_column("frames", justify="right")
+    for m in METRIC_NAMES:
+        table.add_column(m, justify="right")
+    for key, row in rows.items():
+        cells = ["n/a" if row["frames_used"] == 0 else f"{row[m]:.3f}" for m in METRIC_NAMES]
+        style = "bold" if key == "road" else None
+        table.add_row(row["label"], f"{row['frames_used']}/{row['frames_total']}", *cells, style=style)
+    console.print(table)
+
+
+@reports_errors
+def demo(
+    out: Path = typer.Option(Path("roadscale-demo"), "--out", "-o", help="Report folder (a rerun resumes)."),
+    frames: int = typer.Option(
+        None,
+        help="Frames: synthetic frames to render (default 100), or the first KITTI frames (default all).",
+    ),
+    seed: int = typer.Option(None, help="Synthetic world seed (default 300, held out from training)."),
+    size: str = typer.Option("192x640", help="Synthetic image size HxW."),
+    kitti_root: Path = typer.Option(
+        None, help="Run on real KITTI raw frames instead (LiDAR = ground truth)."
+    ),
+    split: Path = typer.Option(None, help="With --kitti-root: split file (default every frame with a scan)."),
+    road_model: str = typer.Option(
+        None, help="With --kitti-root: road network KIND:PATH[@HxW] (default: the ground detector)."
+    ),
+    depth_model: Path = typer.Option(
+        None, help="A Monodepth2-style checkpoint folder instead of the shipped one."
+    ),
+    camera_height: float = typer.Option(1.65, help="Camera height above the road, metres."),
+    workers: int = typer.Option(0, help="Rendering processes (0: every core)."),
+):
+    """Render a held-out synthetic drive, predict, calibrate on the road, evaluate; write a report."""
+    from ..demo import DEFAULT_SEED, kitti_data, run_demo, synthetic_data
+
+    check_height(camera_height)
+    if frames is not None and frames < 1:
+        raise UserError(f"--frames must be at least 1, got {frames}")
+    started = time.perf_counter()
+    seconds = {}
+    if kitti_root is None:
+        if split is not None or road_model is not None:
+            raise UserError("--split and --road-model need --kitti-root (the synthetic demo uses neither)")
+        shape = parse_size(size)
+        n = frames or 100
+        seed = DEFAULT_SEED if seed is None else seed
+        console.print(
+            f"rendering synthetic drive {seed}: {n} frames of {shape[0]}x{shape[1]} -> {out / 'data'}"
+        )
+        data = synthetic_data(
+            out / "data",
+            seed,
+            n,
+            shape,
+            camera_height,
+            workers or None,
+            progress=lambda it, total: _progress(it, "render", total),
+        )
+        seconds["render"] = time.perf_counter() - started
+    else:
+        if seed is not None:
+            raise UserError("--seed is for the synthetic world; it has no meaning with --kitti-root")
+        data = kitti_data(kitti_root, split, road_model, camera_height, frames)
+    model = model_name = None
+    if depth_model is not None:
+        from ..networks import load_depth_model
+
+        model, model_name = load_depth_model(depth_model), str(depth_model)
+    result = run_demo(
+        data,
+        out,
+        model,
+        model_name or "",
+        progress=_progress,
+        log=lambda text: console.print(text, highlight=False),
+        seconds=seconds,
+    )
+    print_demo_table(result.rows)
+    console.print(
+        f"report: {result.paths['html']} (self-contained) and {result.paths['markdown']}; "
+        f"per-frame: {result.paths['csv']}; {time.perf_counter() - started:.0f} s in all"
+    )
