@@ -63,3 +63,30 @@ def test_failure_policies():
     assert _apply_policy(scales, seqs, "last") == [10.0, 10.0, 12.0, 12.0, 30.0, 30.0]
     median = _apply_policy(scales, seqs, "median")
     assert median[:5] == [10.0, 11.0, 12.0, 30.0, 30.0] and math.isnan(median[5])
+
+
+def test_atomic_writes_get_the_permissions_of_a_plain_open(tmp_path):
+    import os
+
+    from roadscale.io import write_text
+
+    write_text(tmp_path / "atomic.txt", "x")
+    with open(tmp_path / "plain.txt", "w") as f:
+        f.write("x")
+    mode = lambda p: os.stat(p).st_mode & 0o777  # noqa: E731
+    assert mode(tmp_path / "atomic.txt") == mode(tmp_path / "plain.txt")
+
+
+@requires_shared
+def test_frames_with_ground_truth_finds_scans_and_projected_depth():
+    from roadscale.kitti import KittiRawLayout
+
+    entries = KittiRawLayout(KITTI_RAW).frames_with_ground_truth()
+    drives = {e.folder.split("/")[1]: 0 for e in entries}
+    for e in entries:
+        drives[e.folder.split("/")[1]] += 1
+    # 0023 has only projected depth (7 frames), 0060 has scans (40 frames).
+    assert drives == {"2011_09_26_drive_0023_sync": 7, "2011_09_26_drive_0060_sync": 40}
+    frames = KittiFrames(entries, raw_root=KITTI_RAW)
+    assert frames.ground_truth(0)[1] == "proj_depth"
+    assert frames.ground_truth(len(entries) - 1)[1] == "velodyne"

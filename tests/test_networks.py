@@ -102,6 +102,23 @@ def test_save_load_round_trip_gives_the_same_disparity(tmp_path, arch):
         torch.testing.assert_close(a[s], b[s], rtol=0, atol=0)
 
 
+def test_half_precision_checkpoint_is_half_the_size_and_loads_as_float32(tmp_path):
+    torch.manual_seed(0)
+    model = DepthModel(*build_depth_networks("rtmonodepth-s"), 96, 320, "rtmonodepth-s").eval()
+    save_depth_model(tmp_path / "full", model)
+    save_depth_model(tmp_path / "half", model, half=True)
+    for name in ("encoder.pth", "depth.pth"):
+        ratio = (tmp_path / "half" / name).stat().st_size / (tmp_path / "full" / name).stat().st_size
+        assert 0.45 < ratio < 0.6, name
+    loaded = load_depth_model(tmp_path / "half")
+    assert all(p.dtype == torch.float32 for p in loaded.parameters())
+    x = torch.rand(1, 3, 96, 320)
+    with torch.no_grad():
+        a, b = model.forward(x)[0], loaded.forward(x)[0]
+    assert not torch.equal(a, b)  # the weights were rounded
+    torch.testing.assert_close(b, a, rtol=5e-3, atol=1e-4)
+
+
 def test_pose_round_trip(tmp_path):
     torch.manual_seed(1)
     pose = new_pose_model(18)

@@ -175,6 +175,20 @@ def test_learning_rate_decays_by_step(tiny_synth, tmp_path):
     assert trainer.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5)
 
 
+def test_resume_follows_the_configs_schedule(tiny_synth, tmp_path):
+    # Two epochs of one step with a decay every epoch, then resumed with a decay every 4 epochs:
+    # the learning rate is where the new schedule puts epoch 2 (no decay yet), and decays at 4.
+    Trainer(_config(tiny_synth, tmp_path, max_steps=2, num_epochs=2, scheduler_step_size=1,
+                    batch_size=8)).train()  # fmt: skip
+    resumed = Trainer(_config(tiny_synth, tmp_path, max_steps=100, num_epochs=5, scheduler_step_size=4,
+                              batch_size=8), resume=True)  # fmt: skip
+    assert resumed.epoch == 2
+    assert resumed.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    resumed.train()
+    assert resumed.epoch == 5
+    assert resumed.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5)
+
+
 def test_two_process_ddp_keeps_replicas_identical(tiny_synth, tmp_path):
     out = tmp_path / "ddp"
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",

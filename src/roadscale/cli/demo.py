@@ -100,5 +100,7 @@ def demo(
     print_demo_table(result.rows)
     console.print(
         f"report: {result.paths['html']} (self-contained) and {result.paths['markdown']}; "
-        f"per-frame: {result.paths['csv']}; {time.perf_counter() - started:.0f} s in all"
+        f"per-frame: {result.paths['csv']}; {time.perf_counter() - started:.0f} s in all",
+        highlight=False,
     )
+    console.print(f"open it: {result.paths['html'].resolve().as_uri()}", highlight=False, soft_wrap=True)

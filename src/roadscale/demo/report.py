@@ -8,12 +8,11 @@ which is what ``scripts/check_report_html.py`` reads back from a headless browse
 from __future__ import annotations
 
 import base64
-import csv
 import html
-import io
 import math
 from pathlib import Path
 
+from ..evaluation.report import csv_text
 from ..io import write_text
 from ..metrics import METRIC_NAMES
 
@@ -179,22 +178,10 @@ def _html(rows, facts, pngs: dict[str, bytes]) -> str:
     )
 
 
-def _csv(per_frame: list[dict]) -> str:
-    buffer = io.StringIO()
-    fields = list(per_frame[0]) if per_frame else []
-    writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
-    writer.writeheader()
-    for row in per_frame:
-        writer.writerow(
-            {k: ("" if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
-        )
-    return buffer.getvalue()
-
-
 def write_reports(out: Path, rows: dict, per_frame: list[dict], facts: dict, pngs: dict[str, bytes]) -> dict:
     """Write report.md, report.html and per_frame.csv into ``out``; the figures' PNGs are already there."""
     paths = {"markdown": out / "report.md", "html": out / "report.html", "csv": out / "per_frame.csv"}
-    write_text(paths["csv"], _csv(per_frame))
+    write_text(paths["csv"], csv_text(per_frame))
     write_text(paths["markdown"], _markdown(rows, facts, {k: f"{k}.png" for k in pngs}))
     write_text(paths["html"], _html(rows, facts, pngs))
     return paths

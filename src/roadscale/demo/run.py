@@ -207,26 +207,15 @@ def run_demo(
     wrap = (lambda desc: lambda it: progress(it, desc)) if progress else (lambda desc: None)
 
     start = time.perf_counter()
-    log(f"evaluating {len(data.frames)} frames: road from the {data.road_label}")
-    result = evaluate_kitti(
-        data.frames,
-        preds,
-        data.road,
-        config,
-        cache_dir=out / "cache" / "method",
-        road_key=data.road_key,
-        progress=wrap("method"),
-    )
-    log(f"oracle row: road from the {data.oracle_label}")
-    oracle = evaluate_kitti(
-        data.frames,
-        preds,
-        data.oracle,
-        config,
-        cache_dir=out / "cache" / "oracle",
-        road_key=data.oracle_key,
-        progress=wrap("oracle"),
-    )
+    evaluations = {}
+    for which, road, key, label in (
+        ("method", data.road, data.road_key, data.road_label),
+        ("oracle", data.oracle, data.oracle_key, data.oracle_label),
+    ):
+        log(f"{which} row: road from the {label}, {len(data.frames)} frames")
+        evaluations[which] = evaluate_kitti(data.frames, preds, road, config, cache_dir=out / "cache" / which,
+                                            road_key=key, progress=wrap(which))  # fmt: skip
+    result, oracle = evaluations["method"], evaluations["oracle"]
     seconds["evaluate"] = time.perf_counter() - start
 
     start = time.perf_counter()

@@ -14,7 +14,7 @@ from ..metrics import METRIC_NAMES
 from . import paper
 from .runner import EvalResult
 
-__all__ = ["table1_markdown", "ablation_markdown", "write_report", "plot_scales"]
+__all__ = ["table1_markdown", "ablation_markdown", "write_report", "plot_scales", "csv_text"]
 
 _HEADER = "| row | frames | Abs Rel | Sq Rel | RMSE | RMSE log | d<1.25 | d<1.25^2 | d<1.25^3 |"
 
@@ -92,7 +92,8 @@ def plot_scales(result: EvalResult, path: str | Path, title: str = "") -> None:
         f.write(buffer.getvalue())
 
 
-def _csv_text(rows: list[dict]) -> str:
+def csv_text(rows: list[dict]) -> str:
+    """CSV of dicts with the first one's keys as the header; NaN becomes an empty cell."""
     buffer = io.StringIO()
     fields = list(rows[0]) if rows else []
     writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
@@ -160,7 +161,7 @@ def write_report(result: EvalResult, out_dir: str | Path, title: str = "") -> di
         "figure": out_dir / "figure1.png",
     }
     write_json(paths["json"], result_dict(result))
-    write_text(paths["csv"], _csv_text(result.per_frame))
+    write_text(paths["csv"], csv_text(result.per_frame))
     plot_scales(result, paths["figure"], title)
     write_text(paths["markdown"], markdown_report(result))
     return paths
