@@ -26,11 +26,13 @@ from roadscale.networks.checkpoint import save_depth_model
 from roadscale.pretrained import SHIPPED_MODEL
 
 
-def training_minutes(log: Path) -> tuple[float, list[float]]:
-    """Total minutes over every invocation (``seconds`` restarts at each resume) and the val curve."""
+def training_minutes(log: Path, last_step: int) -> tuple[float, list[float]]:
+    """Minutes up to ``last_step`` over every invocation (``seconds`` restarts at each resume), val curve."""
     total, segment_end, previous, val = 0.0, 0.0, -1.0, []
     with open(log) as f:
         for row in csv.DictReader(f):
+            if int(row["step"]) > last_step:
+                break
             seconds = float(row["seconds"])
             if seconds < previous:  # a resumed invocation started
                 total += segment_end
@@ -45,13 +47,14 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--run", type=Path, required=True, help="the training run folder")
+    parser.add_argument("--epoch", type=int, help="the checkpoint weights_<epoch> (default: the latest)")
     parser.add_argument("--command", action="append", default=[], help="a command that made it (repeat)")
     parser.add_argument("--out", type=Path, default=Path("src/roadscale/pretrained") / SHIPPED_MODEL)
     parser.add_argument("--check-frames", type=int, default=20, help="validation frames for the fp16 check")
     args = parser.parse_args()
 
     latest = json.loads((args.run / "models" / "latest.json").read_text())
-    checkpoint = args.run / "models" / latest["folder"]
+    checkpoint = args.run / "models" / (f"weights_{args.epoch}" if args.epoch else latest["folder"])
     state = json.loads((checkpoint / "trainer_state.json").read_text())
     config = json.loads((args.run / "config.json").read_text())
     model = load_depth_model(checkpoint)
@@ -64,7 +67,7 @@ def main() -> None:
         a = model.predict_depth(frames.image(i))[0]
         b = shipped.predict_depth(frames.image(i))[0]
         worst = max(worst, float(np.max(np.abs(b - a) / a)))
-    minutes, val = training_minutes(args.run / "log.csv")
+    minutes, val = training_minutes(args.run / "log.csv", state["step"])
     card = {
         "name": SHIPPED_MODEL,
         "architecture": model.arch,

@@ -157,49 +157,47 @@ def road_plane_figure(
     if len(points) > max_points:
         keep = np.random.default_rng(0).choice(len(points), max_points, replace=False)
         points, inliers = points[keep], inliers[keep]
-    fig = plt.figure(figsize=(8, 6), dpi=110)
-    ax = fig.add_subplot(projection="3d")
-    # Plotted as (X, Z, height above the camera's road) so that "up" is up.
+    fig = plt.figure(figsize=(13, 5.6), dpi=110)
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    side = fig.add_subplot(1, 2, 2)
+    # Heights are offset - Y: "up" is up, 0 on the fitted road below the camera.
+    height = offset - points[:, 1]
     for mask, colour, label in ((inliers, "tab:blue", "inliers"), (~inliers, "tab:red", "outliers")):
         if mask.any():
-            ax.scatter(
-                points[mask, 0],
-                points[mask, 2],
-                -points[mask, 1],
-                s=2,
-                c=colour,
-                alpha=0.5,
-                label=f"road points, {label} ({mask.sum()})",
-            )
+            style = dict(s=2, c=colour, alpha=0.5, label=f"road points, {label} ({mask.sum()})")
+            ax.scatter(points[mask, 0], points[mask, 2], height[mask], **style)
+            side.scatter(points[mask, 2], height[mask], **style)
     x_lo, x_hi = np.percentile(points[:, 0], [1, 99]) if len(points) else (-3, 3)
     z_lo, z_hi = np.percentile(points[:, 2], [1, 99]) if len(points) else (4, 30)
     X, Z = np.meshgrid(np.linspace(x_lo, x_hi, 12), np.linspace(z_lo, z_hi, 12))
 
-    def plane_y(n, d):  # n . (X, Y, Z) = d, solved for Y
-        return (d - n[0] * X - n[2] * Z) / n[1]
+    def plane_height(n, d, x, z):  # n . (x, Y, z) = d solved for Y, as a height
+        return offset - (d - n[0] * x - n[2] * z) / n[1]
 
-    ax.plot_surface(
-        X, Z, -plane_y(normal, offset), color="tab:orange", alpha=0.45, linewidth=0, shade=False, zorder=0
-    )
-    ax.plot([], [], color="tab:orange", lw=6, alpha=0.5, label=f"fitted plane, {offset:.3f} m below")
+    fitted_label = f"fitted plane, {offset:.3f} m below the camera"
+    ax.plot_surface(X, Z, plane_height(normal, offset, X, Z), color="tab:orange", alpha=0.45, linewidth=0,
+                    shade=False)  # fmt: skip
+    ax.plot([], [], color="tab:orange", lw=6, alpha=0.5, label=fitted_label)
+    z_line = np.linspace(z_lo, z_hi, 50)
+    side.plot(z_line, plane_height(normal, offset, 0.0, z_line), color="tab:orange", lw=2, label=fitted_label)
     if true_plane is not None:
-        tn, td = true_plane
-        ax.plot_wireframe(
-            X,
-            Z,
-            -plane_y(np.asarray(tn), td),
-            color="0.2",
-            lw=0.6,
-            rstride=2,
-            cstride=2,
-            label=f"true road plane, {td:.3f} m below",
-        )
+        tn, td = np.asarray(true_plane[0]), true_plane[1]
+        true_label = f"true road plane, {td:.3f} m below"
+        ax.plot_wireframe(X, Z, plane_height(tn, td, X, Z), color="0.2", lw=0.6, rstride=2, cstride=2,
+                          label=true_label)  # fmt: skip
+        side.plot(z_line, plane_height(tn, td, 0.0, z_line), color="0.2", lw=1.2, ls="--", label=true_label)
     ax.set_xlabel("X, right (m)")
     ax.set_ylabel("Z, forward (m)")
-    ax.set_zlabel("up (m)")
+    ax.set_zlabel("height (m)", labelpad=12)
+    ax.tick_params(axis="z", pad=6)  # else the minus signs run into the tick marks
     ax.view_init(elev=22, azim=-58)
     ax.set_box_aspect((1.0, 2.2, 0.6))  # a road: long, narrow, nearly flat (height exaggerated)
-    ax.set_title(title or "Road points and the fitted plane", fontsize=10)
     ax.legend(fontsize=8, loc="upper left")
+    side.set_xlabel("Z, forward (m)")
+    side.set_ylabel("height (m)")
+    side.set_title("side view (planes along X = 0)", fontsize=9)
+    side.grid(alpha=0.3)
+    side.legend(fontsize=8, loc="best")
+    fig.suptitle(title or "Road points and the fitted plane", fontsize=10)
     fig.tight_layout()
     return _png(fig)

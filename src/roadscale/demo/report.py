@@ -79,7 +79,8 @@ def _facts_lines(facts: dict) -> list[str]:
             else ""
         )
         + ".",
-        f"- Road for our row: {facts['road_source']}; oracle row: {facts['oracle_road_source']}.",
+        f"- Road: ours from the {facts['road_source']}, "
+        f"the oracle row from the {facts['oracle_road_source']}.",
         f"- Camera height {facts['camera_height']} m; window |X| < {facts['window']['max_lateral']} m, "
         f"Z < {facts['window']['max_distance']} m; Least Median of Squares plane fit.",
         f"- Single GT scale of the sequence: {_fmt(facts['single_scale'])}.",

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from ..evaluation.kitti_eval import RoadSource, ground_road_source, lidar_road_source, segmenter_road_source
 from ..ground import GroundDetector
 from ..imaging import resize_mask
 from ..io import InputError
-from ..kitti import KittiFrames, KittiRawLayout, read_split_file
-from ..synth import read_dense_depth, read_road_mask, read_truth, write_sequence
+from ..kitti import KittiFrames, KittiRawLayout, SplitEntry, read_split_file
+from ..synth import drive_folder, read_dense_depth, read_road_mask, read_truth, write_sequence
 
 __all__ = ["DemoData", "synthetic_data", "kitti_data", "DEFAULT_SEED"]
 
@@ -113,16 +114,11 @@ def synthetic_data(
 
 
 def _reuse_or_render(root, seed, num_frames, size, camera_height, workers, progress):
-    from ..kitti import SplitEntry
-    from ..synth import drive_folder
-
     split = root / "splits" / f"synth_{seed:04d}.txt"
     if split.is_file():
         entries = read_split_file(split)
         image = root / drive_folder(seed) / "image_02" / "data" / "0000000000.png"
         if len(entries) == num_frames and image.is_file():
-            from PIL import Image
-
             with Image.open(image) as im:
                 if (im.height, im.width) == tuple(size):
                     return entries  # rendered by an earlier run with the same settings
