@@ -39,5 +39,5 @@ def normal_from_pitch_roll(pitch_deg: float, roll_deg: float) -> np.ndarray:
 def tilt_from_vertical(normal: np.ndarray) -> float:
     """Angle in degrees between ``normal`` and the camera's down axis (0, 1, 0)."""
     n = np.asarray(normal, dtype=np.float64)
-    n = n / np.linalg.norm(n)
-    return float(np.degrees(np.arccos(np.clip(n[1], -1.0, 1.0))))
+    # atan2 of |n x y| and n . y: arccos(n_y) loses all precision for tilts below ~1e-6 deg.
+    return float(np.degrees(np.arctan2(np.hypot(n[0], n[2]), n[1])))
