@@ -17,8 +17,9 @@ The world is defined once, globally, so every frame sees the same 3D scene:
 Every ray (x, y, 1) of a pixel is cast in closed form against each surface
 (quadrics, cylinders, boxes, spheres: quadratic equations), so the depth is
 exact: the ray parameter of a hit is the camera Z. Textures are procedural in
-world coordinates and shading is Lambertian under a fixed sun, so a surface
-point has the same colour in every frame (photometric self-supervision works).
+world coordinates and shading is Lambertian under a fixed sun (``shading.py``),
+so a surface point has the same colour in every frame (photometric
+self-supervision works).
 
 World frame: x, y horizontal, z up, metres. Camera frame: X right, Y down, Z forward.
 """
@@ -33,14 +34,12 @@ import numpy as np
 from ..geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED, intrinsics_from_normalized
 from ..geometry.orientation import pitch_roll_from_normal
 from ..plane import fit_plane_lstsq
-from .texture import fractal_noise, value_noise
+from .shading import SKY, shade
 
 __all__ = ["SynthWorld", "CameraState", "SynthFrame", "LABELS"]
 
 #: Cityscapes train ids of the classes the world contains.
 LABELS = {"road": 0, "sidewalk": 1, "building": 2, "pole": 5, "vegetation": 8, "sky": 10, "car": 13}
-_SKY = 255  # internal: no surface
-_SUN = np.array([0.35, -0.45, 0.82]) / np.linalg.norm([0.35, -0.45, 0.82])
 ROAD_HALF_WIDTH = 5.25  # two 3.5 m lanes (edge lines at +-3.5 m) and a 1.75 m parking strip each side
 SIDEWALK_WIDTH = 3.0
 KERB_HEIGHT = 0.15
@@ -208,7 +207,7 @@ class SynthWorld:
                                  rng.uniform(0.05, 0.95, 3)))  # fmt: skip
                 s += rng.uniform(5.5, 12.0)
         self.cars = cars
-        self._car_colours = np.array([c[3] for c in cars], dtype=np.float32).reshape(-1, 3)
+        self.car_colours = np.array([c[3] for c in cars], dtype=np.float32).reshape(-1, 3)
         self.poles = [(s, side * (ROAD_HALF_WIDTH + 0.5)) for side in (1.0, -1.0)
                       for s in np.arange(rng.uniform(0, 20), L, 27.0)]  # fmt: skip
         self.trees = [(s, side * (ROAD_HALF_WIDTH + 1.7)) for side in (1.0, -1.0)
@@ -262,9 +261,9 @@ class SynthWorld:
         o = cam.p_wc
         view = (cam, np.asarray(K, dtype=np.float64), (h, w))
         depth, surface, point, normal, extra = self._cast(o, d, view)
-        rgb = self._shade(surface, point, normal, extra, d)
+        rgb = shade(self, surface, point, normal, extra, d)
         labels = self._labels(surface)
-        depth = np.where(surface == _SKY, 0.0, depth)
+        depth = np.where(surface == SKY, 0.0, depth)
         frame = SynthFrame(
             rgb=rgb.reshape(h, w, 3),
             depth=depth.reshape(h, w).astype(np.float32),
@@ -280,7 +279,7 @@ class SynthWorld:
     def _cast(self, o, d, view):
         n = len(d)
         best = np.full(n, np.inf)
-        surface = np.full(n, _SKY, dtype=np.uint8)
+        surface = np.full(n, SKY, dtype=np.uint8)
         extra = np.zeros(n, dtype=np.float64)  # per-surface payload (object id, colour seed)
         normal = np.zeros((n, 3))
 
@@ -456,68 +455,6 @@ class SynthWorld:
         nrm = np.stack([p[:, 0] - cx, p[:, 1] - cy, np.zeros(len(dd))], -1) / radius
         take(np.where(ok, r1, np.nan), kind, nrm, None, idx)
 
-    # ---- appearance ------------------------------------------------------------------------
-
-    def _shade(self, surface, point, normal, extra, d):
-        n = len(surface)
-        albedo = np.zeros((n, 3), dtype=np.float32)
-        x, y, z = point[:, 0], point[:, 1], point[:, 2]
-        s, t = self.road_coords(
-            np.nan_to_num(x, posinf=0.0, neginf=0.0), np.nan_to_num(y, posinf=0.0, neginf=0.0)
-        )
-        seed = self.seed * 7919
-        road = surface == 0
-        if road.any():
-            g = 0.28 + 0.16 * fractal_noise(x[road] / 0.35, y[road] / 0.35, 3, seed) \
-                + 0.06 * value_noise(x[road] / 0.08, y[road] / 0.08, seed + 1)  # fmt: skip
-            col = np.stack([g, g, g * 1.02], -1)
-            tr, sr = t[road], s[road]
-            white = (np.abs(np.abs(tr) - 3.5) < 0.08) | ((np.abs(tr) < 0.07) & (np.mod(sr, 9.0) < 4.5))
-            col[white] = 0.85
-            albedo[road] = col
-        side = surface == 1
-        if side.any():
-            tile = ((np.floor(s[side] / 0.6) + np.floor(t[side] / 0.6)) % 2).astype(np.float32)
-            g = 0.52 + 0.06 * tile + 0.12 * fractal_noise(x[side] / 0.25, y[side] / 0.25, 2, seed + 2)
-            albedo[side] = np.stack([g * 1.02, g, g * 0.95], -1)
-        bld = surface == 2
-        if bld.any():
-            sb, zb = s[bld], z[bld] - self.ground_z(x[bld], y[bld])
-            key = extra[bld].astype(np.int64)
-            base = np.stack([_hash01(key, 1), _hash01(key, 2), _hash01(key, 3)], -1) * 0.45 + 0.3
-            brick = 0.8 + 0.2 * fractal_noise(sb / 0.3, zb / 0.15, 2, seed + 3)
-            window = (np.mod(sb, 2.4) > 0.8) & (np.mod(zb, 3.0) > 1.0) & (np.mod(zb, 3.0) < 2.4) & (zb > 1.0)
-            col = base * brick[:, None]
-            col[window] = col[window] * 0.25 + 0.05
-            albedo[bld] = col
-        car = surface == 13
-        if car.any():
-            ids = extra[car].astype(int)
-            colour = self._car_colours[ids]
-            zc = z[car] - self.ground_z(x[car], y[car])
-            shade = 0.8 + 0.2 * value_noise(x[car] / 0.2 + z[car] / 0.2, y[car] / 0.2, seed + 4)
-            col = colour * shade[:, None]
-            glass = zc > 1.05
-            col[glass] = 0.12
-            albedo[car] = col
-        pole = surface == 5
-        albedo[pole] = 0.42
-        veg = surface == 8
-        if veg.any():
-            g = fractal_noise(x[veg] / 0.3 + z[veg] / 0.3, y[veg] / 0.3, 3, seed + 5)
-            trunk = (z[veg] - self.ground_z(x[veg], y[veg])) < 2.3
-            col = np.stack([0.15 + 0.15 * g, 0.35 + 0.3 * g, 0.1 + 0.1 * g], -1)
-            col[trunk] = np.stack([0.35 + 0.1 * g[trunk], 0.25 + 0.05 * g[trunk], 0.15 + 0.0 * g[trunk]], -1)
-            albedo[veg] = col
-        light = (0.5 + 0.5 * np.clip(normal @ _SUN, 0.0, 1.0)).astype(np.float32)
-        rgb = albedo * light[:, None]
-        sky = surface == _SKY
-        if sky.any():
-            dn = d[sky] / np.linalg.norm(d[sky], axis=1, keepdims=True)
-            elev = np.clip(dn[:, 2], 0.0, 1.0).astype(np.float32)
-            rgb[sky] = np.stack([0.55 - 0.25 * elev, 0.7 - 0.2 * elev, 0.95 - 0.05 * elev], -1)
-        return (np.clip(rgb, 0.0, 1.0) * 255 + 0.5).astype(np.uint8)
-
     @staticmethod
     def _labels(surface):
         lut = np.full(256, LABELS["sky"], dtype=np.uint8)
@@ -534,12 +471,6 @@ class SynthWorld:
         world[:, 2] = self.ground_z(world[:, 0], world[:, 1])
         fit = fit_plane_lstsq((world - cam.p_wc) @ cam.R_wc)
         return fit.normal, fit.offset
-
-
-def _hash01(key: np.ndarray, salt: int) -> np.ndarray:
-    h = (key * 2654435761 + salt * 40503) & 0xFFFFFFFF
-    h = ((h ^ (h >> 15)) * 2246822519) & 0xFFFFFFFF
-    return ((h >> 8) & 0xFFFF).astype(np.float32) / 65535.0
 
 
 def lidar_sample(depth: np.ndarray, K: np.ndarray, beams: int = 64, elevation=(2.0, -24.8),
