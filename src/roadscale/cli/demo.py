@@ -60,6 +60,11 @@ def demo(
         raise UserError(f"--frames must be at least 1, got {frames}")
     started = time.perf_counter()
     seconds = {}
+    model = model_name = None
+    if depth_model is not None:  # before any rendering: a wrong path fails at once
+        from ..networks import load_depth_model
+
+        model, model_name = load_depth_model(depth_model), str(depth_model)
     if kitti_root is None:
         if split is not None or road_model is not None:
             raise UserError("--split and --road-model need --kitti-root (the synthetic demo uses neither)")
@@ -83,11 +88,6 @@ def demo(
         if seed is not None:
             raise UserError("--seed is for the synthetic world; it has no meaning with --kitti-root")
         data = kitti_data(kitti_root, split, road_model, camera_height, frames)
-    model = model_name = None
-    if depth_model is not None:
-        from ..networks import load_depth_model
-
-        model, model_name = load_depth_model(depth_model), str(depth_model)
     result = run_demo(
         data,
         out,
