@@ -71,15 +71,18 @@ class _RememberedPredictions:
 
 
 def _table(result, oracle, road_label: str, oracle_label: str) -> dict[str, dict]:
+    labels = {
+        **ROW_LABELS,
+        "road": f"(d) ours, road from the {road_label}",
+        "oracle": f"(d) ours, road from the {oracle_label}",
+    }
     rows = {}
     for key in TABLE_ROWS:
         source = oracle.rows["road"] if key == "oracle" else result.rows[key]
-        labels = {
-            "road": f"(d) ours, road from the {road_label}",
-            "oracle": f"(d) ours, road from the {oracle_label}",
+        rows[key] = {
+            "label": labels[key],
+            **{k: source[k] for k in ("frames_used", "frames_total", *METRIC_NAMES)},
         }
-        label = labels[key] if key in labels else ROW_LABELS[key]
-        rows[key] = {"label": label, **{k: source[k] for k in ("frames_used", "frames_total", *METRIC_NAMES)}}
     return rows
 
 
@@ -105,8 +108,7 @@ def _per_frame(result, oracle, data: DemoData) -> list[dict]:
             "fixed_plane_abs_rel": a["fixed_plane_abs_rel"],
         }
         if data.true_plane is not None:
-            normal, offset = data.true_plane(i)
-            row["true_camera_height"] = offset
+            row["true_plane_offset"] = data.true_plane(i)[1]  # the road under the window, metres
         frames.append(row)
     return frames
 
@@ -125,8 +127,10 @@ def _figures(data: DemoData, preds, per_frame, single_scale, config: EvalConfig,
     depth = preds.depth(i)
     shape = image.shape[:2]
     pred = resize_prediction(depth, shape)
-    gt_sparse = frames.ground_truth(i)[0]
-    gt = data.dense_depth(i) if data.dense_depth is not None else figures.dilate_sparse(gt_sparse, 2)
+    if data.dense_depth is not None:
+        gt = data.dense_depth(i)
+    else:
+        gt = figures.dilate_sparse(frames.ground_truth(i)[0], 2)
     valid_gt = gt[(gt > 0) & np.isfinite(gt)]
     vmax = float(min(config.max_depth, np.percentile(valid_gt, 95))) if valid_gt.size else config.max_depth
 

@@ -21,7 +21,7 @@ from ..ground import GroundDetector
 from ..imaging import resize_mask
 from ..io import InputError
 from ..kitti import KittiFrames, KittiRawLayout, SplitEntry, read_split_file
-from ..synth import drive_folder, read_dense_depth, read_road_mask, read_truth, write_sequence
+from ..synth import drive_folder, read_dense_depth, read_drive_truth, read_road_mask, write_sequence
 
 __all__ = ["DemoData", "synthetic_data", "kitti_data", "DEFAULT_SEED"]
 
@@ -71,7 +71,7 @@ def _lidar_oracle() -> RoadSource:
     lidar = lidar_road_source()
 
     def road(i, frames, depth, K):
-        if frames.velodyne(i) is None:
+        if not frames.has_velodyne(i):
             return None  # a frame with projected depth only: the oracle row skips it
         return lidar(i, frames, depth, K)
 
@@ -92,8 +92,10 @@ def synthetic_data(
     entries = _reuse_or_render(root, seed, num_frames, size, camera_height, workers, progress)
     frames = KittiFrames(entries, raw_root=root)
 
+    truths = read_drive_truth(root, drive_folder(seed))
+
     def true_plane(i):
-        truth = read_truth(root, entries[i])
+        truth = truths[entries[i].frame]
         return np.asarray(truth["window_plane_normal"], float), float(truth["window_plane_offset"])
 
     return DemoData(

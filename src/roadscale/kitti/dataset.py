@@ -105,6 +105,10 @@ class KittiFrames:
     def image_path(self, i: int) -> Path:
         return self._resolve(i).image_path
 
+    def has_velodyne(self, i: int) -> bool:
+        """Whether frame i has a Velodyne scan (without reading it)."""
+        return self._resolve(i).velodyne_path is not None
+
     def velodyne(self, i: int) -> np.ndarray | None:
         path = self._resolve(i).velodyne_path
         return None if path is None else load_velodyne_points(path)

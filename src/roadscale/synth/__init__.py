@@ -2,7 +2,7 @@
 
 from .plane_points import noisy_plane_points
 from .plane_scene import PlaneScene, plane_scene
-from .reader import is_synthetic_root, read_dense_depth, read_labels, read_road_mask, read_truth
+from .reader import read_dense_depth, read_drive_truth, read_labels, read_road_mask
 from .world import LABELS, CameraState, SynthFrame, SynthWorld
 from .writer import SYNTH_DATE, drive_folder, write_sequence
 
@@ -17,9 +17,8 @@ __all__ = [
     "noisy_plane_points",
     "plane_scene",
     "write_sequence",
-    "is_synthetic_root",
     "read_dense_depth",
+    "read_drive_truth",
     "read_labels",
     "read_road_mask",
-    "read_truth",
 ]

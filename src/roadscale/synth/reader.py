@@ -13,7 +13,7 @@ from ..io import InputError
 from ..kitti.split import SplitEntry
 from .world import LABELS
 
-__all__ = ["read_labels", "read_road_mask", "read_dense_depth", "read_truth", "is_synthetic_root"]
+__all__ = ["read_labels", "read_road_mask", "read_dense_depth", "read_drive_truth"]
 
 
 def _frame_file(root: str | os.PathLike, entry: SplitEntry, folder: str, suffix: str) -> Path:
@@ -38,20 +38,11 @@ def read_dense_depth(root: str | os.PathLike, entry: SplitEntry) -> np.ndarray:
     return np.load(_frame_file(root, entry, "depth", ".npy"))
 
 
-def read_truth(root: str | os.PathLike, entry: SplitEntry) -> dict:
-    """The frame's line of ``truth.jsonl``: camera height, pitch, roll, road and window planes."""
-    path = Path(root) / entry.folder / "truth.jsonl"
+def read_drive_truth(root: str | os.PathLike, folder: str) -> dict[int, dict]:
+    """Every frame's line of a drive's ``truth.jsonl`` (camera height, pitch, roll, road and window
+    planes), keyed by frame number; ``folder`` is the drive, as in a split line."""
+    path = Path(root) / folder / "truth.jsonl"
     if not path.is_file():
         raise InputError(f"{path}: not found (is {root} a folder written by `roadscale synth`?)")
     with open(path) as f:
-        for line in f:
-            record = json.loads(line)
-            if record["frame"] == entry.frame:
-                return record
-    raise InputError(f"{path}: has no frame {entry.frame}")
-
-
-def is_synthetic_root(root: str | os.PathLike, entry: SplitEntry) -> bool:
-    """Whether ``root`` holds the synthetic extras (labels, truth) for ``entry``'s drive."""
-    drive = Path(root) / entry.folder
-    return (drive / "truth.jsonl").is_file() and (drive / "semantic").is_dir()
+        return {record["frame"]: record for record in map(json.loads, f)}
