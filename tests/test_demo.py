@@ -237,4 +237,4 @@ def test_real_kitti_frames_with_a_road_network(tmp_path):
     assert math.isfinite(rows["road"]["abs_rel"]) and rows["road"]["abs_rel"] < 0.5
     assert "espnetv2" in rows["road"]["label"]
     no_scan = [f for f in result.per_frame if "0023" in f["name"]]
-    assert no_scan and all(f["oracle_reason"] == "no_road_mask" for f in no_scan)
+    assert no_scan and all(f["oracle_reason"] == "no_lidar" for f in no_scan)  # issue 12: its own reason

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["resize_bilinear", "resize_nearest", "resize_mask"]
 
 
@@ -20,7 +22,7 @@ def resize_bilinear(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Bilinear resize of an (H, W) array to ``shape`` as cv2.resize(INTER_LINEAR) does."""
     image = np.asarray(image, dtype=np.float64)
     if image.ndim != 2:
-        raise ValueError(f"expected an (H, W) array, got shape {image.shape}")
+        raise InputError(f"expected an (H, W) array, got shape {image.shape}")
     h_out, w_out = shape
     y0, y1, wy = _linear_taps(image.shape[0], h_out)
     x0, x1, wx = _linear_taps(image.shape[1], w_out)

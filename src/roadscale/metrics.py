@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
 from .imaging import resize_bilinear
 
 __all__ = [
@@ -64,7 +65,7 @@ def compute_errors(gt: np.ndarray, pred: np.ndarray) -> DepthErrors:
     gt = np.asarray(gt, dtype=np.float64)
     pred = np.asarray(pred, dtype=np.float64)
     if gt.shape != pred.shape or gt.size == 0:
-        raise ValueError(f"gt and pred must be equal, non-empty shapes; got {gt.shape}, {pred.shape}")
+        raise InputError(f"gt and pred must be equal, non-empty shapes; got {gt.shape}, {pred.shape}")
     thresh = np.maximum(gt / pred, pred / gt)
     a1 = (thresh < 1.25).mean()
     a2 = (thresh < 1.25**2).mean()
@@ -79,7 +80,7 @@ def compute_errors(gt: np.ndarray, pred: np.ndarray) -> DepthErrors:
 def mean_errors(errors: list[DepthErrors]) -> DepthErrors:
     """Per-metric mean over frames (Monodepth2 averages frames, not pixels)."""
     if not errors:
-        raise ValueError("no frames to average")
+        raise InputError("no frames to average")
     table = np.array([e.as_tuple() for e in errors])
     return DepthErrors(*table.mean(axis=0))
 
@@ -106,13 +107,13 @@ def evaluation_mask(
     """
     gt = np.asarray(gt)
     if gt.ndim != 2:
-        raise ValueError(f"gt must be (H, W), got shape {gt.shape}")
+        raise InputError(f"gt must be (H, W), got shape {gt.shape}")
     with np.errstate(invalid="ignore"):
         mask = (gt > min_depth) & (gt < max_depth)
     if crop == "garg":
         mask &= garg_crop_mask(gt.shape)
     elif crop is not None:
-        raise ValueError(f"crop must be 'garg' or None, got {crop!r}")
+        raise InputError(f"crop must be 'garg' or None, got {crop!r}")
     return mask
 
 
@@ -138,11 +139,11 @@ def median_scale(gt: np.ndarray, pred: np.ndarray, mask: np.ndarray | None = Non
     gt = np.asarray(gt, dtype=np.float64)
     pred = np.asarray(pred, dtype=np.float64)
     if gt.shape != pred.shape:
-        raise ValueError(f"gt {gt.shape} and pred {pred.shape} must have the same shape")
+        raise InputError(f"gt {gt.shape} and pred {pred.shape} must have the same shape")
     if mask is None:
         mask = evaluation_mask(gt)
     if not mask.any():
-        raise ValueError("the ground truth has no valid pixel inside the evaluation mask")
+        raise InputError("the ground truth has no valid pixel inside the evaluation mask")
     return float(np.median(gt[mask]) / np.median(pred[mask]))
 
 
@@ -162,12 +163,12 @@ def evaluate_scaled(
     gt = np.asarray(gt, dtype=np.float64)
     pred = np.asarray(pred, dtype=np.float64)
     if gt.shape != pred.shape:
-        raise ValueError(f"gt {gt.shape} and pred {pred.shape} must have the same shape")
+        raise InputError(f"gt {gt.shape} and pred {pred.shape} must have the same shape")
     if not np.isfinite(scale) or scale <= 0:
-        raise ValueError(f"scale must be a positive finite number, got {scale}")
+        raise InputError(f"scale must be a positive finite number, got {scale}")
     if mask is None:
         mask = evaluation_mask(gt, min_depth, max_depth)
     if not mask.any():
-        raise ValueError("the ground truth has no valid pixel inside the evaluation mask")
+        raise InputError("the ground truth has no valid pixel inside the evaluation mask")
     scaled = np.clip(pred[mask] * scale, min_depth, max_depth)
     return compute_errors(gt[mask], scaled)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .calibration import Calibration, RoadCalibrator
+from .errors import InputError
 from .geometry import rescale_intrinsics
 from .ground import GroundDetector
 from .imaging import resize_mask
@@ -65,7 +66,7 @@ class MetricDepthPipeline:
         """Process a batch of (H, W, 3) uint8 images of the pipeline's size (one network call)."""
         for image in images:
             if image.shape[:2] != self.image_size:
-                raise ValueError(f"image is {image.shape[:2]}, the pipeline's camera is {self.image_size}")
+                raise InputError(f"image is {image.shape[:2]}, the pipeline's camera is {self.image_size}")
         disparities = self.depth_model.predict_disparity(np.stack(images))
         results = []
         for image, disparity in zip(images, disparities, strict=True):

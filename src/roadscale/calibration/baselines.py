@@ -16,6 +16,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from ..errors import InputError
 from ..geometry.intrinsics import as_intrinsics
 from ..metrics import evaluation_mask, median_scale, resize_prediction
 from .frame import Frame
@@ -69,7 +70,7 @@ class GTSingleScale:
 
     def __init__(self, scale: float | None = None, name: str = "gt_single", crop="garg"):
         if scale is not None and not (np.isfinite(scale) and scale > 0):
-            raise ValueError(f"scale must be a positive finite number, got {scale}")
+            raise InputError(f"scale must be a positive finite number, got {scale}")
         self.name = name
         self.crop = crop
         self.scale_ = scale
@@ -84,7 +85,7 @@ class GTSingleScale:
         """Fit from per-frame GT ratios already computed (e.g. ``GTMedianScale`` scales)."""
         ratios = np.asarray([r for r in ratios if np.isfinite(r)], dtype=np.float64)
         if ratios.size == 0:
-            raise ValueError("no frame with valid ground truth to fit a single scale on")
+            raise InputError("no frame with valid ground truth to fit a single scale on")
         self.ratios_ = ratios
         self.scale_ = float(np.median(ratios))
         return self

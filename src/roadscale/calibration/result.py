@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -12,8 +13,12 @@ from ..plane import PlaneFit
 __all__ = ["Calibration", "CalibrationFailed", "Reason"]
 
 
-class Reason:
-    """Why a frame got no scale (``Calibration.reason``); "" when it did."""
+class Reason(StrEnum):
+    """Why a frame got no scale (``Calibration.reason``); "" when it did.
+
+    A ``StrEnum``: each member equals its string ("too_few_points" == Reason.TOO_FEW_POINTS),
+    so CSV, JSON and comparisons with plain strings are as before.
+    """
 
     OK = ""
     TOO_FEW_POINTS = "too_few_points"
@@ -26,6 +31,7 @@ class Reason:
     NO_GROUND_TRUTH = "no_ground_truth"
     NO_ROAD_MASK = "no_road_mask"
     NOT_FITTED = "not_fitted"
+    NO_LIDAR = "no_lidar"
 
 
 class CalibrationFailed(RuntimeError):

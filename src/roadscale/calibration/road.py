@@ -7,11 +7,13 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..errors import InputError
 from ..geometry.backproject import backproject
 from ..geometry.intrinsics import as_intrinsics
 from ..geometry.orientation import normal_from_pitch_roll, pitch_roll_from_normal
 from ..geometry.road_prior import flat_road_window
 from ..plane import DegenerateFitError, fit_plane
+from ..validation import check_choice, check_number
 from .frame import Frame
 from .result import Calibration, Reason
 
@@ -25,6 +27,24 @@ def _cached_window(K_bytes, shape, camera_height, max_distance, max_lateral):
     window = flat_road_window(K, shape, camera_height, max_distance, max_lateral)
     window.setflags(write=False)
     return window
+
+
+FIT_METHODS = ("lmeds", "ransac", "lstsq")
+_FIELD_RANGES = (
+    ("camera_height", 0.0, 100.0, True, False),
+    ("max_distance", 0.0, None, True, False),
+    ("max_lateral", 0.0, None, True, False),
+    ("min_points", 3, None, False, True),
+    ("max_tilt_deg", 0.0, 90.0, True, False),
+    ("expected_pitch_deg", -90.0, 90.0, False, False),
+    ("expected_roll_deg", -90.0, 90.0, False, False),
+    ("max_flat_ratio", 1.0, None, False, False),
+    ("min_inlier_ratio", 0.0, 1.0, False, False),
+    ("max_relative_residual", 0.0, None, True, False),
+    ("num_hypotheses", 1, None, False, True),
+    ("seed", 0, None, False, True),
+    ("max_fit_points", 3, None, False, True),
+)
 
 
 @dataclass(frozen=True)
@@ -81,18 +101,11 @@ class RoadCalibrator:
     name = "road"
 
     def __post_init__(self):
-        h = self.camera_height
-        if not (isinstance(h, int | float) and np.isfinite(h) and h > 0):
-            raise ValueError(f"camera_height must be a positive number of metres, got {h!r}")
-        if not (self.max_distance > 0 and self.max_lateral > 0):
-            raise ValueError(
-                f"max_distance and max_lateral must be > 0 metres, got "
-                f"{self.max_distance} and {self.max_lateral}"
-            )
-        if self.method not in ("lmeds", "ransac", "lstsq"):
-            raise ValueError(f"method must be 'lmeds', 'ransac' or 'lstsq', got {self.method!r}")
-        if self.min_points < 3:
-            raise ValueError(f"min_points must be >= 3, got {self.min_points}")
+        # (field, low, high, low_open, integer): every field is checked here, by declaration.
+        for name, low, high, low_open, integer in _FIELD_RANGES:
+            value = check_number(name, getattr(self, name), low, high, low_open=low_open, integer=integer)
+            object.__setattr__(self, name, value)
+        check_choice("method", self.method, FIT_METHODS)
 
     def road_pixels(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
         """(h, w) bool: the pixels the plane is fitted to (mask, valid depth, flat-road window)."""
@@ -136,8 +149,13 @@ class RoadCalibrator:
         if len(points) > self.max_fit_points:
             rng = np.random.default_rng(self.seed)
             points = points[np.sort(rng.choice(len(points), self.max_fit_points, replace=False))]
+        # The depth's unit is arbitrary (1e-30 to 1e40 are seen): fit in a unit near the points'
+        # size. A power of two scales every float exactly, so the fit is the same to the bit.
+        unit = _power_of_two_unit(points)
         try:
-            plane = fit_plane(points, method=self.method, rng=self.seed, num_hypotheses=self.num_hypotheses)
+            plane = fit_plane(
+                points / unit, method=self.method, rng=self.seed, num_hypotheses=self.num_hypotheses
+            ).scaled(unit)
         except DegenerateFitError:
             return Calibration.failed(self.name, Reason.DEGENERATE_FIT, **extra)
         pitch, roll = pitch_roll_from_normal(plane.normal)
@@ -165,23 +183,30 @@ class RoadCalibrator:
         return self.calibrate(frame.depth, frame.road_mask, frame.K)
 
 
+def _power_of_two_unit(points: np.ndarray) -> float:
+    size = float(np.median(np.abs(points[:, 2])))
+    if not (np.isfinite(size) and size > 0):
+        return 1.0
+    return float(2.0 ** np.round(np.log2(size)))
+
+
 def _check_inputs(depth, road_mask, K):
     depth = np.asarray(depth)
     if depth.ndim != 2:
-        raise ValueError(f"depth must be an (H, W) array, got shape {depth.shape}")
+        raise InputError(f"depth must be an (H, W) array, got shape {depth.shape}")
     if depth.size == 0:
-        raise ValueError("depth map is empty (0 pixels); pass the network's (H, W) output")
+        raise InputError("depth map is empty (0 pixels); pass the network's (H, W) output")
     if not np.issubdtype(depth.dtype, np.floating):
         depth = depth.astype(np.float64)
     road_mask = np.asarray(road_mask)
     if road_mask.shape != depth.shape:
-        raise ValueError(
+        raise InputError(
             f"road_mask shape {road_mask.shape} does not match depth shape {depth.shape}; "
             "resize the mask to the depth map (nearest neighbour) first"
         )
     if road_mask.dtype != bool:
         if not np.issubdtype(road_mask.dtype, np.integer):
-            raise ValueError(f"road_mask must be boolean (or 0/1 integers), got {road_mask.dtype}")
+            raise InputError(f"road_mask must be boolean (or 0/1 integers), got {road_mask.dtype}")
         road_mask = road_mask != 0
     K = as_intrinsics(K)
     return depth, road_mask, K

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import sys
+
 import typer
 
 from .calibrate import calibrate
+from .common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, error_line, set_debug
 from .demo import demo
 from .evaluate import evaluate, export_gt
 from .predict import predict
@@ -21,8 +24,17 @@ app = typer.Typer(
 
 
 @app.callback()
-def _root() -> None:
-    """Metric depth from a self-supervised monocular depth network, calibrated on the road."""
+def _root(
+    debug: bool = typer.Option(
+        False, "--debug", help="Show the Python traceback of an internal error (also ROADSCALE_DEBUG=1)."
+    ),
+) -> None:
+    """Metric depth from a self-supervised monocular depth network, calibrated on the road.
+
+    Exit codes: 0 done; 1 calibrate got no scale; 2 bad input (one line on stderr, nothing
+    half-written); 3 internal error (a bug: rerun with --debug for the traceback).
+    """
+    set_debug(debug)
 
 
 app.command()(demo)
@@ -34,8 +46,38 @@ app.command()(train)
 app.command("export-gt")(export_gt)
 
 
-def main() -> None:
-    app()
+def _click_class(name: str) -> type:
+    # typer may vendor click (typer._click) or use it; its BadParameter derives from both classes.
+    return next(c for c in typer.BadParameter.__mro__ if c.__name__ == name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; usage errors are one line too (``error: ...``, exit 2)."""
+    usage_error, click_exception = _click_class("UsageError"), _click_class("ClickException")
+    command = typer.main.get_command(app)
+    try:
+        code = command.main(args=argv, prog_name="roadscale", standalone_mode=False)
+    except click_exception as exc:
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
+            sys.stdout.write(ctx.get_help() + "\n")
+            code = EXIT_BAD_INPUT
+        elif isinstance(exc, usage_error):
+            name = " ".join(ctx.command_path.split()[1:]) if ctx is not None else ""
+            error_line(f"{exc.format_message()} (see 'roadscale {name + ' ' if name else ''}--help')")
+            code = EXIT_BAD_INPUT
+        else:
+            error_line(exc.format_message())
+            code = exc.exit_code
+    except typer.Abort:
+        error_line("aborted")
+        code = EXIT_INTERRUPTED
+    except typer.Exit as exc:
+        code = exc.exit_code
+    code = 0 if code is None else code
+    if argv is None:
+        sys.exit(code)
+    return code
 
 
 __all__ = ["app", "main"]

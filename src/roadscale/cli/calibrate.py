@@ -9,10 +9,23 @@ import typer
 from rich.table import Table
 
 from ..calibration import RoadCalibrator
+from ..calibration.road import FIT_METHODS
 from ..geometry import rescale_intrinsics
 from ..io import depth_from_disparity, read_depth_file, read_mask_png, save_npy, write_json
+from ..io.paths import check_output_file
 from ..synth import plane_scene
-from .common import UserError, check_height, console, parse_intrinsics, parse_size, reports_errors
+from .common import (
+    EXIT_NO_SCALE,
+    UserError,
+    check_choice,
+    check_height,
+    check_range,
+    console,
+    error_line,
+    parse_intrinsics,
+    parse_size,
+    reports_errors,
+)
 
 
 def _print(cal, truth: dict | None = None) -> None:
@@ -61,10 +74,29 @@ def calibrate(
     ),
     seed: int = typer.Option(0, help="Random seed of the plane fit (and of --example)."),
 ):
-    """Calibrate one relative depth map on the road plane and print scale, pitch and roll."""
+    """Calibrate one relative depth map on the road plane and print scale, pitch and roll.
+
+    Exit code 0 when calibrated, 1 when the frame got no scale (nothing is written then), 2 on bad input.
+    """
+    # Every option and output is checked before anything is read or written.
     check_height(camera_height)
+    check_range("--max-distance", max_distance, 0, 1000, low_open=True)
+    check_range("--max-lateral", max_lateral, 0, 1000, low_open=True)
+    check_choice("--method", method, FIT_METHODS)
+    check_range("--seed", seed, 0, 2**63 - 1)
+    inputs = [p for p in (depth_file, road_mask) if p is not None]
+    if output is not None:
+        check_output_file(output, "--output", inputs, suffixes=(".npy",))
+    if json_out is not None:
+        check_output_file(json_out, "--json", inputs, suffixes=(".json",))
+        if output is not None and same_file_name(output, json_out):
+            raise UserError("--output and --json name the same file")
     truth = None
     if example:
+        if depth_file is not None or road_mask is not None or intrinsics is not None:
+            raise UserError(
+                "--example calibrates a built-in scene: give no depth file, --road-mask or --intrinsics"
+            )
         rng = np.random.default_rng(seed)
         pitch, roll, scale = rng.uniform(-1.5, 1.5), rng.uniform(-1.0, 1.0), rng.uniform(10, 40)
         scene = plane_scene(camera_height=camera_height, pitch_deg=pitch, roll_deg=roll, seed=seed)
@@ -72,22 +104,24 @@ def calibrate(
         depth, mask, K = scene.depth * noise / scale, scene.road_mask, scene.K
         truth = {"scale": scale, "pitch_deg": pitch, "roll_deg": roll}
         console.print(
-            "[bold]Example:[/] a synthetic 192x640 road with walls and cars, depth divided by an "
-            "unknown scale, 2% depth noise."
+            "Example: a synthetic 192x640 road with walls and cars, depth divided by an "
+            "unknown scale, 2% depth noise.",
+            markup=False,
         )
     else:
         if depth_file is None or road_mask is None or intrinsics is None:
             raise UserError(
                 "give a depth file, --road-mask and --intrinsics (or --example for a built-in scene)"
             )
+        K = parse_intrinsics(intrinsics)
+        K_size = parse_size(intrinsics_size, "--intrinsics-size") if intrinsics_size else None
         values = read_depth_file(depth_file, "disparity" if disparity else "depth")
         depth = depth_from_disparity(values) if disparity else values
         mask = read_mask_png(road_mask)
         if mask.shape != depth.shape:
             raise UserError(f"{road_mask}: mask is {mask.shape}, the depth map is {depth.shape}")
-        K = parse_intrinsics(intrinsics)
-        if intrinsics_size:
-            K = rescale_intrinsics(K, parse_size(intrinsics_size), depth.shape)
+        if K_size is not None:
+            K = rescale_intrinsics(K, K_size, depth.shape)
     calibrator = RoadCalibrator(
         camera_height=camera_height,
         max_distance=max_distance,
@@ -97,11 +131,15 @@ def calibrate(
     )
     cal = calibrator.calibrate(depth, mask, K)
     _print(cal, truth)
+    if not cal.ok:
+        error_line(f"no scale for this frame ({cal.reason}); nothing written")
+        raise typer.Exit(EXIT_NO_SCALE)
+    # Only now, after success: the metric depth first, so that a failure there leaves no JSON behind.
+    if output:
+        save_npy(output, cal.metric_depth(depth).astype(np.float32))
     if json_out:
         write_json(json_out, {**cal.as_row(), **({"truth": truth} if truth else {})})
-    if output:
-        if not cal.ok:
-            raise UserError(f"no metric depth written: the calibration failed ({cal.reason})")
-        save_npy(output, cal.metric_depth(depth).astype(np.float32))
-    if not cal.ok:
-        raise typer.Exit(1)
+
+
+def same_file_name(a: Path, b: Path) -> bool:
+    return a.resolve() == b.resolve()

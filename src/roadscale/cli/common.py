@@ -1,40 +1,106 @@
-"""What every command shares: the error policy, option parsing helpers, console output."""
+"""What every command shares: the error policy, option parsing helpers, console output.
+
+The error policy (README, "When something goes wrong"): an expected error --
+a ``RoadscaleError`` from the library, or an ``OSError``, ``EOFError``,
+``UnicodeDecodeError``, ``MemoryError`` or PIL's decompression-bomb error
+while reading an input -- prints one line on stderr and exits with 2. Anything
+else is a bug: one line saying so and how to see the traceback (``roadscale
+--debug ...`` or ``ROADSCALE_DEBUG=1``), exit 3. Messages print verbatim (no
+console markup is read in them).
+"""
 
 from __future__ import annotations
 
 import functools
+import os
 import sys
 
 import numpy as np
 import typer
 from rich.console import Console
 
-from ..io import InputError
+from ..errors import InputError, RoadscaleError
 
-console = Console()
+console = Console(markup=False)  # messages print verbatim: "[openvino]" is text, not markup
 if not console.is_terminal:
     # Piped or logged output: rich would wrap tables at 80 columns; keep Table 1 on one line a row.
-    console = Console(width=160)
-err_console = Console(stderr=True, width=None if Console(stderr=True).is_terminal else 200)
+    console = Console(width=160, markup=False)
+
+EXIT_NO_SCALE = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
+
+_debug = {"on": os.environ.get("ROADSCALE_DEBUG", "") not in ("", "0")}
+
+
+def set_debug(on: bool) -> None:
+    _debug["on"] = _debug["on"] or on
 
 
 class UserError(InputError):
     """An expected, user-facing error: printed as one line, exit code 2."""
 
 
+def one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def error_line(message: str) -> None:
+    """Print ``error: message`` on stderr as one line, verbatim."""
+    sys.stderr.write(f"error: {one_line(message)}\n")
+    sys.stderr.flush()
+
+
+def describe_expected(exc: BaseException) -> str | None:
+    """The one-line message of an expected error, or None for anything else (a bug)."""
+    from PIL import Image
+
+    if isinstance(exc, RoadscaleError):
+        return str(exc)
+    if isinstance(exc, Image.DecompressionBombError):
+        return f"an image is too large to decode safely ({exc})"
+    if isinstance(exc, OSError):
+        where = exc.filename if exc.filename is not None else ""
+        what = exc.strerror or str(exc) or exc.__class__.__name__
+        return f"{where}: {what}" if where else what
+    if isinstance(exc, EOFError):
+        return f"an input file ended early: it is empty or cut off ({exc or 'end of file'})"
+    if isinstance(exc, UnicodeDecodeError):
+        return f"an input file that should be text is not ({exc.reason} at byte {exc.start})"
+    if isinstance(exc, MemoryError):
+        return "out of memory: the input is too large for this machine (try fewer or smaller inputs)"
+    return None
+
+
 def reports_errors(fn):
-    """Turn expected errors into one line on stderr and exit code 2, with no traceback."""
+    """Apply the error policy to a command (see this module's docstring)."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except (InputError, FileNotFoundError, FileExistsError) as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-            raise typer.Exit(2) from None
+        except (typer.Exit, typer.Abort):
+            raise
         except KeyboardInterrupt:
-            err_console.print("interrupted; finished outputs are kept, rerun to resume")
-            raise typer.Exit(130) from None
+            error_line("interrupted; finished outputs are kept, rerun with --resume to continue")
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        except Exception as exc:
+            import click
+
+            if isinstance(exc, click.ClickException):
+                raise
+            message = describe_expected(exc)
+            if message is not None:
+                error_line(message)
+                raise typer.Exit(EXIT_BAD_INPUT) from None
+            if _debug["on"]:
+                raise
+            error_line(
+                f"internal error ({exc.__class__.__name__}: {exc}); this is a bug in roadscale. "
+                "Rerun with 'roadscale --debug ...' (or ROADSCALE_DEBUG=1) to see the traceback."
+            )
+            raise typer.Exit(EXIT_INTERNAL) from None
 
     return wrapper
 
@@ -51,20 +117,49 @@ def parse_intrinsics(text: str) -> np.ndarray:
     return K
 
 
-def parse_size(text: str) -> tuple[int, int]:
+def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
     """'HxW' -> (H, W)."""
     try:
         h, w = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise UserError(f"a size must be 'HxW' such as 192x640, got {text!r}") from None
+        raise UserError(f"{option}: a size must be 'HxW' such as 192x640, got {text!r}") from None
     if h <= 0 or w <= 0:
-        raise UserError(f"a size must be positive, got {text!r}")
+        raise UserError(f"{option}: a size must be positive, got {text!r}")
+    if h > 20000 or w > 20000:
+        raise UserError(f"{option}: {text!r} is larger than 20000 pixels a side")
     return h, w
 
 
 def check_height(value: float) -> float:
-    if not np.isfinite(value) or value <= 0:
-        raise UserError(f"--camera-height must be a positive number of metres, got {value}")
+    if not np.isfinite(value) or value <= 0 or value > 100:
+        raise UserError(f"--camera-height must be a positive number of metres (at most 100), got {value}")
+    return value
+
+
+def check_range(option: str, value, low=None, high=None, *, low_open=False, allow_none=False):
+    """``value`` within [low, high] (or (low, high] with ``low_open``), finite; else a one-line error."""
+    if value is None:
+        if allow_none:
+            return value
+        raise UserError(f"{option} needs a value")
+    bounds = []
+    if low is not None:
+        bounds.append(f"{'>' if low_open else '>='} {low}")
+    if high is not None:
+        bounds.append(f"<= {high}")
+    ok = np.isfinite(float(value))
+    if ok and low is not None:
+        ok = value > low if low_open else value >= low
+    if ok and high is not None:
+        ok = value <= high
+    if not ok:
+        raise UserError(f"{option} must be {' and '.join(bounds) or 'finite'}, got {value}")
+    return value
+
+
+def check_choice(option: str, value: str, choices) -> str:
+    if value not in choices:
+        raise UserError(f"{option} must be one of {', '.join(choices)}; got {value!r}")
     return value
 
 

@@ -9,8 +9,11 @@ import typer
 from rich.table import Table
 from tqdm import tqdm
 
+from ..io.paths import check_output_folder
+from ..io.run_folder import lock_folder
 from ..metrics import METRIC_NAMES
-from .common import UserError, check_height, console, parse_size, reports_errors
+from .common import UserError, check_height, check_range, console, parse_size, reports_errors
+from .road_source import check_road_spec
 
 
 def _progress(iterable, desc: str, total: int | None = None):
@@ -55,9 +58,22 @@ def demo(
     """Render a held-out synthetic drive, predict, calibrate on the road, evaluate; write a report."""
     from ..demo import DEFAULT_SEED, kitti_data, run_demo, synthetic_data
 
+    if kitti_root is None and (split is not None or road_model is not None):
+        raise UserError("--split and --road-model need --kitti-root (the synthetic demo uses neither)")
+    if kitti_root is not None and seed is not None:
+        raise UserError("--seed is for the synthetic world; it has no meaning with --kitti-root")
     check_height(camera_height)
-    if frames is not None and frames < 1:
-        raise UserError(f"--frames must be at least 1, got {frames}")
+    check_range("--frames", frames, 1, 100000, allow_none=True)
+    check_range("--seed", seed, 0, 2**31 - 1, allow_none=True)
+    check_range("--workers", workers, 0, 1024)
+    shape = parse_size(size)
+    check_output_folder(out, "--out")
+    if kitti_root is not None and not kitti_root.is_dir():
+        raise UserError(f"--kitti-root {kitti_root}: KITTI raw root folder not found")
+    if road_model is not None:
+        check_road_spec(road_model, "--road-model", allow=())
+    if depth_model is not None and not depth_model.is_dir():
+        raise UserError(f"--depth-model {depth_model}: no such checkpoint folder")
     started = time.perf_counter()
     seconds = {}
     model = model_name = None
@@ -65,38 +81,34 @@ def demo(
         from ..networks import load_depth_model
 
         model, model_name = load_depth_model(depth_model), str(depth_model)
-    if kitti_root is None:
-        if split is not None or road_model is not None:
-            raise UserError("--split and --road-model need --kitti-root (the synthetic demo uses neither)")
-        shape = parse_size(size)
-        n = frames or 100
-        seed = DEFAULT_SEED if seed is None else seed
-        console.print(
-            f"rendering synthetic drive {seed}: {n} frames of {shape[0]}x{shape[1]} -> {out / 'data'}"
+    with lock_folder(out, "--out"):
+        if kitti_root is None:
+            n = frames or 100
+            seed = DEFAULT_SEED if seed is None else seed
+            console.print(
+                f"rendering synthetic drive {seed}: {n} frames of {shape[0]}x{shape[1]} -> {out / 'data'}"
+            )
+            data = synthetic_data(
+                out / "data",
+                seed,
+                n,
+                shape,
+                camera_height,
+                workers or None,
+                progress=lambda it, total: _progress(it, "render", total),
+            )
+            seconds["render"] = time.perf_counter() - started
+        else:
+            data = kitti_data(kitti_root, split, road_model, camera_height, frames)
+        result = run_demo(
+            data,
+            out,
+            model,
+            model_name or "",
+            progress=_progress,
+            log=lambda text: console.print(text, highlight=False),
+            seconds=seconds,
         )
-        data = synthetic_data(
-            out / "data",
-            seed,
-            n,
-            shape,
-            camera_height,
-            workers or None,
-            progress=lambda it, total: _progress(it, "render", total),
-        )
-        seconds["render"] = time.perf_counter() - started
-    else:
-        if seed is not None:
-            raise UserError("--seed is for the synthetic world; it has no meaning with --kitti-root")
-        data = kitti_data(kitti_root, split, road_model, camera_height, frames)
-    result = run_demo(
-        data,
-        out,
-        model,
-        model_name or "",
-        progress=_progress,
-        log=lambda text: console.print(text, highlight=False),
-        seconds=seconds,
-    )
     print_demo_table(result.rows)
     console.print(
         f"report: {result.paths['html']} (self-contained) and {result.paths['markdown']}; "

@@ -10,6 +10,7 @@ from tqdm import tqdm
 
 from ..calibration import Frame, GTMedianScale, GTSingleScale
 from ..evaluation import EvalConfig, GroundTruthFile, MaskFolder, PredictionSource, export_ground_truth
+from ..evaluation.inputs import PRED_KINDS
 from ..evaluation.kitti_eval import (
     ModelPredictions,
     evaluate_kitti,
@@ -20,10 +21,15 @@ from ..evaluation.kitti_eval import (
 )
 from ..evaluation.paper import ROW_LABELS
 from ..evaluation.report import write_report
+from ..evaluation.runner import FAILURE_POLICIES
 from ..ground import GroundDetector
+from ..io.paths import check_output_file, check_output_folder, road_spec_fingerprint
+from ..io.run_folder import lock_folder
 from ..kitti import KittiFrames, read_split_file
+from ..kitti.dataset import GT_KINDS
 from ..metrics import METRIC_NAMES
-from .common import UserError, check_height, console, reports_errors
+from .common import UserError, check_choice, check_height, check_range, console, reports_errors
+from .road_source import check_road_spec
 
 
 def _progress(desc: str):
@@ -89,40 +95,61 @@ def evaluate(
     seed: int = typer.Option(0, help="Seed of the robust plane fits."),
 ):
     """Every scaling method on a split: Table 1, Tables 3-4, Figure 1, per-frame CSV, JSON, Markdown."""
+    # Every option and path is checked before any frame, model or ground truth is read.
     check_height(camera_height)
-    frames = _frames(split, kitti_root, object_root, gt_kind)
+    check_range("--max-distance", max_distance, 0, 1000, low_open=True)
+    check_range("--max-lateral", max_lateral, 0, 1000, low_open=True)
+    check_choice("--on-failure", on_failure, FAILURE_POLICIES)
+    check_choice("--gt-kind", gt_kind, GT_KINDS)
+    check_range("--seed", seed, 0, 2**63 - 1)
+    if pred_kind is not None:
+        check_choice("--pred-kind", pred_kind, PRED_KINDS)
+    if train_scale is not None:
+        check_range("--train-scale", train_scale, 0, None, low_open=True)
+    if road_class is not None:
+        check_range("--road-class", road_class, 0, 65535)
     if (predictions is None) == (depth_model is None):
         raise UserError("give --predictions (with --pred-kind) or --depth-model, one of them")
+    if predictions is not None and pred_kind is None:
+        raise UserError("say what the predictions hold: --pred-kind depth or --pred-kind disparity")
+    if depth_model is not None and not depth_model.is_dir():
+        raise UserError(f"--depth-model {depth_model}: no such checkpoint folder")
+    if road_masks is not None and road_source is not None:
+        raise UserError("give --road-masks or --road-source, not both")
+    check_road_spec(road_source)
+    if train_split is not None and (depth_model is None or train_scale is not None):
+        raise UserError("--train-split needs --depth-model, and replaces --train-scale")
+    check_output_folder(out, "--out")
+    frames = _frames(split, kitti_root, object_root, gt_kind)
     if predictions is not None:
-        if pred_kind is None:
-            raise UserError("say what the predictions hold: --pred-kind depth or --pred-kind disparity")
         preds = PredictionSource(predictions, pred_kind, frames.entries)
     else:
         preds = ModelPredictions(load_depth_model(depth_model), frames, str(depth_model))
-    if road_masks is not None and road_source is not None:
-        raise UserError("give --road-masks or --road-source, not both")
     if road_masks is not None:
         road, road_key = (
             mask_folder_source(MaskFolder(road_masks, frames.entries, road_class)),
-            str(road_masks),
+            f"masks:{road_class}",
         )
     elif road_source == "lidar":
         road, road_key = lidar_road_source(), "lidar"
     elif road_source == "ground":
-        road, road_key = ground_road_source(GroundDetector(camera_height=camera_height)), "ground"
+        detector = GroundDetector(camera_height=camera_height)
+        road, road_key = ground_road_source(detector), f"ground:{detector!r}"
     elif road_source is not None:
-        road, road_key = segmenter_road_source(load_road_model(road_source)), road_source
+        road, road_key = (
+            segmenter_road_source(load_road_model(road_source)),
+            road_spec_fingerprint(road_source),
+        )
     else:
         road, road_key = None, "none"
-        console.print("[yellow]no road masks given: the road rows will be n/a[/]")
+        console.print("no road masks given: the road rows will be n/a", style="yellow", markup=False)
     gt = GroundTruthFile(gt_file) if gt_file is not None else None
     if train_split is not None:
-        if depth_model is None or train_scale is not None:
-            raise UserError("--train-split needs --depth-model, and replaces --train-scale")
         train_frames = _frames(train_split, kitti_root, object_root, gt_kind)
         train_scale = single_scale_of(train_frames, ModelPredictions(preds.model, train_frames, ""))
         console.print(
-            f"GT single scale of {train_split.name} ({len(train_frames)} frames): {train_scale:.3f}"
+            f"GT single scale of {train_split.name} ({len(train_frames)} frames): {train_scale:.3f}",
+            markup=False,
         )
     config = EvalConfig(
         camera_height=camera_height,
@@ -133,23 +160,27 @@ def evaluate(
         on_failure=on_failure,
         **({} if ablations else {"distances": (), "laterals": ()}),
     )
-    if on_failure not in ("none", "last", "median"):
-        raise UserError(f"--on-failure must be none, last or median, got {on_failure!r}")
-    result = evaluate_kitti(
-        frames,
-        preds,
-        road,
-        config,
-        cache_dir=out / "cache",
-        gt_file=gt,
-        road_key=road_key,
-        progress=_progress("evaluate"),
-    )
-    paths = write_report(result, out, title=f"{split.name}: per-frame scale")
+    with lock_folder(out, "--out"):
+        result = evaluate_kitti(
+            frames,
+            preds,
+            road,
+            config,
+            cache_dir=out / "cache",
+            gt_file=gt,
+            road_key=road_key,
+            progress=_progress("evaluate"),
+        )
+        paths = write_report(result, out, title=f"{split.name}: per-frame scale")
     print_table1(result)
     failures = sum(result.failures.values())
-    console.print(f"road method failed on {failures} of {len(result.names)} frames {result.failures or ''}")
-    console.print(f"report: {paths['markdown']}  figure: {paths['figure']}  per-frame: {paths['csv']}")
+    console.print(
+        f"road method failed on {failures} of {len(result.names)} frames {result.failures or ''}",
+        markup=False,
+    )
+    console.print(
+        f"report: {paths['markdown']}  figure: {paths['figure']}  per-frame: {paths['csv']}", markup=False
+    )
 
 
 @reports_errors
@@ -161,9 +192,11 @@ def export_gt(
     gt_kind: str = typer.Option("forward", help="'forward' (Monodepth2) or 'camera_z'."),
 ):
     """Write the ground truth of a split to one file that any current NumPy reads."""
+    check_choice("--gt-kind", gt_kind, GT_KINDS)
+    check_output_file(out, "--out", [split], suffixes=(".npz",))
     frames = _frames(split, kitti_root, object_root, gt_kind)
     export_ground_truth(out, frames.entries, lambda i: frames.ground_truth(i)[0], _progress("export-gt"))
-    console.print(f"wrote {len(frames)} ground-truth maps to {out}")
+    console.print(f"wrote {len(frames)} ground-truth maps to {out}", markup=False)
 
 
 def single_scale_of(frames: KittiFrames, predictions) -> float:

@@ -7,8 +7,10 @@ from pathlib import Path
 import typer
 from tqdm import tqdm
 
+from ..io.paths import check_output_folder
+from ..io.run_folder import lock_folder
 from ..synth import write_sequence
-from .common import UserError, check_height, console, parse_size, reports_errors
+from .common import UserError, check_height, check_range, console, parse_size, reports_errors
 
 
 @reports_errors
@@ -24,15 +26,39 @@ def synth(
     """Synthetic drives with exact depth, labels, poses, camera height, pitch, roll and sparse LiDAR."""
     check_height(camera_height)
     shape = parse_size(size)
-    if "-" in seeds:
-        lo, hi = seeds.split("-", 1)
-        seed_list = list(range(int(lo), int(hi) + 1))
-    else:
-        try:
-            seed_list = [int(s) for s in seeds.split(",")]
-        except ValueError:
-            raise UserError(f"--seeds must be numbers like '0,1,2' or '0-4', got {seeds!r}") from None
-    for seed in seed_list:
-        bar = lambda it, n, s=seed: tqdm(it, total=n, desc=f"synth seed {s}", unit="frame")  # noqa: E731
-        write_sequence(out, seed, frames, shape, speed, camera_height, workers or None, progress=bar)
-        console.print(f"seed {seed}: {frames} frames -> {out}/splits/synth_{seed:04d}.txt")
+    check_range("--frames", frames, 1, 1_000_000)
+    check_range("--speed", speed, 0, 100, low_open=True)
+    check_range("--workers", workers, 0, 1024)
+    seed_list = parse_seeds(seeds)
+    check_output_folder(out, "--out")
+    with lock_folder(out, "--out"):
+        for seed in seed_list:
+            bar = lambda it, n, s=seed: tqdm(it, total=n, desc=f"synth seed {s}", unit="frame")  # noqa: E731
+            write_sequence(out, seed, frames, shape, speed, camera_height, workers or None, progress=bar)
+            console.print(f"seed {seed}: {frames} frames -> {out}/splits/synth_{seed:04d}.txt", markup=False)
+
+
+MAX_SEED = 2**32 - 1
+MAX_SEEDS = 10_000
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'3', '0,1,2' or '0-4' (inclusive) -> seeds; empty, reversed, negative or huge lists are refused."""
+    usage = f"--seeds must be seeds 0..{MAX_SEED} like '3', '0,1,2' or '0-4', got {text!r}"
+    parts = [p.strip() for p in text.split(",")]
+    seeds: list[int] = []
+    for part in parts:
+        bounds = part.split("-")
+        if len(bounds) not in (1, 2) or not all(b.isascii() and b.isdigit() for b in bounds):
+            raise UserError(usage)
+        lo, hi = int(bounds[0]), int(bounds[-1])
+        if hi > MAX_SEED:
+            raise UserError(usage)
+        if hi < lo:
+            raise UserError(f"--seeds {part!r}: the range is reversed; write it low-high such as '{hi}-{lo}'")
+        if hi - lo + 1 + len(seeds) > MAX_SEEDS:
+            raise UserError(f"--seeds {text!r}: more than {MAX_SEEDS} sequences")
+        seeds += range(lo, hi + 1)
+    if len(set(seeds)) != len(seeds):
+        raise UserError(f"--seeds {text!r}: a seed is given twice")
+    return seeds

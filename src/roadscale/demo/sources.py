@@ -8,18 +8,19 @@ dense true depth and the true road plane of each frame.
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
+from ..errors import InputError
 from ..evaluation.kitti_eval import RoadSource, ground_road_source, lidar_road_source, segmenter_road_source
 from ..ground import GroundDetector
 from ..imaging import resize_mask
-from ..io import InputError
+from ..io import write_json
 from ..kitti import KittiFrames, KittiRawLayout, SplitEntry, read_split_file
 from ..synth import drive_folder, read_dense_depth, read_drive_truth, read_road_mask, write_sequence
 
@@ -67,17 +68,6 @@ def _label_road_source(root: Path) -> RoadSource:
     return road
 
 
-def _lidar_oracle() -> RoadSource:
-    lidar = lidar_road_source()
-
-    def road(i, frames, depth, K):
-        if not frames.has_velodyne(i):
-            return None  # a frame with projected depth only: the oracle row skips it
-        return lidar(i, frames, depth, K)
-
-    return road
-
-
 def synthetic_data(
     root: str | os.PathLike,
     seed: int = DEFAULT_SEED,
@@ -116,17 +106,22 @@ def synthetic_data(
 
 
 def _reuse_or_render(root, seed, num_frames, size, camera_height, workers, progress):
+    """The drive's split entries, rendered now unless an earlier run rendered it with these options."""
     split = root / "splits" / f"synth_{seed:04d}.txt"
-    if split.is_file():
-        entries = read_split_file(split)
-        image = root / drive_folder(seed) / "image_02" / "data" / "0000000000.png"
-        if len(entries) == num_frames and image.is_file():
-            with Image.open(image) as im:
-                if (im.height, im.width) == tuple(size):
-                    return entries  # rendered by an earlier run with the same settings
+    record = root / f"render_{seed:04d}.json"
+    options = {"seed": seed, "frames": num_frames, "size": list(size), "camera_height": camera_height}
+    if split.is_file() and record.is_file():
+        try:
+            same = json.loads(record.read_text()) == options
+        except (ValueError, OSError):
+            same = False
+        if same:
+            return read_split_file(split)
+    record.unlink(missing_ok=True)  # the record goes first: an interrupted render is never reused
     write_sequence(
         root, seed, num_frames, size, camera_height=camera_height, workers=workers, progress=progress
     )
+    write_json(record, options)
     return [SplitEntry(drive_folder(seed), k, "l") for k in range(num_frames)]
 
 
@@ -169,7 +164,7 @@ def kitti_data(
         road=road,
         road_label=road_label,
         road_key=road_key,
-        oracle=_lidar_oracle(),
+        oracle=lidar_road_source(),  # frames without a scan: the oracle row skips them
         oracle_label="LiDAR ground points (oracle)",
         oracle_key="lidar",
         camera_height=camera_height,

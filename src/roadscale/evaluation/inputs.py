@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import InputError, depth_from_disparity, read_depth_file, read_mask_png, write_bytes
+from ..errors import InputError
+from ..io import depth_from_disparity, read_depth_file, read_mask_png, write_bytes
+from ..io.paths import file_sha256
 from ..kitti.split import SplitEntry
 
 __all__ = [
@@ -77,9 +79,16 @@ class PredictionSource:
             raise InputError(f"{self.path}: no such predictions file or folder")
 
     def identity(self) -> str:
-        """Changes when the predictions change (for resumable caches)."""
-        stat = self.path.stat()
-        return f"{self.path.resolve()}:{stat.st_size}:{stat.st_mtime_ns}:{self.kind}"
+        """Changes when the predictions' content changes (for resumable caches)."""
+        if self._stack is not None:
+            return f"stack:{file_sha256(self.path)}:{self.kind}"
+        return f"folder:{self.kind}"
+
+    def frame_file(self, index: int) -> Path | None:
+        """The per-frame file of frame ``index`` (None for an (N, h, w) array)."""
+        if self._stack is not None:
+            return None
+        return _frame_file(self.path, self.entries[index], index, (".npy", ".png"))
 
     def depth(self, index: int) -> np.ndarray:
         """(h, w) relative depth of frame ``index`` (disparities inverted)."""
@@ -107,9 +116,12 @@ class MaskFolder:
         self.entries = entries
         self.road_class = road_class
 
+    def frame_file(self, index: int) -> Path | None:
+        return _frame_file(self.folder, self.entries[index], index, (".png",))
+
     def mask(self, index: int) -> np.ndarray:
         entry = self.entries[index]
-        path = _frame_file(self.folder, entry, index, (".png",))
+        path = self.frame_file(index)
         if path is None:
             raise InputError(f"{self.folder}: no road mask for split line {index + 1} '{entry.line()}'")
         return read_mask_png(path, self.road_class)

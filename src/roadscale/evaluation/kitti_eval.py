@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..calibration import Reason
+from ..errors import InputError
 from ..imaging import resize_mask
-from ..io import InputError
+from ..io.paths import file_sha256, files_sha256
 from ..kitti import KittiFrames, lidar_ground
 from .inputs import GroundTruthFile, MaskFolder, PredictionSource
 from .runner import EvalConfig, EvalResult, FrameInputs, evaluate_frames
@@ -33,6 +35,7 @@ def mask_folder_source(folder: MaskFolder) -> RoadSource:
         mask = folder.mask(i)
         return mask if mask.shape == depth.shape else resize_mask(mask, depth.shape)
 
+    road.mask_folder = folder  # its files key the evaluation cache
     return road
 
 
@@ -40,12 +43,12 @@ def lidar_road_source(ground_tolerance: float = 0.10) -> RoadSource:
     """Oracle road: pixels of Velodyne points within ``ground_tolerance`` of the LiDAR's ground plane."""
 
     def road(i, frames, depth, K):
-        points = frames.velodyne(i)
-        if points is None:
-            raise InputError(f"split line '{frames.entries[i].line()}': the LiDAR road needs a Velodyne scan")
-        ground = lidar_ground(points, frames.calibration(i), ground_tolerance=ground_tolerance)
+        if not frames.has_velodyne(i):
+            return None  # a failed frame of its own: Reason.NO_LIDAR
+        ground = lidar_ground(frames.velodyne(i), frames.calibration(i), ground_tolerance=ground_tolerance)
         return resize_mask(ground.ground_mask, depth.shape)
 
+    road.missing_reason = Reason.NO_LIDAR
     return road
 
 
@@ -76,7 +79,8 @@ class ModelPredictions:
         self.folder = folder
 
     def identity(self) -> str:
-        return f"model:{Path(self.folder).resolve()}:{self.model.arch}"
+        files = [Path(self.folder) / name for name in ("encoder.pth", "depth.pth")]
+        return f"model:{files_sha256(files)}:{self.model.arch}"
 
     def depth(self, i: int) -> np.ndarray:
         return self.model.predict_depth(self.frames.image(i))[0]
@@ -109,8 +113,18 @@ def evaluate_kitti(
         raise InputError(f"{gt_file.path}: holds {len(gt_file)} frames but the split has {len(frames)} lines")
     names = [e.name for e in frames.entries]
     sequences = [e.folder for e in frames.entries]
-    gt_id = str(gt_file.path.stat().st_mtime_ns) if gt_file is not None else frames.gt_kind
+    # The cache is keyed by content: weights, predictions, masks, scans, images, calibration.
+    gt_id = file_sha256(gt_file.path) if gt_file is not None else frames.gt_kind
     key = hashlib.sha256(f"{predictions.identity()}|{road_key}|{gt_id}".encode()).hexdigest()
+    missing_reason = getattr(road, "missing_reason", Reason.NO_ROAD_MASK)
+
+    def frame_key(i: int) -> str:
+        files = list(frames.input_files(i))
+        for source in (predictions, getattr(road, "mask_folder", None)):
+            frame_file = getattr(source, "frame_file", None)
+            if frame_file is not None:
+                files.append(frame_file(i))
+        return files_sha256(f for f in files if f is not None)
 
     def load(i: int) -> FrameInputs:
         depth = predictions.depth(i)
@@ -119,7 +133,8 @@ def evaluate_kitti(
         mask = road(i, frames, depth, K) if road is not None else None
         gt = gt_file.depth(i) if gt_file is not None else frames.ground_truth(i)[0]
         return FrameInputs(
-            name=names[i], sequence=sequences[i], depth=depth, K=K, road_mask=mask, gt_depth=gt
-        )
+            name=names[i], sequence=sequences[i], depth=depth, K=K, road_mask=mask, gt_depth=gt,
+            road_missing_reason=missing_reason if road is not None else Reason.NO_ROAD_MASK,
+        )  # fmt: skip
 
-    return evaluate_frames(names, load, config, cache_dir, key, progress)
+    return evaluate_frames(names, load, config, cache_dir, key, progress, frame_key=frame_key)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..calibration import Calibration, FixedRoadPlane, GTMedianScale, RoadCalibrator
 from ..calibration.frame import Frame
+from ..errors import InputError
 from ..io import atomic_open, write_json
 from ..metrics import METRIC_NAMES, compute_errors, evaluation_mask, resize_prediction
 from . import paper
@@ -26,7 +27,7 @@ from . import paper
 __all__ = ["EvalConfig", "FrameInputs", "EvalResult", "evaluate_frames", "FAILURE_POLICIES"]
 
 FAILURE_POLICIES = ("none", "last", "median")
-_CACHE_VERSION = 1
+_CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ class EvalConfig:
 
     def __post_init__(self):
         if self.on_failure not in FAILURE_POLICIES:
-            raise ValueError(f"on_failure must be one of {FAILURE_POLICIES}, got {self.on_failure!r}")
+            raise InputError(f"on_failure must be one of {FAILURE_POLICIES}, got {self.on_failure!r}")
 
     def calibrator(self, max_distance=None, max_lateral=None) -> RoadCalibrator:
         return RoadCalibrator(
@@ -81,6 +82,8 @@ class FrameInputs:
     K: np.ndarray
     road_mask: np.ndarray | None
     gt_depth: np.ndarray
+    #: the failure reason of a frame whose road source gave no mask (e.g. no LiDAR scan)
+    road_missing_reason: str = "no_road_mask"
 
 
 @dataclass
@@ -121,6 +124,9 @@ def _frame_stage(inputs: FrameInputs, config: EvalConfig) -> tuple[dict, np.ndar
     fixed = FixedRoadPlane(config.camera_height, config.max_distance, config.max_lateral, config.min_points)
     record["fixed_plane"] = _calibration_record(fixed.estimate(frame))
     record["road"] = _calibration_record(config.calibrator().estimate(frame))
+    if inputs.road_mask is None:
+        for name in ("road", "fixed_plane"):
+            record[name]["reason"] = inputs.road_missing_reason
     record["distance"] = {
         str(d): _scale_of(_calibration_record(config.calibrator(max_distance=d).estimate(frame)))
         for d in config.distances
@@ -175,13 +181,12 @@ def _summarise(errors: list[tuple | None], n_frames: int) -> dict:
 class _FrameCache:
     """Per-frame results on disk: ``<dir>/<name>.json`` + ``<name>.npz``, written atomically."""
 
-    def __init__(self, folder: Path | None, key: str):
+    def __init__(self, folder: Path | None):
         self.folder = folder
-        self.key = key
         if folder is not None:
             folder.mkdir(parents=True, exist_ok=True)
 
-    def load(self, name: str):
+    def load(self, name: str, key: str):
         if self.folder is None:
             return None
         jpath, npath = self.folder / f"{name}.json", self.folder / f"{name}.npz"
@@ -189,19 +194,19 @@ class _FrameCache:
             return None
         try:
             record = json.loads(jpath.read_text())
-            if record.get("_key") != self.key:
+            if record.get("_key") != key:
                 return None
             with np.load(npath) as data:
                 return record, data["gt"], data["pred"]
         except (ValueError, OSError, KeyError):
             return None  # a damaged entry is recomputed
 
-    def store(self, name: str, record: dict, gt: np.ndarray, pred: np.ndarray) -> None:
+    def store(self, name: str, record: dict, gt: np.ndarray, pred: np.ndarray, key: str) -> None:
         if self.folder is None:
             return
         with atomic_open(self.folder / f"{name}.npz", "wb") as f:
             np.savez(f, gt=gt, pred=pred)
-        write_json(self.folder / f"{name}.json", {**record, "_key": self.key})
+        write_json(self.folder / f"{name}.json", {**record, "_key": key})
 
 
 def evaluate_frames(
@@ -211,6 +216,7 @@ def evaluate_frames(
     cache_dir: str | Path | None = None,
     cache_key: str = "",
     progress: Callable[[Iterable], Iterable] | None = None,
+    frame_key: Callable[[int], str] | None = None,
 ) -> EvalResult:
     """Run every method on every frame and build Table 1 and the two ablations.
 
@@ -223,18 +229,21 @@ def evaluate_frames(
             inputs and options resumes from them.
         cache_key: identifies the inputs (predictions, masks, ground truth).
         progress: wraps the frame iterator (e.g. tqdm).
+        frame_key: ``frame_key(i)`` identifies frame i's own input files by content; a cached
+            frame is reused only when it is unchanged.
     """
     if len(set(names)) != len(names):
-        raise ValueError("frame names must be unique")
+        raise InputError("frame names must be unique")
     key = hashlib.sha256(f"{_CACHE_VERSION}|{config.scaling_key()}|{cache_key}".encode()).hexdigest()[:20]
-    cache = _FrameCache(Path(cache_dir) if cache_dir is not None else None, key)
+    cache = _FrameCache(Path(cache_dir) if cache_dir is not None else None)
     records, arrays = [], []
     iterator = range(len(names)) if progress is None else progress(range(len(names)))
     for i in iterator:
-        cached = cache.load(names[i])
+        frame_id = key if frame_key is None else f"{key}|{frame_key(i)}"
+        cached = cache.load(names[i], frame_id)
         if cached is None:
             record, gt, pred = _frame_stage(load(i), config)
-            cache.store(names[i], record, gt, pred)
+            cache.store(names[i], record, gt, pred, frame_id)
         else:
             record, gt, pred = cached
         records.append(record)

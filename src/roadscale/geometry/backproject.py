@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .intrinsics import as_intrinsics
 
 __all__ = ["pixel_rays", "backproject", "valid_depth_mask", "project"]
@@ -54,12 +55,12 @@ def backproject(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None
     """
     depth = np.asarray(depth, dtype=np.float64)
     if depth.ndim != 2:
-        raise ValueError(f"depth must be (H, W), got shape {depth.shape}")
+        raise InputError(f"depth must be (H, W), got shape {depth.shape}")
     if mask is None:
         return pixel_rays(K, depth.shape) * depth[..., None]
     mask = np.asarray(mask, dtype=bool)
     if mask.shape != depth.shape:
-        raise ValueError(f"mask shape {mask.shape} does not match depth shape {depth.shape}")
+        raise InputError(f"mask shape {mask.shape} does not match depth shape {depth.shape}")
     # Only the masked pixels' rays: a full (H, W, 3) ray grid would cost more than the plane fit.
     K = as_intrinsics(K)
     flat = np.flatnonzero(mask)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
+
 __all__ = [
     "as_intrinsics",
     "rescale_intrinsics",
@@ -31,14 +33,14 @@ def as_intrinsics(K: np.ndarray) -> np.ndarray:
     """
     K = np.asarray(K, dtype=np.float64)
     if K.ndim != 2 or K.shape[0] not in (3, 4) or K.shape[1] not in (3, 4):
-        raise ValueError(f"K must be a 3x3 intrinsics matrix, got shape {K.shape}")
+        raise InputError(f"K must be a 3x3 intrinsics matrix, got shape {K.shape}")
     K = K[:3, :3]
     if not np.all(np.isfinite(K)):
-        raise ValueError(f"K has non-finite entries: {K.tolist()}")
+        raise InputError(f"K has non-finite entries: {K.tolist()}")
     if K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise ValueError(f"K must have positive focal lengths, got fx={K[0, 0]}, fy={K[1, 1]}")
+        raise InputError(f"K must have positive focal lengths, got fx={K[0, 0]}, fy={K[1, 1]}")
     if not np.allclose(K[2], [0.0, 0.0, 1.0]):
-        raise ValueError(f"K's last row must be (0, 0, 1), got {K[2].tolist()}")
+        raise InputError(f"K's last row must be (0, 0, 1), got {K[2].tolist()}")
     return K
 
 
@@ -54,7 +56,7 @@ def rescale_intrinsics(K: np.ndarray, from_size: tuple[int, int], to_size: tuple
     K = as_intrinsics(K)
     (h0, w0), (h1, w1) = from_size, to_size
     if min(h0, w0, h1, w1) <= 0:
-        raise ValueError(f"image sizes must be positive, got {from_size} -> {to_size}")
+        raise InputError(f"image sizes must be positive, got {from_size} -> {to_size}")
     sx, sy = w1 / w0, h1 / h0
     out = K.copy()
     out[0, 0] *= sx

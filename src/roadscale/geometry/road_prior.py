@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .backproject import pixel_rays
 from .intrinsics import as_intrinsics
 
@@ -19,7 +20,7 @@ __all__ = ["flat_road_xz", "flat_road_window", "flat_road_depth"]
 def _check_height(camera_height: float) -> float:
     h = float(camera_height)
     if not np.isfinite(h) or h <= 0:
-        raise ValueError(f"camera height must be a positive number of metres, got {camera_height}")
+        raise InputError(f"camera height must be a positive number of metres, got {camera_height}")
     return h
 
 
@@ -61,7 +62,7 @@ def flat_road_window(
     """
     h = _check_height(camera_height)
     if not (max_distance > 0 and max_lateral > 0):
-        raise ValueError(f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}")
+        raise InputError(f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}")
     K = as_intrinsics(K)
     rows, cols = shape
     y = (np.arange(rows) - K[1, 2]) / K[1, 1]

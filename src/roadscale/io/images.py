@@ -7,13 +7,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from ..errors import InputError
 from .atomic import write_bytes
 
 __all__ = [
@@ -30,20 +33,91 @@ __all__ = [
 KITTI_PNG_DEPTH_SCALE = 256.0
 
 
-class InputError(ValueError):
-    """A user-supplied file or value is unusable; the message says which and why."""
+#: Images smaller than this a side cannot hold a road a network can see.
+MIN_IMAGE_SIDE = 16
+#: Larger images are refused before decoding (a PNG header can claim any size).
+MAX_IMAGE_PIXELS = 100_000_000
 
 
-def read_rgb(path: str | os.PathLike) -> np.ndarray:
-    """(H, W, 3) uint8 RGB image; InputError if the file is missing or not an image."""
+@contextlib.contextmanager
+def _open_image(path: Path, what: str):
+    """PIL image of ``path`` with every decoding problem turned into one InputError naming the file."""
+    if not path.is_file():
+        raise InputError(f"{path}: no such {what} file")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as im:
+                if im.width * im.height > MAX_IMAGE_PIXELS:
+                    raise InputError(
+                        f"{path}: claims {im.width}x{im.height} pixels, more than the "
+                        f"{MAX_IMAGE_PIXELS:,} roadscale decodes; resize it first"
+                    )
+                im.load()
+                yield im
+    except InputError:
+        raise
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise InputError(f"{path}: the image is too large to decode safely; resize it first") from None
+    except (UnidentifiedImageError, OSError, EOFError, ValueError, SyntaxError) as exc:
+        raise InputError(f"{path}: not a readable {what} ({exc.__class__.__name__}: {exc})") from None
+
+
+def probe_image(path: str | os.PathLike) -> tuple[int, int]:
+    """(H, W) of an image from its header alone; InputError if unreadable, too large or too small."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such image file")
     try:
-        with Image.open(path) as im:
-            return np.asarray(im.convert("RGB"))
-    except (UnidentifiedImageError, OSError) as exc:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as im:
+                size = (im.height, im.width)
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise InputError(f"{path}: the image is too large to decode safely; resize it first") from None
+    except (UnidentifiedImageError, OSError, EOFError, ValueError, SyntaxError) as exc:
         raise InputError(f"{path}: not a readable image ({exc.__class__.__name__})") from None
+    if size[0] * size[1] > MAX_IMAGE_PIXELS:
+        raise InputError(f"{path}: claims {size[1]}x{size[0]} pixels, more than roadscale decodes")
+    if min(size) < MIN_IMAGE_SIDE:
+        raise InputError(
+            f"{path}: the image is {size[0]}x{size[1]}; at least {MIN_IMAGE_SIDE} pixels a side are needed"
+        )
+    return size
+
+
+def _to_uint8(array: np.ndarray) -> np.ndarray:
+    """8-bit values of an integer or float image: 16-bit keeps its top byte, floats are taken in [0, 1]."""
+    if array.dtype == np.uint8:
+        return array
+    if array.dtype == np.uint16 or (array.dtype.kind in "iu" and array.max(initial=0) > 255):
+        return (np.clip(array, 0, 65535).astype(np.uint32) >> 8).astype(np.uint8)
+    if array.dtype.kind in "iub":
+        return np.clip(array, 0, 255).astype(np.uint8)
+    return (np.clip(np.nan_to_num(array), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+def read_rgb(path: str | os.PathLike) -> np.ndarray:
+    """(H, W, 3) uint8 RGB image; InputError if the file is missing, unreadable or too small.
+
+    Palette, grey, alpha and CMYK images are converted to RGB (alpha dropped);
+    16-bit images keep their top 8 bits (a 16-bit PNG is not read as white).
+    """
+    path = Path(path)
+    with _open_image(path, "image") as im:
+        if im.mode in ("I;16", "I;16B", "I;16L", "I", "F"):
+            array = _to_uint8(np.asarray(im))
+            rgb = np.repeat(array[..., None], 3, axis=2)
+        elif im.mode == "RGB":
+            rgb = np.asarray(im)
+        else:
+            rgb = np.asarray(im.convert("RGB"))
+    if min(rgb.shape[:2]) < MIN_IMAGE_SIDE:
+        raise InputError(
+            f"{path}: the image is {rgb.shape[0]}x{rgb.shape[1]}; "
+            f"at least {MIN_IMAGE_SIDE} pixels a side are needed"
+        )
+    return np.ascontiguousarray(rgb)
 
 
 def read_depth_file(path: str | os.PathLike, kind: str) -> np.ndarray:
@@ -51,7 +125,8 @@ def read_depth_file(path: str | os.PathLike, kind: str) -> np.ndarray:
 
     ``kind`` says what the file holds and must be given: "depth" (returned
     as is; PNGs are divided by 256) or "disparity" (returned as is; the
-    caller converts, see ``depth_from_disparity``).
+    caller converts, see ``depth_from_disparity``). Structured, complex,
+    boolean and object arrays are refused.
     """
     if kind not in ("depth", "disparity"):
         raise InputError(f"say whether {path} holds 'depth' or 'disparity' (got {kind!r})")
@@ -62,18 +137,21 @@ def read_depth_file(path: str | os.PathLike, kind: str) -> np.ndarray:
     if suffix == ".npy":
         try:
             array = np.load(path, allow_pickle=False)
-        except (ValueError, OSError) as exc:
-            raise InputError(f"{path}: not a readable .npy array ({exc})") from None
+        except (ValueError, OSError, EOFError) as exc:
+            reason = "empty or cut off" if isinstance(exc, EOFError) else str(exc)
+            raise InputError(f"{path}: not a readable .npy array ({reason})") from None
+        if not isinstance(array, np.ndarray) or array.dtype.kind not in "iuf":
+            dtype = getattr(array, "dtype", type(array).__name__)
+            raise InputError(f"{path}: holds {dtype} values; a {kind} map must hold real numbers")
         array = np.squeeze(array)
         if array.ndim != 2:
             raise InputError(f"{path}: expected an (H, W) map, got shape {array.shape}")
+        if min(array.shape) < 2:
+            raise InputError(f"{path}: the map is {array.shape[0]}x{array.shape[1]}, too small to calibrate")
         return array.astype(np.float64)
     if suffix == ".png":
-        try:
-            with Image.open(path) as im:
-                array = np.asarray(im)
-        except (UnidentifiedImageError, OSError):
-            raise InputError(f"{path}: not a readable PNG") from None
+        with _open_image(path, "PNG") as im:
+            array = np.asarray(im)
         if array.dtype != np.uint16 and array.dtype != np.int32:
             raise InputError(f"{path}: expected a 16-bit PNG (KITTI depth, metres x 256), got {array.dtype}")
         return array.astype(np.float64) / KITTI_PNG_DEPTH_SCALE
@@ -88,20 +166,40 @@ def depth_from_disparity(disparity: np.ndarray) -> np.ndarray:
 
 
 def read_mask_png(path: str | os.PathLike, road_class: int | None = None) -> np.ndarray:
-    """(H, W) bool mask: non-zero pixels, or pixels equal to ``road_class`` in a label image."""
+    """(H, W) bool road mask from an image file.
+
+    Without ``road_class``: a pixel is road when it is non-zero in any colour
+    channel (grey, palette colours, RGB: road drawn in green counts). An alpha
+    channel that is not constant is part of the mask: where the colour is
+    black everywhere the alpha alone is the mask, else a pixel needs both.
+    With ``road_class``: a single-channel label image (grey or palette index);
+    pixels equal to it are road. A colour image with ``road_class`` is refused
+    (which channel holds the label would be a guess).
+    """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such mask file")
-    try:
-        with Image.open(path) as im:
-            array = np.asarray(im)
-    except (UnidentifiedImageError, OSError):
-        raise InputError(f"{path}: not a readable image") from None
-    if array.ndim == 3:
-        array = array[..., 0]
-    if road_class is None:
+    with _open_image(path, "mask image") as im:
+        mode = im.mode
+        if road_class is not None:
+            if mode not in ("L", "P", "I", "I;16", "I;16B", "I;16L", "1"):
+                raise InputError(
+                    f"{path}: a label image must have one channel (grey or palette), this one is {mode}; "
+                    "save the class ids as a grey PNG"
+                )
+            return np.asarray(im) == road_class
+        if mode == "P":
+            im = im.convert("RGBA")
+        elif mode == "LA":
+            im = im.convert("RGBA")
+        array = np.asarray(im)
+    if array.ndim == 2:
         return array != 0
-    return array == road_class
+    colour = array[..., :3] if array.shape[2] >= 3 else array[..., :1]
+    road = np.any(colour != 0, axis=2)
+    if array.shape[2] in (2, 4):
+        alpha = array[..., -1]
+        if alpha.min() != alpha.max():
+            road = alpha != 0 if not road.any() else road & (alpha != 0)
+    return road
 
 
 def _png_bytes(image: Image.Image) -> bytes:

@@ -34,18 +34,21 @@ def read_calib_file(path: str | os.PathLike) -> dict[str, np.ndarray | str]:
     if not path.is_file():
         raise InputError(f"{path}: calibration file not found")
     data: dict[str, np.ndarray | str] = {}
-    with open(path) as f:
-        for line_no, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            if ":" not in line:
-                raise InputError(f"{path}:{line_no}: expected 'key: values', got {line.strip()!r}")
-            key, value = line.split(":", 1)
-            value = value.strip()
-            try:
-                data[key.strip()] = np.array([float(v) for v in value.split()])
-            except ValueError:
-                data[key.strip()] = value
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text calibration file (binary content)") from None
+    for line_no, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        if ":" not in line:
+            raise InputError(f"{path}:{line_no}: expected 'key: values', got {line.strip()!r}")
+        key, value = line.split(":", 1)
+        value = value.strip()
+        try:
+            data[key.strip()] = np.array([float(v) for v in value.split()])
+        except ValueError:
+            data[key.strip()] = value
     return data
 
 
@@ -54,8 +57,29 @@ def _matrix(data: dict, key: str, shape: tuple[int, int], path: Path) -> np.ndar
         raise InputError(f"{path}: no {key} in this calibration file")
     value = data[key]
     if not isinstance(value, np.ndarray) or value.size != shape[0] * shape[1]:
-        raise InputError(f"{path}: {key} must hold {shape[0] * shape[1]} numbers")
+        count = value.size if isinstance(value, np.ndarray) else "no"
+        raise InputError(f"{path}: {key} must hold {shape[0] * shape[1]} numbers, it holds {count}")
+    if not np.all(np.isfinite(value)):
+        raise InputError(f"{path}: {key} holds non-finite numbers")
     return value.reshape(shape)
+
+
+def projection_matrix(data: dict, key: str, path: Path) -> np.ndarray:
+    """(3, 4) projection ``key`` of a calibration file, with positive focal lengths (pixels)."""
+    P = _matrix(data, key, (3, 4), path)
+    if not (P[0, 0] > 0 and P[1, 1] > 0 and P[2, 2] != 0):
+        raise InputError(
+            f"{path}: {key} has focal lengths fx={P[0, 0]:g}, fy={P[1, 1]:g}; both must be > 0 pixels"
+        )
+    return P
+
+
+def image_size_of(data: dict, key: str, path: Path) -> tuple[int, int]:
+    """(H, W) from an ``S_rect_0X: W H`` entry."""
+    w, h = _matrix(data, key, (1, 2), path)[0]
+    if not (w >= 1 and h >= 1 and w == int(w) and h == int(h)):
+        raise InputError(f"{path}: {key} must be two whole positive numbers (width height), got {w:g} {h:g}")
+    return int(h), int(w)
 
 
 @dataclass(frozen=True)
@@ -120,13 +144,13 @@ def load_raw_calibration(calib_dir: str | os.PathLike, cam: int = 2) -> CameraCa
     T = _matrix(velo2cam, "T", (3, 1), v2c_path)
     R_rect = np.eye(4)
     R_rect[:3, :3] = _matrix(cam2cam, "R_rect_00", (3, 3), c2c_path)
-    P_rect = _matrix(cam2cam, f"P_rect_0{cam}", (3, 4), c2c_path)
-    size = _matrix(cam2cam, f"S_rect_0{cam}", (1, 2), c2c_path)[0]
+    P_rect = projection_matrix(cam2cam, f"P_rect_0{cam}", c2c_path)
+    size = image_size_of(cam2cam, f"S_rect_0{cam}", c2c_path)
     return CameraCalibration(
         P_rect=P_rect,
         R_rect=R_rect,
         T_velo_to_cam=_to_4x4(np.hstack([R, T])),
-        image_size=(int(size[1]), int(size[0])),
+        image_size=size,
         camera=cam,
     )
 
@@ -143,7 +167,7 @@ def load_object_calibration(
     R_rect = np.eye(4)
     R_rect[:3, :3] = _matrix(data, "R0_rect", (3, 3), path)
     return CameraCalibration(
-        P_rect=_matrix(data, f"P{cam}", (3, 4), path),
+        P_rect=projection_matrix(data, f"P{cam}", path),
         R_rect=R_rect,
         T_velo_to_cam=_to_4x4(_matrix(data, "Tr_velo_to_cam", (3, 4), path)),
         image_size=(int(image_size[0]), int(image_size[1])),

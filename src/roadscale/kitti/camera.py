@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import InputError
-from .calib import read_calib_file
+from ..errors import InputError
+from .calib import image_size_of, projection_matrix, read_calib_file
 
 __all__ = ["read_camera_intrinsics"]
 
@@ -22,11 +22,13 @@ def read_camera_intrinsics(
     object layout's does not (None: take the image's own size).
     """
     path = Path(path)
+    if cam not in (0, 1, 2, 3):
+        raise InputError(f"KITTI camera index must be 0-3, got {cam}")
     data = read_calib_file(path)
     if f"P_rect_0{cam}" in data:
-        P = np.asarray(data[f"P_rect_0{cam}"], dtype=np.float64).reshape(3, 4)
-        size = data.get(f"S_rect_0{cam}")
-        return P[:, :3].copy(), (int(size[1]), int(size[0])) if size is not None else None
+        P = projection_matrix(data, f"P_rect_0{cam}", path)
+        size = image_size_of(data, f"S_rect_0{cam}", path) if f"S_rect_0{cam}" in data else None
+        return P[:, :3].copy(), size
     if f"P{cam}" in data:
-        return np.asarray(data[f"P{cam}"], dtype=np.float64).reshape(3, 4)[:, :3].copy(), None
+        return projection_matrix(data, f"P{cam}", path)[:, :3].copy(), None
     raise InputError(f"{path}: no P_rect_0{cam} or P{cam}: this calibration has no camera {cam}")

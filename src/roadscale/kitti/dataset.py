@@ -105,6 +105,18 @@ class KittiFrames:
     def image_path(self, i: int) -> Path:
         return self._resolve(i).image_path
 
+    def input_files(self, i: int) -> list[Path]:
+        """Every file frame i's numbers depend on: image, scan or projected depth, calibration."""
+        resolved = self._resolve(i)
+        entry = self.entries[i]
+        files = [resolved.image_path, resolved.velodyne_path, resolved.projected_path]
+        if resolved.layout == "raw":
+            calib_dir = self.raw.calib_dir(entry)
+            files += [calib_dir / "calib_cam_to_cam.txt", calib_dir / "calib_velo_to_cam.txt"]
+        else:
+            files.append(self.object.calib_path(entry))
+        return [f for f in files if f is not None]
+
     def has_velodyne(self, i: int) -> bool:
         """Whether frame i has a Velodyne scan (without reading it)."""
         return self._resolve(i).velodyne_path is not None

@@ -44,17 +44,24 @@ def read_split_file(path: str | os.PathLike) -> list[SplitEntry]:
     if not path.is_file():
         raise InputError(f"{path}: split file not found")
     entries = []
-    with open(path) as f:
-        for line_no, line in enumerate(f, 1):
-            parts = line.split()
-            if not parts:
-                continue
-            if len(parts) not in (2, 3) or not parts[1].isdigit():
-                raise InputError(f"{path}:{line_no}: expected 'folder frame [l|r]', got {line.strip()!r}")
-            side = parts[2] if len(parts) == 3 else "l"
-            if side not in CAMERA_OF_SIDE:
-                raise InputError(f"{path}:{line_no}: side must be 'l' or 'r', got {side!r}")
-            entries.append(SplitEntry(parts[0], int(parts[1]), side))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(
+            f"{path}: not a text split file (binary content); expected 'folder frame [l|r]' lines"
+        ) from None
+    if "\x00" in text:
+        raise InputError(f"{path}: not a text split file (NUL bytes); expected 'folder frame [l|r]' lines")
+    for line_no, line in enumerate(text.splitlines(), 1):
+        parts = line.split()
+        if not parts:
+            continue
+        if len(parts) not in (2, 3) or not (parts[1].isascii() and parts[1].isdigit()):
+            raise InputError(f"{path}:{line_no}: expected 'folder frame [l|r]', got {line.strip()!r}")
+        side = parts[2] if len(parts) == 3 else "l"
+        if side not in CAMERA_OF_SIDE:
+            raise InputError(f"{path}:{line_no}: side must be 'l' or 'r', got {side!r}")
+        entries.append(SplitEntry(parts[0], int(parts[1]), side))
     if not entries:
         raise InputError(f"{path}: split file has no entries")
     return entries
@@ -107,7 +114,6 @@ class KittiRawLayout:
             / f"{entry.frame:010d}.npz"
         )
         return path if path.is_file() else None
-
 
     def frames_with_ground_truth(self, side: str = "l") -> list[SplitEntry]:
         """Every frame of every drive under the root that has a Velodyne scan or a projected depth.

@@ -22,7 +22,8 @@ import torch
 from PIL import Image
 from torch import nn
 
-from ..io import InputError, atomic_open
+from ..errors import CheckpointError, InputError
+from ..io import atomic_open
 from .layers import disp_to_depth
 from .monodepth2 import DepthDecoder, PoseDecoder, ResnetEncoder
 from .rtmonodepth import RTMonoDepthSDecoder, RTMonoDepthSEncoder
@@ -44,10 +45,6 @@ __all__ = [
 
 EXTRA_KEYS = ("height", "width", "use_stereo")
 ARCHITECTURES = ("resnet18", "resnet34", "resnet50", "resnet101", "resnet152", "rtmonodepth-s")
-
-
-class CheckpointError(InputError):
-    """A checkpoint file is missing, unreadable or does not match the network."""
 
 
 def load_state_dict_file(path: str | os.PathLike) -> dict:
@@ -171,7 +168,7 @@ class DepthModel:
         if isinstance(x, np.ndarray):
             x = images_to_tensor(x, (self.height, self.width))
         elif tuple(x.shape[-2:]) != (self.height, self.width):
-            raise ValueError(f"tensor input must be {self.height}x{self.width}, got {tuple(x.shape)}")
+            raise InputError(f"tensor input must be {self.height}x{self.width}, got {tuple(x.shape)}")
         x = x.to(self.device)
         return self.forward(x)[0][:, 0].float().cpu().numpy()
 
@@ -186,7 +183,7 @@ def images_to_tensor(images: np.ndarray, size: tuple[int, int]) -> torch.Tensor:
     if images.ndim == 3:
         images = images[None]
     if images.ndim != 4 or images.shape[-1] != 3 or images.dtype != np.uint8:
-        raise ValueError(f"images must be uint8 (B, H, W, 3) RGB, got {images.dtype} {images.shape}")
+        raise InputError(f"images must be uint8 (B, H, W, 3) RGB, got {images.dtype} {images.shape}")
     h, w = size
     if images.shape[1:3] != (h, w):
         images = np.stack([np.asarray(Image.fromarray(im).resize((w, h), Image.LANCZOS)) for im in images])
@@ -213,14 +210,26 @@ def load_depth_model(folder: str | os.PathLike, arch: str | None = None, device:
     encoder, decoder = build_depth_networks(found)
     encoder.load_state_dict(check_state_dict(enc_state, encoder, folder / "encoder.pth"), strict=False)
     decoder.load_state_dict(check_state_dict(dec_state, decoder, folder / "depth.pth"), strict=True)
-    for key in ("height", "width"):
-        if key not in enc_state:
-            raise CheckpointError(f"{folder / 'encoder.pth'}: no '{key}' entry (the training resolution)")
-    model = DepthModel(
-        encoder, decoder, int(enc_state["height"]), int(enc_state["width"]), found,
-        bool(enc_state.get("use_stereo", False)),
-    )  # fmt: skip
+    height, width = (_resolution(enc_state, k, found, folder / "encoder.pth") for k in ("height", "width"))
+    model = DepthModel(encoder, decoder, height, width, found, bool(enc_state.get("use_stereo", False)))
     return model.to(device).eval()
+
+
+def _resolution(state: dict, key: str, arch: str, path: Path) -> int:
+    """The training ``height`` or ``width`` stored in an encoder file, checked."""
+    if key not in state:
+        raise CheckpointError(f"{path}: no '{key}' entry (the training resolution)")
+    value = state[key]
+    if isinstance(value, torch.Tensor) and value.numel() == 1:
+        value = value.item()
+    multiple = 32 if arch.startswith("resnet") else 16
+    if isinstance(value, bool) or not isinstance(value, int | float) or value != int(value):
+        raise CheckpointError(f"{path}: '{key}' must be a whole number of pixels, got {value!r}")
+    if not 0 < value <= 8192 or int(value) % multiple:
+        raise CheckpointError(
+            f"{path}: '{key}' is {value}; a {arch} network needs a positive multiple of {multiple} (<= 8192)"
+        )
+    return int(value)
 
 
 def _save(path: Path, state: dict) -> None:
@@ -259,6 +268,15 @@ class PoseModel:
         self.decoder.to(device)
         return self
 
+    def eval(self) -> PoseModel:
+        """Inference mode (BatchNorm on its running statistics), as after loading."""
+        return self.train(False)
+
+    def train(self, mode: bool = True) -> PoseModel:
+        self.encoder.train(mode)
+        self.decoder.train(mode)
+        return self
+
     def forward(self, pair: torch.Tensor):
         """(B, 6, H, W) two RGB frames in [0, 1] -> (axis-angle, translation), each (B, 1, 1, 3)."""
         return self.decoder([self.encoder(pair)])
@@ -284,7 +302,7 @@ def load_pose_model(folder: str | os.PathLike, device: str = "cpu") -> PoseModel
         check_state_dict(enc_state, model.encoder, folder / "pose_encoder.pth"), strict=False
     )
     model.decoder.load_state_dict(check_state_dict(dec_state, model.decoder, folder / "pose.pth"))
-    return model.to(device)
+    return model.to(device).eval()
 
 
 def save_pose_model(folder: str | os.PathLike, model: PoseModel) -> None:

@@ -12,6 +12,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..errors import InputError
+
 __all__ = ["BasicBlock", "Bottleneck", "ResNet", "resnet", "RESNET_LAYERS"]
 
 
@@ -117,6 +119,6 @@ class ResNet(nn.Module):
 
 def resnet(num_layers: int, in_channels: int = 3) -> ResNet:
     if num_layers not in RESNET_LAYERS:
-        raise ValueError(f"ResNet depth must be one of {sorted(RESNET_LAYERS)}, got {num_layers}")
+        raise InputError(f"ResNet depth must be one of {sorted(RESNET_LAYERS)}, got {num_layers}")
     block, layers = RESNET_LAYERS[num_layers]
     return ResNet(block, layers, in_channels)

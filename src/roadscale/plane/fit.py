@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .result import DegenerateFitError, PlaneFit
 
 __all__ = ["fit_plane", "fit_plane_lstsq"]
@@ -41,9 +42,9 @@ _HARD_ROUNDS = 3
 def _as_points(points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
-        raise ValueError(f"points must be an (N, 3) array, got shape {points.shape}")
+        raise InputError(f"points must be an (N, 3) array, got shape {points.shape}")
     if not np.all(np.isfinite(points)):
-        raise ValueError("points contain non-finite values; drop them before fitting")
+        raise InputError("points contain non-finite values; drop them before fitting")
     if points.shape[0] < 3:
         raise DegenerateFitError(f"a plane needs at least 3 points, got {points.shape[0]}")
     return points
@@ -275,9 +276,9 @@ def fit_plane(
     if method == "lstsq":
         return fit_plane_lstsq(points)
     if method not in ("lmeds", "ransac"):
-        raise ValueError(f"method must be 'lmeds', 'ransac' or 'lstsq', got {method!r}")
+        raise InputError(f"method must be 'lmeds', 'ransac' or 'lstsq', got {method!r}")
     if num_hypotheses < 1 or score_subset < 3:
-        raise ValueError("num_hypotheses must be >= 1 and score_subset >= 3")
+        raise InputError("num_hypotheses must be >= 1 and score_subset >= 3")
     rng = np.random.default_rng(rng)
     n = len(points)
 
@@ -293,7 +294,7 @@ def fit_plane(
         if threshold is None:
             threshold = 0.01 * float(np.median(np.linalg.norm(points, axis=1)))
         if not threshold > 0:
-            raise ValueError(f"threshold must be > 0, got {threshold}")
+            raise InputError(f"threshold must be > 0, got {threshold}")
         normal, offset = _msac_search(points, normals, offsets, score_subset, threshold, rng)
         # The scale of the hypothesis' own inliers, not the threshold: the refinement's weights
         # must follow the noise, or obstacles just above the road would pull the plane up.

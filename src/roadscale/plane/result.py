@@ -6,11 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import DegenerateFitError
+
 __all__ = ["PlaneFit", "DegenerateFitError"]
-
-
-class DegenerateFitError(ValueError):
-    """The points do not determine a plane (too few, coincident or collinear)."""
 
 
 @dataclass(frozen=True)

@@ -6,9 +6,28 @@ import json
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-from ..io import InputError
+from ..errors import InputError
+from ..validation import check_choice, check_number
 
 __all__ = ["TrainConfig"]
+
+
+#: (low, high, low_open) of every numeric field.
+_RANGES = {
+    "pose_layers": (18, 152, False), "height": (32, 4096, False), "width": (32, 8192, False),
+    "min_depth": (0.0, None, True), "max_depth": (0.0, None, True), "ssim_weight": (0.0, 1.0, False),
+    "disparity_smoothness": (0.0, None, False), "pose_init_forward": (-1.0, 1.0, False),
+    "learning_rate": (0.0, 1.0, True), "scheduler_step_size": (1, None, False),
+    "scheduler_gamma": (0.0, 1.0, True), "batch_size": (1, 4096, False), "num_epochs": (1, 100000, False),
+    "max_steps": (0, None, False), "max_minutes": (0.0, None, False), "num_workers": (0, 256, False),
+    "seed": (0, 2**32 - 1, False), "log_frequency": (1, None, False), "save_frequency": (1, None, False),
+}  # fmt: skip
+_CHOICES = {
+    "arch": ("rtmonodepth-s", "resnet18", "resnet34", "resnet50", "resnet101", "resnet152"),
+    "pose_layers": (18, 34, 50, 101, 152),
+    "val_crop": ("garg", ""),
+    "device": ("auto", "cpu", "cuda"),
+}
 
 
 @dataclass
@@ -53,10 +72,27 @@ class TrainConfig:
         return (0, 1, 2) if self.arch == "rtmonodepth-s" else (0, 1, 2, 3)
 
     def validate(self) -> TrainConfig:
+        """Check every field against its declared type and range (``_RANGES``, ``_CHOICES``)."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            kind = f.type if isinstance(f.type, str) else f.type.__name__
+            if kind == "str":
+                if not isinstance(value, str):
+                    raise InputError(f"config {f.name} must be text, got {value!r}")
+            elif kind == "bool":
+                if not isinstance(value, bool):
+                    raise InputError(f"config {f.name} must be true or false, got {value!r}")
+            else:
+                low, high, low_open = _RANGES[f.name]
+                setattr(self, f.name, check_number(
+                    f"config {f.name}", value, low, high, low_open=low_open, integer=kind == "int"
+                ))  # fmt: skip
+        for name, choices in _CHOICES.items():
+            check_choice(f"config {name}", getattr(self, name), choices)
         if self.height % 32 or self.width % 32:
             raise InputError(f"height and width must be multiples of 32, got {self.height}x{self.width}")
-        if self.batch_size < 1 or self.num_epochs < 1:
-            raise InputError("batch_size and num_epochs must be >= 1")
+        if self.min_depth >= self.max_depth:
+            raise InputError(f"config min_depth {self.min_depth} must be below max_depth {self.max_depth}")
         if not self.data_path or not self.split:
             raise InputError("give the data root (--data-path) and the training split (--split)")
         return self
@@ -65,9 +101,11 @@ class TrainConfig:
     def from_json(cls, path: str | Path, **overrides) -> TrainConfig:
         path = Path(path)
         try:
-            data = json.loads(path.read_text())
+            data = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise InputError(f"{path}: not a readable JSON config ({exc})") from None
+        if not isinstance(data, dict):
+            raise InputError(f"{path}: a config must be a JSON object of TrainConfig fields")
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:

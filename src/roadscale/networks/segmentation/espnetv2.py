@@ -16,6 +16,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ...errors import InputError
+
 __all__ = ["ESPNetv2Segmentation", "ESPNETV2_CHANNELS"]
 
 #: Channels of levels 1-5 (and the classifier) per width scale s.
@@ -86,7 +88,7 @@ class EESP(nn.Module):
         self.stride = stride
         n = nout // k
         if n * k != nout:
-            raise ValueError(f"EESP output channels {nout} must be divisible by {k} branches")
+            raise InputError(f"EESP output channels {nout} must be divisible by {k} branches")
         self.proj_1x1 = _ConvBNPReLU(nin, n, 1, groups=k)
         k_sizes = sorted((3 + 2 * i) if (3 + 2 * i) <= r_lim else 3 for i in range(k))
         self.spp_dw = nn.ModuleList(
@@ -243,7 +245,7 @@ class ESPNetv2Segmentation(nn.Module):
     def __init__(self, s: float = 2.0, classes: int = 20, base_dec_planes: int = 16):
         super().__init__()
         if s not in ESPNETV2_CHANNELS:
-            raise ValueError(f"ESPNetv2 width scale must be one of {sorted(ESPNETV2_CHANNELS)}, got {s}")
+            raise InputError(f"ESPNetv2 width scale must be one of {sorted(ESPNETV2_CHANNELS)}, got {s}")
         self.base_net = _EESPNetBase(s)
         ch = self.base_net.config
         dec = [4 * base_dec_planes, 3 * base_dec_planes, 2 * base_dec_planes, classes]

@@ -15,8 +15,9 @@ import numpy as np
 import torch
 from PIL import Image
 
+from ...errors import InputError
 from ...imaging import resize_nearest
-from ...io import InputError
+from ...road_spec import ROAD_MODEL_KINDS, parse_road_spec
 from ..checkpoint import check_state_dict, load_state_dict_file
 from .espnetv2 import ESPNetv2Segmentation
 
@@ -45,7 +46,7 @@ def _check_size(size: tuple[int, int], multiple: int, name: str) -> tuple[int, i
 def _check_image(image: np.ndarray) -> np.ndarray:
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {image.dtype} {image.shape}")
+        raise InputError(f"expected an (H, W, 3) uint8 RGB image, got {image.dtype} {image.shape}")
     return image
 
 
@@ -226,34 +227,15 @@ class SegFormerRoad:
         return (logits[0].argmax(0) == self.road_class).cpu().numpy()
 
 
-ROAD_MODEL_KINDS = ("espnetv2", "espnet", "adas", "segformer")
-
-
-def _parse_size(text: str) -> tuple[int, int]:
-    try:
-        h, w = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise InputError(f"road model input size must be HxW, got {text!r}") from None
-    return h, w
-
-
 def load_road_model(spec: str, device: str = "cpu"):
     """A road segmenter from ``KIND:PATH[@HxW]``, e.g. ``espnetv2:weights.pth@256x896``."""
-    kind, _, rest = spec.partition(":")
-    if not rest:
-        raise InputError(
-            f"road model must be KIND:PATH (KIND one of {', '.join(ROAD_MODEL_KINDS)}), got {spec!r}"
-        )
-    path, _, size = rest.partition("@")
-    if not Path(path).exists():
-        raise InputError(f"{path}: road model weights not found")
-    kwargs = {"input_size": _parse_size(size)} if size else {}
-    if kind == "espnetv2":
+    parsed = parse_road_spec(spec, "road model", allow=())
+    kwargs = {"input_size": parsed.input_size} if parsed.input_size else {}
+    path = parsed.path
+    if parsed.kind == "espnetv2":
         return ESPNetv2Road(path, device=device, **kwargs)
-    if kind == "espnet":
+    if parsed.kind == "espnet":
         return ESPNetRoad(path, device=device, **kwargs)
-    if kind == "adas":
+    if parsed.kind == "adas":
         return AdasRoad(path, **kwargs)
-    if kind == "segformer":
-        return SegFormerRoad(path, device=device, **kwargs)
-    raise InputError(f"unknown road model kind {kind!r}; choose one of {', '.join(ROAD_MODEL_KINDS)}")
+    return SegFormerRoad(path, device=device, **kwargs)

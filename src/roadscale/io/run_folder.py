@@ -1,0 +1,204 @@
+"""Output folders you can trust: one process at a time, a manifest of the run, resumable frames.
+
+``lock_folder`` gives a process the folder for the run's duration (a second
+process gets ``RunLockedError`` and changes nothing) and removes the
+temporary files an interrupted run left. ``RunFolder`` adds what ``predict``
+needs on top: a ``manifest.json`` of everything that changes a number (so
+``--resume`` refuses a run made with other options or models), a
+``frames.jsonl`` log of finished frames keyed by their input (a cut-off last
+line is dropped and that frame redone), and ``--overwrite`` that removes the
+previous run's outputs before anything new is written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import shutil
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from ..errors import OutputError, ResumeError, RunLockedError
+from .atomic import write_json, write_text
+from .paths import check_output_folder, remove_stray_temp_files
+
+__all__ = ["lock_folder", "RunFolder", "MANIFEST_NAME", "LOG_NAME"]
+
+MANIFEST_NAME = "manifest.json"
+LOG_NAME = "frames.jsonl"
+_FORMAT = 1
+
+
+@contextlib.contextmanager
+def lock_folder(path: str | os.PathLike, option: str = "--out") -> Iterator[Path]:
+    """Create ``path`` if needed and hold an exclusive lock on it until the block exits.
+
+    The lock is the kernel's (``flock`` on the folder itself): it goes with the
+    process, so a killed run never leaves a stale lock behind.
+    """
+    path = check_output_folder(path, option)
+    path.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunLockedError(
+                f"{option} {path}: another roadscale process is writing to this folder; "
+                "wait for it to finish or choose another folder"
+            ) from None
+        remove_stray_temp_files(path)
+        yield path
+    finally:
+        os.close(fd)
+
+
+def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    out = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            out.append(f"{prefix}{key} was {json.dumps(a)[:60]}, now {json.dumps(b)[:60]}")
+    return out
+
+
+class RunFolder:
+    """The output folder of one resumable run.
+
+    Args:
+        path: the folder (created if missing).
+        command: the verb that owns it ("predict").
+        settings: JSON-able dict of everything that changes a number (models by
+            SHA-256, road source, camera, options); ``--resume`` needs it equal.
+        outputs: names (files or folders) the run writes inside ``path``;
+            ``overwrite`` removes them first.
+        overwrite / resume: what to do with a non-empty folder (neither: refuse).
+
+    Use as a context manager; ``finished()`` gives the logged frames, ``record``
+    logs one more.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        command: str,
+        settings: dict,
+        outputs: Iterable[str],
+        overwrite: bool = False,
+        resume: bool = False,
+        option: str = "--out",
+    ):
+        if overwrite and resume:
+            raise OutputError("give --overwrite or --resume, not both")
+        self.path = Path(path)
+        self.command = command
+        self.settings = json.loads(json.dumps(settings))
+        self.outputs = tuple(outputs)
+        self.overwrite = overwrite
+        self.resume = resume
+        self.option = option
+        self._lock = None
+        self._log = None
+        self._finished: dict[str, dict] = {}
+
+    def check(self) -> None:
+        """What can be checked without touching the folder (before any model loads)."""
+        path = check_output_folder(self.path, self.option)
+        if path.is_dir() and any(path.iterdir()) and not (self.overwrite or self.resume):
+            raise OutputError(
+                f"{self.option} {path}: folder exists and is not empty; add --overwrite to replace the "
+                "previous run's outputs, or --resume to continue it"
+            )
+
+    def __enter__(self) -> RunFolder:
+        self.check()
+        self._lock = lock_folder(self.path, self.option)
+        self._lock.__enter__()
+        try:
+            self._prepare()
+        except BaseException:
+            self._lock.__exit__(None, None, None)
+            raise
+        self._log = open(self.path / LOG_NAME, "a")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._log is not None:
+            self._log.close()
+        self._lock.__exit__(*exc)
+
+    def _prepare(self) -> None:
+        manifest_path = self.path / MANIFEST_NAME
+        manifest = {"roadscale_run": _FORMAT, "command": self.command, "settings": self.settings}
+        has_content = any(self.path.iterdir())
+        if self.resume and has_content:
+            old = self._read_manifest(manifest_path)
+            if old.get("command") != self.command or old.get("roadscale_run") != _FORMAT:
+                raise ResumeError(
+                    f"{self.option} {self.path}: holds a '{old.get('command')}' run, not '{self.command}'; "
+                    "use --overwrite or another folder"
+                )
+            changed = _differences(old.get("settings", {}), self.settings)
+            if changed:
+                raise ResumeError(
+                    f"{self.option} {self.path}: --resume with other settings than the run there "
+                    f"({'; '.join(changed[:3])}{'; ...' if len(changed) > 3 else ''}); "
+                    "use the same options, or --overwrite to start again"
+                )
+            self._finished = self._read_log()
+            return
+        if self.overwrite:
+            for name in (*self.outputs, LOG_NAME, MANIFEST_NAME):
+                target = self.path / name
+                if target.is_dir() and not target.is_symlink():
+                    shutil.rmtree(target)
+                elif target.exists() or target.is_symlink():
+                    target.unlink()
+        write_json(manifest_path, manifest)
+
+    def _read_manifest(self, path: Path) -> dict:
+        if not path.is_file():
+            raise ResumeError(
+                f"{self.option} {self.path}: has no {MANIFEST_NAME}, so it is not a run this version can "
+                "resume; use --overwrite or another folder"
+            )
+        try:
+            data = json.loads(path.read_text())
+        except (ValueError, UnicodeDecodeError):
+            raise ResumeError(f"{path}: damaged manifest; use --overwrite to start again") from None
+        if not isinstance(data, dict):
+            raise ResumeError(f"{path}: damaged manifest; use --overwrite to start again")
+        return data
+
+    def _read_log(self) -> dict[str, dict]:
+        """Finished frames by key; a cut-off or damaged line is dropped (that frame is redone)."""
+        log = self.path / LOG_NAME
+        entries: dict[str, dict] = {}
+        good_lines = []
+        if log.is_file():
+            for line in log.read_text(errors="replace").splitlines():
+                try:
+                    entry = json.loads(line)
+                except ValueError:
+                    continue
+                if isinstance(entry, dict) and isinstance(entry.get("key"), str):
+                    entries[entry["key"]] = entry
+                    good_lines.append(line)
+            # Rewrite without the dropped lines, so that new lines never join a cut-off one.
+            write_text(log, "".join(f"{line}\n" for line in good_lines))
+        return entries
+
+    def finished(self) -> dict[str, dict]:
+        """Logged frames, key -> entry (the last entry of a key wins)."""
+        return dict(self._finished)
+
+    def record(self, key: str, entry: dict) -> None:
+        """Log a finished frame (after its files are written)."""
+        entry = {"key": key, **entry}
+        self._log.write(json.dumps(entry, allow_nan=False) + "\n")
+        self._log.flush()
+        self._finished[key] = entry

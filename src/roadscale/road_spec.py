@@ -1,0 +1,71 @@
+"""The road-source option every verb reads: ``ground``, ``lidar`` or ``KIND:PATH[@HxW]``.
+
+Parsing and checking it needs no framework, so a command can refuse a bad
+option before any model loads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import InputError
+
+__all__ = ["RoadSpec", "parse_road_spec", "ROAD_MODEL_KINDS", "BUILTIN_ROAD_SOURCES"]
+
+#: Road segmentation networks (``KIND:PATH``).
+ROAD_MODEL_KINDS = ("espnetv2", "espnet", "adas", "segformer")
+#: Road sources with no weights: the segmentation-free detector, the LiDAR oracle.
+BUILTIN_ROAD_SOURCES = ("ground", "lidar")
+
+
+@dataclass(frozen=True)
+class RoadSpec:
+    """A parsed road-source option.
+
+    Attributes:
+        kind: "ground", "lidar" or a road model kind.
+        path: the weights (file or folder) of a road model, else None.
+        input_size: (H, W) the road model runs at, or None for its default.
+    """
+
+    kind: str
+    path: Path | None = None
+    input_size: tuple[int, int] | None = None
+
+    @property
+    def is_model(self) -> bool:
+        return self.kind in ROAD_MODEL_KINDS
+
+
+def parse_road_spec(
+    spec: str, option: str = "--road-source", allow: tuple[str, ...] = BUILTIN_ROAD_SOURCES
+) -> RoadSpec:
+    """Parse and check ``spec`` (the weights must exist; nothing is loaded).
+
+    Args:
+        spec: ``ground``, ``lidar`` or ``KIND:PATH[@HxW]``.
+        option: the option's name, for messages.
+        allow: which weight-free sources this verb accepts.
+    """
+    choices = ", ".join([*allow, "KIND:PATH[@HxW] with KIND one of " + "/".join(ROAD_MODEL_KINDS)])
+    if spec in allow:
+        return RoadSpec(spec)
+    kind, sep, rest = spec.partition(":")
+    if not sep or kind not in ROAD_MODEL_KINDS or not rest:
+        raise InputError(f"{option} must be {choices}; got {spec!r}")
+    path_text, _, size_text = rest.partition("@")
+    size = None
+    if size_text:
+        try:
+            size = tuple(int(v) for v in size_text.lower().split("x"))
+        except ValueError:
+            size = ()
+        if len(size) != 2 or min(size) < 16 or max(size) > 8192:
+            raise InputError(
+                f"{option}: the input size after '@' must be HxW such as 256x896, got {size_text!r}"
+            )
+    path = Path(path_text)
+    if not path.exists():
+        raise InputError(f"{option} {spec}: {path}: road model weights not found")
+    return RoadSpec(kind, path, size)
