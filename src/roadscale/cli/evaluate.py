@@ -13,6 +13,7 @@ from ..evaluation import EvalConfig, GroundTruthFile, MaskFolder, PredictionSour
 from ..evaluation.inputs import PRED_KINDS
 from ..evaluation.kitti_eval import (
     ModelPredictions,
+    check_prediction_array,
     evaluate_kitti,
     ground_road_source,
     lidar_road_source,
@@ -123,6 +124,7 @@ def evaluate(
     frames = _frames(split, kitti_root, object_root, gt_kind)
     if predictions is not None:
         preds = PredictionSource(predictions, pred_kind, frames.entries)
+        check_prediction_array(preds, frames)
     else:
         preds = ModelPredictions(load_depth_model(depth_model), frames, str(depth_model))
     if road_masks is not None:

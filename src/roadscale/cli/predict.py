@@ -10,7 +10,7 @@ from tqdm import tqdm
 
 from ..io.paths import files_sha256, road_spec_fingerprint
 from ..io.run_folder import RunFolder
-from ..runs.predict import PREDICT_OUTPUTS, discover_images, run_predict
+from ..runs.predict import PREDICT_OUTPUTS, check_images, discover_images, run_predict
 from .common import (
     UserError,
     check_choice,
@@ -71,6 +71,7 @@ def predict(
         raise UserError(f"--depth-model {depth_model}: no such checkpoint folder")
     K_image = parse_intrinsics(intrinsics) if intrinsics is not None else None
     images, drive_calib = discover_images(inputs, cam)
+    check_images(images)
     K_size = None
     if K_image is None:
         from ..kitti.camera import read_camera_intrinsics

@@ -64,8 +64,13 @@ class PredictionSource:
                 raise InputError(f"{self.path}: predictions must be an .npy array or a folder")
             try:
                 self._stack = np.load(self.path, mmap_mode="r", allow_pickle=False)
-            except ValueError as exc:
-                raise InputError(f"{self.path}: not a readable .npy array ({exc})") from None
+            except (ValueError, OSError, EOFError) as exc:
+                reason = "empty or cut off" if isinstance(exc, EOFError) or not str(exc) else exc
+                raise InputError(f"{self.path}: not a readable .npy array ({reason})") from None
+            if self._stack.dtype.kind not in "iuf":
+                raise InputError(
+                    f"{self.path}: holds {self._stack.dtype} values; predictions must be numbers"
+                )
             if self._stack.ndim == 4 and self._stack.shape[1] == 1:
                 self._stack = self._stack[:, 0]
             if self._stack.ndim != 3:

@@ -18,6 +18,7 @@ from .runner import EvalConfig, EvalResult, FrameInputs, evaluate_frames
 
 __all__ = [
     "evaluate_kitti",
+    "check_prediction_array",
     "RoadSource",
     "ModelPredictions",
     "lidar_road_source",
@@ -98,6 +99,12 @@ def _check_prediction(depth: np.ndarray, frames: KittiFrames, i: int) -> None:
         )
 
 
+def check_prediction_array(predictions, frames: KittiFrames) -> None:
+    """An (N, h, w) prediction array of the wrong aspect fails here, before any output is written."""
+    if isinstance(predictions, PredictionSource) and predictions.frame_file(0) is None and len(frames):
+        _check_prediction(predictions.depth(0), frames, 0)
+
+
 def evaluate_kitti(
     frames: KittiFrames,
     predictions: PredictionSource | ModelPredictions,
@@ -111,6 +118,7 @@ def evaluate_kitti(
     """Run the paper's evaluation over ``frames`` (see ``evaluate_frames``)."""
     if gt_file is not None and len(gt_file) != len(frames):
         raise InputError(f"{gt_file.path}: holds {len(gt_file)} frames but the split has {len(frames)} lines")
+    check_prediction_array(predictions, frames)
     names = [e.name for e in frames.entries]
     sequences = [e.folder for e in frames.entries]
     # The cache is keyed by content: weights, predictions, masks, scans, images, calibration.

@@ -13,9 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..geometry.backproject import pixel_rays
 from ..geometry.orientation import normal_from_pitch_roll
 from ..geometry.road_prior import flat_road_window
+from ..validation import check_number
 
 __all__ = ["GroundDetector", "surface_normals"]
 
@@ -58,6 +60,19 @@ def surface_normals(depth: np.ndarray, K: np.ndarray, stencil: int = 2, smooth: 
     return normals
 
 
+#: (field, low, high, low_open, integer) of every parameter.
+_FIELD_RANGES = (
+    ("max_angle_deg", 0.0, 90.0, True, False),
+    ("expected_pitch_deg", -90.0, 90.0, False, False),
+    ("expected_roll_deg", -90.0, 90.0, False, False),
+    ("camera_height", 0.0, 100.0, True, False),
+    ("max_distance", 0.0, None, True, False),
+    ("max_lateral", 0.0, None, True, False),
+    ("stencil", 1, 64, False, True),
+    ("smooth", 0, 64, False, True),
+)
+
+
 @dataclass(frozen=True)
 class GroundDetector:
     """Road pixels from the depth map: level surfaces inside the flat-road window.
@@ -82,9 +97,19 @@ class GroundDetector:
 
     name = "ground"
 
+    def __post_init__(self):
+        for name, low, high, low_open, integer in _FIELD_RANGES:
+            value = check_number(name, getattr(self, name), low, high, low_open=low_open, integer=integer)
+            object.__setattr__(self, name, value)
+
     def road_mask(self, depth: np.ndarray, K: np.ndarray) -> np.ndarray:
         """(H, W) bool road pixels of a (relative) depth map with intrinsics K."""
         depth = np.asarray(depth, dtype=np.float64)
+        if depth.ndim != 2 or min(depth.shape) <= 2 * (self.stencil + self.smooth):
+            raise InputError(
+                f"depth must be an (H, W) map larger than {2 * (self.stencil + self.smooth)} pixels a side "
+                f"for stencil {self.stencil} and smooth {self.smooth}, got shape {depth.shape}"
+            )
         window = flat_road_window(K, depth.shape, self.camera_height, self.max_distance, self.max_lateral)
         normals = surface_normals(depth, K, self.stencil, self.smooth)
         expected = normal_from_pitch_roll(self.expected_pitch_deg, self.expected_roll_deg)

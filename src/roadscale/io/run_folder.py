@@ -24,11 +24,33 @@ from ..errors import OutputError, ResumeError, RunLockedError
 from .atomic import write_json, write_text
 from .paths import check_output_folder, remove_stray_temp_files
 
-__all__ = ["lock_folder", "RunFolder", "MANIFEST_NAME", "LOG_NAME"]
+__all__ = ["lock_folder", "check_not_locked", "RunFolder", "MANIFEST_NAME", "LOG_NAME"]
 
 MANIFEST_NAME = "manifest.json"
 LOG_NAME = "frames.jsonl"
 _FORMAT = 1
+
+
+def _lock(fd: int, path: Path, option: str) -> None:
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise RunLockedError(
+            f"{option} {path}: another roadscale process is writing to this folder; "
+            "wait for it to finish or choose another folder"
+        ) from None
+
+
+def check_not_locked(path: str | os.PathLike, option: str = "--out") -> None:
+    """Fail early, before any model loads, when another process holds ``path``'s lock."""
+    path = Path(path)
+    if not path.is_dir():
+        return
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        _lock(fd, path, option)
+    finally:
+        os.close(fd)  # closing the descriptor releases the probe's lock
 
 
 @contextlib.contextmanager
@@ -42,13 +64,7 @@ def lock_folder(path: str | os.PathLike, option: str = "--out") -> Iterator[Path
     path.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise RunLockedError(
-                f"{option} {path}: another roadscale process is writing to this folder; "
-                "wait for it to finish or choose another folder"
-            ) from None
+        _lock(fd, path, option)
         remove_stray_temp_files(path)
         yield path
     finally:
@@ -108,6 +124,7 @@ class RunFolder:
     def check(self) -> None:
         """What can be checked without touching the folder (before any model loads)."""
         path = check_output_folder(self.path, self.option)
+        check_not_locked(path, self.option)
         if path.is_dir() and any(path.iterdir()) and not (self.overwrite or self.resume):
             raise OutputError(
                 f"{self.option} {path}: folder exists and is not empty; add --overwrite to replace the "
