@@ -213,6 +213,14 @@ class RunFolder:
         """Logged frames, key -> entry (the last entry of a key wins)."""
         return dict(self._finished)
 
+    def compact(self, keys: list[str]) -> None:
+        """Rewrite the log as one line per key, in this order (the run's inputs), atomically."""
+        self._log.close()
+        lines = [json.dumps(self._finished[k], allow_nan=False) for k in keys if k in self._finished]
+        write_text(self.path / LOG_NAME, "".join(f"{line}\n" for line in lines))
+        self._finished = {k: self._finished[k] for k in keys if k in self._finished}
+        self._log = open(self.path / LOG_NAME, "a")
+
     def record(self, key: str, entry: dict) -> None:
         """Log a finished frame (after its files are written)."""
         entry = {"key": key, **entry}
