@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import sys
 import struct
+import sys
 import zlib
 from pathlib import Path
 

@@ -62,9 +62,8 @@ def _model(folder: Path, seed: int) -> Path:
 def frames(tmp_path_factory):
     """24 synthetic road frames (a real render of the synthetic world) and the shipped network."""
     root = tmp_path_factory.mktemp("frames")
-    from roadscale.synth import write_sequence
-
     from roadscale.pretrained import shipped_model_folder
+    from roadscale.synth import write_sequence
 
     write_sequence(root / "kitti", 3, 24, (192, 640), workers=1)
     images = sorted((root / "kitti").rglob("image_02/data/*.png"))
