@@ -94,3 +94,29 @@ def test_bad_inputs_are_one_line_errors(pseudo, tmp_path):
     proc = _run([*base, "--split", str(good), "--predictions", str(tmp_path / "square.npy")])
     assert proc.returncode == 2 and "aspect" in proc.stderr
     assert not (tmp_path / "out" / "results.json").exists()
+
+
+def test_the_lidar_road_on_a_frame_without_a_scan_is_a_failed_frame(pseudo, tmp_path):
+    # Drive 0023's frames have projected depth but no Velodyne scan: the LiDAR road has nothing there.
+    root, entries, ks, _ = pseudo
+    no_scan = [e for e in read_split_file(ROOT / "splits" / "shared_frames.txt") if "0023" in e.folder][:1]
+    split = tmp_path / "split.txt"
+    write_split_file(split, [entries[0], *no_scan])
+    frames = KittiFrames([entries[0], *no_scan], KITTI_RAW, KITTI_OBJECT.parent, gt_kind="camera_z")
+    (tmp_path / "pred").mkdir()
+    for i, e in enumerate(frames.entries):
+        np.save(tmp_path / "pred" / f"{e.name}.npy", frames.ground_truth(i)[0] / 10.0)
+    out = tmp_path / "out"
+    proc = _run([
+        "evaluate", "--split", str(split), "--kitti-root", str(KITTI_RAW), "--object-root",
+        str(KITTI_OBJECT.parent), "--predictions", str(tmp_path / "pred"), "--pred-kind", "depth",
+        "--gt-kind", "camera_z", "--road-source", "lidar", "--no-ablations", "--out", str(out),
+    ])  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    with open(out / "per_frame.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["road_ok"] for r in rows] == ["True", "False"]
+    assert rows[1]["road_reason"] == "no_lidar"
+    results = json.loads((out / "results.json").read_text())
+    assert results["table1"]["road"]["frames_used"] == 1 and results["table1"]["road"]["frames_total"] == 2
+    assert results["road_failures"] == {"no_lidar": 1}

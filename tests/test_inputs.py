@@ -90,3 +90,46 @@ def test_frames_with_ground_truth_finds_scans_and_projected_depth():
     frames = KittiFrames(entries, raw_root=KITTI_RAW)
     assert frames.ground_truth(0)[1] == "proj_depth"
     assert frames.ground_truth(len(entries) - 1)[1] == "velodyne"
+
+
+def test_images_of_every_mode_are_read_as_their_colours(tmp_path):
+    from roadscale.io import read_rgb
+
+    ramp = np.linspace(0, 65535, 64 * 48).astype(np.uint16).reshape(48, 64)
+    Image.fromarray(ramp).save(tmp_path / "sixteen.png")  # mode I;16
+    rgb = read_rgb(tmp_path / "sixteen.png")
+    assert rgb.dtype == np.uint8 and rgb.shape == (48, 64, 3)
+    np.testing.assert_array_equal(rgb[..., 0], (ramp >> 8).astype(np.uint8))  # not all white
+    assert rgb.min() == 0 and rgb.max() == 255
+    colours = np.zeros((48, 64, 3), np.uint8)
+    colours[:, 32:] = (10, 200, 30)
+    Image.fromarray(colours).convert("P", palette=Image.Palette.ADAPTIVE, colors=4).save(tmp_path / "p.png")
+    np.testing.assert_array_equal(read_rgb(tmp_path / "p.png"), colours)
+    rgba = np.dstack([colours, np.full((48, 64), 128, np.uint8)])
+    Image.fromarray(rgba).save(tmp_path / "rgba.png")
+    np.testing.assert_array_equal(read_rgb(tmp_path / "rgba.png"), colours)
+
+
+def test_masks_with_the_road_in_any_channel_or_the_alpha(tmp_path):
+    from roadscale.io import read_mask_png
+
+    road = np.zeros((40, 60), bool)
+    road[25:, 10:50] = True
+    green = np.zeros((40, 60, 3), np.uint8)
+    green[road] = (0, 255, 0)
+    Image.fromarray(green).save(tmp_path / "green.png")
+    np.testing.assert_array_equal(read_mask_png(tmp_path / "green.png"), road)
+    alpha = np.zeros((40, 60, 4), np.uint8)
+    alpha[..., 3] = road * 255  # black everywhere, the alpha holds the mask
+    Image.fromarray(alpha).save(tmp_path / "alpha.png")
+    np.testing.assert_array_equal(read_mask_png(tmp_path / "alpha.png"), road)
+    opaque = np.dstack([green, np.full((40, 60), 255, np.uint8)])  # a constant alpha is ignored
+    Image.fromarray(opaque).save(tmp_path / "opaque.png")
+    np.testing.assert_array_equal(read_mask_png(tmp_path / "opaque.png"), road)
+    Image.fromarray(green).convert("P", palette=Image.Palette.ADAPTIVE, colors=2).save(tmp_path / "pal.png")
+    np.testing.assert_array_equal(read_mask_png(tmp_path / "pal.png"), road)
+    labels = np.where(road, 7, 1).astype(np.uint8)
+    Image.fromarray(labels).save(tmp_path / "labels.png")
+    np.testing.assert_array_equal(read_mask_png(tmp_path / "labels.png", road_class=7), road)
+    with pytest.raises(InputError, match="one channel"):
+        read_mask_png(tmp_path / "green.png", road_class=7)

@@ -210,3 +210,24 @@ def test_rtmonodepth_s_real_weights_on_drive_0023():
         errors.append(evaluate_scaled(gt, pred, ratios[-1]).abs_rel)
     assert np.mean(errors) == pytest.approx(0.128, abs=0.005)  # the original code gives ~0.128
     assert 14.5 < np.median(ratios) < 16.5
+
+
+def test_a_loaded_pose_model_is_in_eval_mode(tmp_path):
+    # BatchNorm on batch statistics (training mode) changes the pose by as much as the pose itself.
+    torch.manual_seed(2)
+    pose = new_pose_model(18)
+    with torch.no_grad():  # give the running statistics values unlike a batch's own
+        for m in pose.encoder.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.5, 0.5)
+                m.running_var.uniform_(0.5, 2.0)
+    save_pose_model(tmp_path, pose)
+    loaded = load_pose_model(tmp_path)
+    assert not any(m.training for m in [*loaded.encoder.modules(), *loaded.decoder.modules()])
+    pair = torch.rand(2, 6, 64, 192)
+    with torch.no_grad():
+        eval_out = loaded.forward(pair)[1]
+        reference = pose.eval().forward(pair)[1]
+        train_out = load_pose_model(tmp_path).train().forward(pair)[1]
+    torch.testing.assert_close(eval_out, reference)
+    assert not torch.allclose(eval_out, train_out)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 
+from ..io.paths import check_output_folder
 from .common import console, reports_errors
 
 
@@ -37,6 +38,9 @@ def train(
 ):
     """Train a depth network with the Monodepth2 monocular recipe; checkpoints load like official ones."""
     from ..training import TrainConfig, Trainer
+
+    if out is not None:
+        check_output_folder(out, "--out")
 
     overrides = {
         "data_path": str(data_path) if data_path else None, "split": str(split) if split else None,
