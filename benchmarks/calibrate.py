@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 from timing import median_ms  # noqa: E402
 
 from roadscale import RoadCalibrator, fit_plane  # noqa: E402
-from roadscale.calibration import road as road_module  # noqa: E402
+from roadscale.geometry import road_prior as road_module  # noqa: E402
 from roadscale.synth import plane_scene  # noqa: E402
 
 REPEATS = 300

@@ -31,9 +31,9 @@ def demo_run(tmp_path_factory):
     return run_demo(data, out, log=lambda text: None)
 
 
-def _cached_values(out: Path, which: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def _cached_values(out: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     values = {}
-    for path in sorted((out / "cache" / which).glob("*.npz")):
+    for path in sorted((out / "cache").glob("*.npz")):
         with np.load(path) as data:
             values[path.stem] = (data["gt"].astype(np.float64), data["pred"].astype(np.float64))
     return values
@@ -60,7 +60,7 @@ def test_table_rows_recomputed_from_the_saved_per_frame_results(demo_run):
     results = json.loads((out / "results.json").read_text())
     per_frame = _read_csv(out / "per_frame.csv")
     assert len(per_frame) == FRAMES
-    method, oracle = _cached_values(out, "method"), _cached_values(out, "oracle")
+    method = oracle = _cached_values(out)  # one pass: every row is scored on the same pixels
     assert set(method) == {f["name"] for f in per_frame}
     for key, column, values in (
         ("road", "road_scale", method),
@@ -124,10 +124,10 @@ def test_reports_hold_the_run_numbers_and_the_figures(demo_run):
 
 def test_rerun_resumes_from_the_cache(demo_run, tmp_path):
     out = demo_run.out
-    before = {p.name: p.stat().st_mtime_ns for p in (out / "cache" / "method").iterdir()}
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "cache").iterdir()}
     data = synthetic_data(out / "data", seed=300, num_frames=FRAMES, size=SIZE, workers=1)
     again = run_demo(data, out, log=lambda text: None)
-    after = {p.name: p.stat().st_mtime_ns for p in (out / "cache" / "method").iterdir()}
+    after = {p.name: p.stat().st_mtime_ns for p in (out / "cache").iterdir()}
     assert before == after  # nothing recomputed
     assert again.rows == demo_run.rows
 

@@ -28,8 +28,8 @@ def test_inliers_and_scale_are_those_of_the_road(rng):
     pts, _, true_inliers = noisy_plane(outlier_ratio=0.3, sigma=0.02, rng=rng)
     fit = fit_plane(pts, rng=1)
     assert fit.residual_scale == pytest.approx(0.02, rel=0.15)
-    assert np.mean(fit.inliers[true_inliers]) > 0.97
-    assert np.mean(fit.inliers[~true_inliers]) < 0.01
+    assert np.mean(fit.inlier_mask[true_inliers]) > 0.97
+    assert np.mean(fit.inlier_mask[~true_inliers]) < 0.01
     assert fit.inlier_ratio == pytest.approx(fit.num_inliers / len(pts))
 
 
@@ -49,7 +49,7 @@ def test_same_seed_same_fit_other_seed_other_sample():
     a = fit_plane(pts, rng=7)
     b = fit_plane(pts, rng=7)
     np.testing.assert_array_equal(a.normal, b.normal)
-    np.testing.assert_array_equal(a.inliers, b.inliers)
+    np.testing.assert_array_equal(a.inlier_mask, b.inlier_mask)
     c = fit_plane(pts, rng=np.random.default_rng(8))
     assert angle_deg(a.normal, c.normal) < 0.05
 
@@ -89,3 +89,13 @@ def test_degenerate_inputs_raise():
         fit_plane(np.array([[0, 0, 1.0], [1, 0, 1], [0, 1, np.nan]]))
     with pytest.raises(ValueError, match="method"):
         fit_plane(np.eye(3), method="hough")
+
+
+def test_coefficients_are_the_ax_by_cz_d_form():
+    points = noisy_plane(n=400, outlier_ratio=0.0, sigma=0.0, rng=np.random.default_rng(3))[0]
+    fit = fit_plane(points, method="lstsq")
+    a, b, c, d = fit.coefficients
+    np.testing.assert_allclose(points @ np.array([a, b, c]) + d, 0.0, atol=1e-9)
+    assert d == -fit.offset and d < 0  # a road below the camera: offset > 0, d < 0
+    np.testing.assert_array_equal(fit.inlier_indices, np.arange(len(points)))
+    assert fit.inliers is fit.inlier_mask  # the old name still reads the mask

@@ -1,9 +1,8 @@
 """Image -> depth network -> road source -> calibration -> metric depth, for one camera.
 
 ``MetricDepthPipeline`` ties the stages together; each is replaceable: any
-``DepthModel``, any road source (a segmenter with ``road_mask(image)``, or the
-``GroundDetector`` on the depth itself), any calibrator with
-``calibrate(depth, road_mask, K)``.
+``DepthModel``, any road source (``roadscale.road_sources``: one ``road_mask(frame)``
+call whatever the source), any calibrator with ``calibrate(depth, road_mask, K)``.
 """
 
 from __future__ import annotations
@@ -15,9 +14,8 @@ import numpy as np
 from .calibration import Calibration, RoadCalibrator
 from .errors import InputError
 from .geometry import rescale_intrinsics
-from .ground import GroundDetector
-from .imaging import resize_mask
 from .networks.layers import disp_to_depth
+from .road_sources import RoadFrame, as_road_source
 
 __all__ = ["MetricDepthPipeline", "FrameResult"]
 
@@ -48,8 +46,8 @@ class MetricDepthPipeline:
 
     Args:
         depth_model: a ``roadscale.networks.DepthModel``.
-        road_source: a segmenter (``road_mask(image) -> (H, W) bool``) or a
-            ``GroundDetector`` (``road_mask(depth, K)``).
+        road_source: a ``roadscale.road_sources.RoadSource`` (or a segmenter / ``GroundDetector``,
+            wrapped by ``as_road_source``).
         K_image: (3, 3) intrinsics of the *original* images.
         image_size: (H, W) of the original images.
         calibrator: defaults to ``RoadCalibrator(camera_height)``.
@@ -57,7 +55,7 @@ class MetricDepthPipeline:
 
     def __init__(self, depth_model, road_source, K_image, image_size, camera_height=1.65, calibrator=None):
         self.depth_model = depth_model
-        self.road_source = road_source
+        self.road_source = as_road_source(road_source)
         self.image_size = tuple(image_size)
         self.K = rescale_intrinsics(K_image, self.image_size, (depth_model.height, depth_model.width))
         self.calibrator = calibrator or RoadCalibrator(camera_height=camera_height)
@@ -71,10 +69,7 @@ class MetricDepthPipeline:
         results = []
         for image, disparity in zip(images, disparities, strict=True):
             depth = disp_to_depth(disparity.astype(np.float64))[1]
-            if isinstance(self.road_source, GroundDetector):
-                mask = self.road_source.road_mask(depth, self.K)
-            else:
-                mask = resize_mask(self.road_source.road_mask(image), depth.shape)
+            mask = self.road_source.road_mask(RoadFrame(depth=depth, K=self.K, image=image))
             cal = self.calibrator.calibrate(depth, mask, self.K)
             metric = cal.metric_depth(depth) if cal.ok else None
             results.append(FrameResult(disparity, depth, mask, self.K, cal, metric))

@@ -17,11 +17,12 @@ from collections.abc import Iterable
 import numpy as np
 
 from ..errors import InputError
-from ..geometry.intrinsics import as_intrinsics
+from ..geometry.road_prior import RoadWindow, level_road_scale
 from ..metrics import evaluation_mask, median_scale, resize_prediction
+from ..validation import check_number
 from .frame import Frame
 from .result import Calibration, Reason
-from .road import RoadCalibrator
+from .road import check_frame_arrays
 
 __all__ = ["RawScale", "GTMedianScale", "GTSingleScale", "FixedRoadPlane"]
 
@@ -108,29 +109,22 @@ class FixedRoadPlane:
         max_lateral: float = 3.0,
         min_points: int = 100,
     ):
-        self._selector = RoadCalibrator(
-            camera_height=camera_height,
-            max_distance=max_distance,
-            max_lateral=max_lateral,
-            min_points=min_points,
-        )
+        self.window = RoadWindow(camera_height, max_distance, max_lateral)
+        self.min_points = check_number("min_points", min_points, 1, integer=True)
 
     @property
     def camera_height(self) -> float:
-        return self._selector.camera_height
+        return self.window.camera_height
 
     def calibrate(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> Calibration:
-        selected = self._selector.road_pixels(depth, road_mask, K)
+        depth, road_mask, K = check_frame_arrays(depth, road_mask, K)
+        selected = self.window.road_pixels(depth, road_mask, K)
         count = int(np.count_nonzero(selected))
         extra = {"num_points": count, "camera_height": float(self.camera_height)}
-        if count < self._selector.min_points:
+        if count < self.min_points:
             return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
-        K = as_intrinsics(K)
         rows = np.nonzero(selected)[0]
-        # A level road Y = h: every road pixel in row v is at depth Z = h * fy / (v - cy).
-        flat_depth = self.camera_height * K[1, 1] / (rows - K[1, 2])
-        pred = np.asarray(depth, dtype=np.float64)[selected]
-        scale = float(np.median(flat_depth) / np.median(pred))
+        scale = level_road_scale(rows, np.asarray(depth, dtype=np.float64)[selected], K, self.camera_height)
         return Calibration(scale=scale, ok=True, method=self.name, **extra)
 
     def estimate(self, frame: Frame) -> Calibration:

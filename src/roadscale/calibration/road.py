@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -11,22 +10,13 @@ from ..errors import InputError
 from ..geometry.backproject import backproject
 from ..geometry.intrinsics import as_intrinsics
 from ..geometry.orientation import normal_from_pitch_roll, pitch_roll_from_normal
-from ..geometry.road_prior import flat_road_window
+from ..geometry.road_prior import RoadWindow, level_road_scale
 from ..plane import DegenerateFitError, fit_plane
 from ..validation import check_choice, check_number
 from .frame import Frame
 from .result import Calibration, Reason
 
 __all__ = ["RoadCalibrator"]
-
-
-@lru_cache(maxsize=16)
-def _cached_window(K_bytes, shape, camera_height, max_distance, max_lateral):
-    # A video has one K: the window is computed once per camera, not once per frame.
-    K = np.frombuffer(K_bytes, dtype=np.float64).reshape(3, 3)
-    window = flat_road_window(K, shape, camera_height, max_distance, max_lateral)
-    window.setflags(write=False)
-    return window
 
 
 FIT_METHODS = ("lmeds", "ransac", "lstsq")
@@ -107,24 +97,20 @@ class RoadCalibrator:
             object.__setattr__(self, name, value)
         check_choice("method", self.method, FIT_METHODS)
 
+    @property
+    def window(self) -> RoadWindow:
+        """The flat-road window of this calibrator's camera height, distance and width."""
+        return RoadWindow(self.camera_height, self.max_distance, self.max_lateral)
+
     def road_pixels(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
         """(h, w) bool: the pixels the plane is fitted to (mask, valid depth, flat-road window)."""
-        depth, road_mask, K = _check_inputs(depth, road_mask, K)
-        return self._select(depth, road_mask, K)
-
-    def _select(self, depth, road_mask, K):
-        window = _cached_window(
-            K.tobytes(), depth.shape, self.camera_height, self.max_distance, self.max_lateral
-        )
-        selected = window & road_mask
-        with np.errstate(invalid="ignore"):
-            selected[selected] = np.isfinite(depth[selected]) & (depth[selected] > 0)
-        return selected
+        depth, road_mask, K = check_frame_arrays(depth, road_mask, K)
+        return self.window.road_pixels(depth, road_mask, K)
 
     def road_points(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
         """(N, 3) camera points of the selected road pixels, in the depth's (relative) unit."""
-        depth, road_mask, K = _check_inputs(depth, road_mask, K)
-        return backproject(depth, K, self._select(depth, road_mask, K))
+        depth, road_mask, K = check_frame_arrays(depth, road_mask, K)
+        return backproject(depth, K, self.window.road_pixels(depth, road_mask, K))
 
     def calibrate(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> Calibration:
         """Calibrate one frame.
@@ -141,14 +127,17 @@ class RoadCalibrator:
             ValueError: shape mismatch, non-finite or malformed K, a mask that
                 is not boolean-like.
         """
-        depth, road_mask, K = _check_inputs(depth, road_mask, K)
-        points = backproject(depth, K, self._select(depth, road_mask, K))
+        depth, road_mask, K = check_frame_arrays(depth, road_mask, K)
+        selected = self.window.road_pixels(depth, road_mask, K)
+        points = backproject(depth, K, selected)
         extra = {"num_points": len(points), "camera_height": float(self.camera_height)}
         if len(points) < self.min_points:
             return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
+        rows = np.flatnonzero(selected) // selected.shape[1]
         if len(points) > self.max_fit_points:
             rng = np.random.default_rng(self.seed)
-            points = points[np.sort(rng.choice(len(points), self.max_fit_points, replace=False))]
+            keep = np.sort(rng.choice(len(points), self.max_fit_points, replace=False))
+            points, rows = points[keep], rows[keep]
         # The depth's unit is arbitrary (1e-30 to 1e40 are seen): fit in a unit near the points'
         # size. A power of two scales every float exactly, so the fit is the same to the bit.
         unit = _power_of_two_unit(points)
@@ -170,8 +159,7 @@ class RoadCalibrator:
         if plane.residual_scale > self.max_relative_residual * plane.offset:
             return Calibration.failed(self.name, Reason.ROAD_NOT_PLANAR, **extra)
         scale = self.camera_height / plane.offset
-        # The level-road scale of the same points: Z_flat = h Z / Y along each pixel's ray.
-        flat_scale = np.median(self.camera_height * points[:, 2] / points[:, 1]) / np.median(points[:, 2])
+        flat_scale = level_road_scale(rows, points[:, 2], K, self.camera_height)  # the same points
         if not 1.0 / self.max_flat_ratio <= scale / flat_scale <= self.max_flat_ratio:
             return Calibration.failed(self.name, Reason.DISAGREES_WITH_FLAT_ROAD, **extra)
         return Calibration(scale=scale, ok=True, method=self.name, **extra)
@@ -190,7 +178,8 @@ def _power_of_two_unit(points: np.ndarray) -> float:
     return float(2.0 ** np.round(np.log2(size)))
 
 
-def _check_inputs(depth, road_mask, K):
+def check_frame_arrays(depth, road_mask, K):
+    """(depth float, road_mask bool, K checked) of one frame, or InputError naming what is wrong."""
     depth = np.asarray(depth)
     if depth.ndim != 2:
         raise InputError(f"depth must be an (H, W) array, got shape {depth.shape}")

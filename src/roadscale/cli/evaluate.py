@@ -11,26 +11,18 @@ from tqdm import tqdm
 from ..calibration import Frame, GTMedianScale, GTSingleScale
 from ..evaluation import EvalConfig, GroundTruthFile, MaskFolder, PredictionSource, export_ground_truth
 from ..evaluation.inputs import PRED_KINDS
-from ..evaluation.kitti_eval import (
-    ModelPredictions,
-    check_prediction_array,
-    evaluate_kitti,
-    ground_road_source,
-    lidar_road_source,
-    mask_folder_source,
-    segmenter_road_source,
-)
+from ..evaluation.kitti_eval import ModelPredictions, check_prediction_array, evaluate_kitti
 from ..evaluation.paper import ROW_LABELS
 from ..evaluation.report import write_report
 from ..evaluation.runner import FAILURE_POLICIES
-from ..ground import GroundDetector
-from ..io.paths import check_output_file, check_output_folder, road_spec_fingerprint
+from ..io.paths import check_output_file, check_output_folder
 from ..io.run_folder import lock_folder
 from ..kitti import KittiFrames, read_split_file
 from ..kitti.dataset import GT_KINDS
 from ..metrics import METRIC_NAMES
+from ..road_sources import MaskFolderRoad
 from .common import UserError, check_choice, check_height, check_range, console, reports_errors
-from .road_source import check_road_spec
+from .road_source import check_road_spec, road_source_of
 
 
 def _progress(desc: str):
@@ -128,22 +120,11 @@ def evaluate(
     else:
         preds = ModelPredictions(load_depth_model(depth_model), frames, str(depth_model))
     if road_masks is not None:
-        road, road_key = (
-            mask_folder_source(MaskFolder(road_masks, frames.entries, road_class)),
-            f"masks:{road_class}",
-        )
-    elif road_source == "lidar":
-        road, road_key = lidar_road_source(), "lidar"
-    elif road_source == "ground":
-        detector = GroundDetector(camera_height=camera_height)
-        road, road_key = ground_road_source(detector), f"ground:{detector!r}"
+        road = MaskFolderRoad(MaskFolder(road_masks, frames.entries, road_class))
     elif road_source is not None:
-        road, road_key = (
-            segmenter_road_source(load_road_model(road_source)),
-            road_spec_fingerprint(road_source),
-        )
+        road = road_source_of(road_source, camera_height)
     else:
-        road, road_key = None, "none"
+        road = None
         console.print("no road masks given: the road rows will be n/a", style="yellow", markup=False)
     gt = GroundTruthFile(gt_file) if gt_file is not None else None
     if train_split is not None:
@@ -170,7 +151,6 @@ def evaluate(
             config,
             cache_dir=out / "cache",
             gt_file=gt,
-            road_key=road_key,
             progress=_progress("evaluate"),
         )
         paths = write_report(result, out, title=f"{split.name}: per-frame scale")
@@ -217,9 +197,3 @@ def load_depth_model(folder: Path):
     from ..networks import load_depth_model as load
 
     return load(folder)
-
-
-def load_road_model(spec: str):
-    from ..networks.segmentation import load_road_model as load
-
-    return load(spec)

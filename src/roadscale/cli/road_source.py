@@ -12,11 +12,7 @@ def check_road_spec(
 
 
 def road_source_of(spec: str, camera_height: float, device: str = "cpu"):
-    """The ground detector for 'ground', else the road segmentation network ``KIND:PATH[@HxW]``."""
-    if spec == "ground":
-        from ..ground import GroundDetector
+    """The road source an option names (``roadscale.road_sources.road_source_from_spec``)."""
+    from ..road_sources import road_source_from_spec
 
-        return GroundDetector(camera_height=camera_height)
-    from ..networks.segmentation import load_road_model
-
-    return load_road_model(spec, device=device)
+    return road_source_from_spec(spec, camera_height, device)

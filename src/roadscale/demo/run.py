@@ -6,7 +6,8 @@
 ``results.json`` (Table 1, run facts), ``per_frame.csv`` (every frame's scales
 and errors), the figures as PNG, and ``cache/`` (each frame's evaluated
 ground-truth and predicted values, which make a rerun resume and let anyone
-recompute a row of the table).
+recompute a row of the table). Every row comes from one pass of ``evaluate_kitti``
+over the frames with the demo's declared rows (``evaluation.rows.DEMO_ROWS``).
 """
 
 from __future__ import annotations
@@ -22,9 +23,10 @@ import numpy as np
 
 from ..evaluation import EvalConfig
 from ..evaluation.kitti_eval import ModelPredictions, evaluate_kitti
-from ..evaluation.paper import ROW_LABELS
+from ..evaluation.rows import DEMO_ROWS, ORACLE, ROAD
 from ..io import write_bytes, write_json
 from ..metrics import METRIC_NAMES, resize_prediction
+from ..road_sources import RoadFrame
 from . import figures
 from .report import write_reports
 from .sources import DemoData
@@ -32,7 +34,7 @@ from .sources import DemoData
 __all__ = ["run_demo", "DemoOutputs", "TABLE_ROWS"]
 
 #: Table 1's rows in the demo, in order; "oracle" is the road method on the oracle road.
-TABLE_ROWS = ("raw", "gt_single_test", "fixed_plane", "road", "oracle", "gt_median")
+TABLE_ROWS = tuple(row.key for row in DEMO_ROWS)
 
 
 @dataclass
@@ -55,7 +57,7 @@ class DemoOutputs:
 
 
 class _RememberedPredictions:
-    """Each frame's prediction computed once, though two evaluations and the figures ask for it."""
+    """Each frame's prediction computed once, though the evaluation and the figures both ask for it."""
 
     def __init__(self, source: ModelPredictions):
         self.source = source
@@ -70,25 +72,24 @@ class _RememberedPredictions:
         return self._depth[i]
 
 
-def _table(result, oracle, road_label: str, oracle_label: str) -> dict[str, dict]:
+def _table(result, road_label: str, oracle_label: str) -> dict[str, dict]:
     labels = {
-        **ROW_LABELS,
+        **{row.key: row.label for row in DEMO_ROWS},
         "road": f"(d) ours, road from the {road_label}",
         "oracle": f"(d) ours, road from the {oracle_label}",
     }
-    rows = {}
-    for key in TABLE_ROWS:
-        source = oracle.rows["road"] if key == "oracle" else result.rows[key]
-        rows[key] = {
-            "label": labels[key],
-            **{k: source[k] for k in ("frames_used", "frames_total", *METRIC_NAMES)},
+    return {
+        row.key: {
+            "label": labels[row.key],
+            **{k: result.rows[row.key][k] for k in ("frames_used", "frames_total", *METRIC_NAMES)},
         }
-    return rows
+        for row in DEMO_ROWS
+    }
 
 
-def _per_frame(result, oracle, data: DemoData) -> list[dict]:
+def _per_frame(result, data: DemoData) -> list[dict]:
     frames = []
-    for i, (a, b) in enumerate(zip(result.per_frame, oracle.per_frame, strict=True)):
+    for i, a in enumerate(result.per_frame):
         row = {
             "frame": i,
             "name": a["name"],
@@ -100,11 +101,11 @@ def _per_frame(result, oracle, data: DemoData) -> list[dict]:
             "road_pitch_deg": a["road_pitch_deg"],
             "road_roll_deg": a["road_roll_deg"],
             "road_points": a["road_num_points"],
-            "oracle_scale": b["road_scale"] if b["road_ok"] else math.nan,
-            "oracle_reason": b["road_reason"],
+            "oracle_scale": a["oracle_scale"] if a["oracle_ok"] else math.nan,
+            "oracle_reason": a["oracle_reason"],
             "gt_median_abs_rel": a["gt_median_abs_rel"],
             "road_abs_rel": a["road_abs_rel"],
-            "oracle_abs_rel": b["road_abs_rel"],
+            "oracle_abs_rel": a["oracle_abs_rel"],
             "fixed_plane_abs_rel": a["fixed_plane_abs_rel"],
         }
         if data.true_plane is not None:
@@ -154,7 +155,7 @@ def _figures(data: DemoData, preds, per_frame, single_scale, config: EvalConfig,
         )
     }
     K = frames.calibration(i).K_for(depth.shape)
-    mask = data.road(i, frames, depth, K)
+    mask = data.road.road_mask(RoadFrame(depth=depth, K=K, image=image, frames=frames, index=i))
     calibrator = config.calibrator()
     if mask is not None:
         calibration = calibrator.calibrate(depth, mask, K)
@@ -211,20 +212,15 @@ def run_demo(
     wrap = (lambda desc: lambda it: progress(it, desc)) if progress else (lambda desc: None)
 
     start = time.perf_counter()
-    evaluations = {}
-    for which, road, key, label in (
-        ("method", data.road, data.road_key, data.road_label),
-        ("oracle", data.oracle, data.oracle_key, data.oracle_label),
-    ):
-        log(f"{which} row: road from the {label}, {len(data.frames)} frames")
-        evaluations[which] = evaluate_kitti(data.frames, preds, road, config, cache_dir=out / "cache" / which,
-                                            road_key=key, progress=wrap(which))  # fmt: skip
-    result, oracle = evaluations["method"], evaluations["oracle"]
+    log(f"Table 1: road from the {data.road_label}, oracle road from the {data.oracle_label}, "
+        f"{len(data.frames)} frames")  # fmt: skip
+    result = evaluate_kitti(data.frames, preds, {ROAD: data.road, ORACLE: data.oracle}, config,
+                            cache_dir=out / "cache", progress=wrap("evaluate"), rows=DEMO_ROWS)  # fmt: skip
     seconds["evaluate"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    rows = _table(result, oracle, data.road_label, data.oracle_label)
-    per_frame = _per_frame(result, oracle, data)
+    rows = _table(result, data.road_label, data.oracle_label)
+    per_frame = _per_frame(result, data)
     single = result.gt_single_test_scale
     log("drawing the figures")
     pngs = {
@@ -252,7 +248,7 @@ def run_demo(
         write_bytes(paths[name], png)
     seconds["figures"] = time.perf_counter() - start
 
-    failures = {"method": result.failures, "oracle": oracle.failures}
+    failures = {"method": result.failures_by_row[ROAD], "oracle": result.failures_by_row[ORACLE]}
     facts = {
         "data": data.kind,
         "description": data.description,

@@ -17,12 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..evaluation.kitti_eval import RoadSource, ground_road_source, lidar_road_source, segmenter_road_source
 from ..ground import GroundDetector
-from ..imaging import resize_mask
 from ..io import write_json
 from ..kitti import KittiFrames, KittiRawLayout, SplitEntry, read_split_file
-from ..synth import drive_folder, read_dense_depth, read_drive_truth, read_road_mask, write_sequence
+from ..road_sources import GroundRoad, LabelRoad, LidarRoad, RoadSource, road_source_from_spec
+from ..synth import drive_folder, read_dense_depth, read_drive_truth, write_sequence
 
 __all__ = ["DemoData", "synthetic_data", "kitti_data", "DEFAULT_SEED"]
 
@@ -40,6 +39,7 @@ class DemoData:
         frames: the frames (images, K, sparse ground truth in metres).
         road: the method's road source (no ground truth used); ``road_label`` names it in a few words.
         oracle: the road from ground truth (true labels or the LiDAR's ground); ``oracle_label``.
+            Both are ``roadscale.road_sources`` sources (their ``identity`` keys the cache).
         dense_depth: ``dense_depth(i)`` (H, W) exact depth in metres (0 = none), or None.
         true_plane: ``true_plane(i)`` -> (normal (3,), offset m) of the true road under the
             window, camera coordinates, or None.
@@ -51,21 +51,11 @@ class DemoData:
     frames: KittiFrames
     road: RoadSource
     road_label: str
-    road_key: str
     oracle: RoadSource
     oracle_label: str
-    oracle_key: str
     dense_depth: Callable[[int], np.ndarray] | None = None
     true_plane: Callable[[int], tuple[np.ndarray, float]] | None = None
     camera_height: float = 1.65
-
-
-def _label_road_source(root: Path) -> RoadSource:
-    def road(i, frames, depth, K):
-        mask = read_road_mask(root, frames.entries[i])
-        return resize_mask(mask, depth.shape)
-
-    return road
 
 
 def synthetic_data(
@@ -93,12 +83,10 @@ def synthetic_data(
         description=f"synthetic drive, seed {seed} (held out from the shipped model's training), "
         f"{len(entries)} frames of {size[0]}x{size[1]}, sparse 64-beam LiDAR as ground truth",
         frames=frames,
-        road=ground_road_source(GroundDetector(camera_height=camera_height)),
+        road=GroundRoad(GroundDetector(camera_height=camera_height)),
         road_label="ground detector",
-        road_key="ground",
-        oracle=_label_road_source(root),
+        oracle=LabelRoad(root),
         oracle_label="true road labels (oracle)",
-        oracle_key="labels",
         dense_depth=lambda i: read_dense_depth(root, entries[i]),
         true_plane=true_plane,
         camera_height=camera_height,
@@ -148,13 +136,11 @@ def kitti_data(
         entries = entries[:max_frames]
     frames = KittiFrames(entries, raw_root=kitti_root)
     if road_model is not None:
-        from ..networks.segmentation import load_road_model
-
-        road = segmenter_road_source(load_road_model(road_model))
-        road_label, road_key = f"{road_model.split(':', 1)[0]} road segmentation", road_model
+        road = road_source_from_spec(road_model, camera_height)
+        road_label = f"{road_model.split(':', 1)[0]} road segmentation"
     else:
-        road = ground_road_source(GroundDetector(camera_height=camera_height))
-        road_label, road_key = "ground detector", "ground"
+        road = GroundRoad(GroundDetector(camera_height=camera_height))
+        road_label = "ground detector"
     n_drives = len({e.folder for e in entries})
     return DemoData(
         kind="kitti",
@@ -163,9 +149,7 @@ def kitti_data(
         frames=frames,
         road=road,
         road_label=road_label,
-        road_key=road_key,
-        oracle=lidar_road_source(),  # frames without a scan: the oracle row skips them
+        oracle=LidarRoad(),  # frames without a scan: the oracle row skips them (no_lidar)
         oracle_label="LiDAR ground points (oracle)",
-        oracle_key="lidar",
         camera_height=camera_height,
     )

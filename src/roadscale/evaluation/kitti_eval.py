@@ -3,72 +3,19 @@
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from ..calibration import Reason
 from ..errors import InputError
-from ..imaging import resize_mask
 from ..io.paths import file_sha256, files_sha256
-from ..kitti import KittiFrames, lidar_ground
-from .inputs import GroundTruthFile, MaskFolder, PredictionSource
+from ..kitti import KittiFrames
+from ..road_sources import RoadFrame, RoadSource
+from .inputs import GroundTruthFile, PredictionSource
+from .rows import PAPER_ROWS, ROAD, Row
 from .runner import EvalConfig, EvalResult, FrameInputs, evaluate_frames
 
-__all__ = [
-    "evaluate_kitti",
-    "check_prediction_array",
-    "RoadSource",
-    "ModelPredictions",
-    "lidar_road_source",
-    "mask_folder_source",
-    "segmenter_road_source",
-    "ground_road_source",
-]
-
-#: ``road(i, frames, depth, K) -> (h, w) bool`` road mask of frame i on the prediction's grid.
-RoadSource = Callable[[int, KittiFrames, np.ndarray, np.ndarray], np.ndarray]
-
-
-def mask_folder_source(folder: MaskFolder) -> RoadSource:
-    def road(i, frames, depth, K):
-        mask = folder.mask(i)
-        return mask if mask.shape == depth.shape else resize_mask(mask, depth.shape)
-
-    road.mask_folder = folder  # its files key the evaluation cache
-    return road
-
-
-def lidar_road_source(ground_tolerance: float = 0.10) -> RoadSource:
-    """Oracle road: pixels of Velodyne points within ``ground_tolerance`` of the LiDAR's ground plane."""
-
-    def road(i, frames, depth, K):
-        if not frames.has_velodyne(i):
-            return None  # a failed frame of its own: Reason.NO_LIDAR
-        ground = lidar_ground(frames.velodyne(i), frames.calibration(i), ground_tolerance=ground_tolerance)
-        return resize_mask(ground.ground_mask, depth.shape)
-
-    road.missing_reason = Reason.NO_LIDAR
-    return road
-
-
-def segmenter_road_source(segmenter) -> RoadSource:
-    """A road segmentation network run on each frame's image (``segmenter.road_mask(image)``)."""
-
-    def road(i, frames, depth, K):
-        return resize_mask(segmenter.road_mask(frames.image(i)), depth.shape)
-
-    return road
-
-
-def ground_road_source(detector) -> RoadSource:
-    """The segmentation-free ground detector on the predicted depth itself."""
-
-    def road(i, frames, depth, K):
-        return detector.road_mask(depth, K)
-
-    return road
+__all__ = ["evaluate_kitti", "check_prediction_array", "ModelPredictions"]
 
 
 class ModelPredictions:
@@ -108,27 +55,36 @@ def check_prediction_array(predictions, frames: KittiFrames) -> None:
 def evaluate_kitti(
     frames: KittiFrames,
     predictions: PredictionSource | ModelPredictions,
-    road: RoadSource | None,
+    roads: RoadSource | dict[str, RoadSource | None] | None,
     config: EvalConfig,
     cache_dir: str | Path | None = None,
     gt_file: GroundTruthFile | None = None,
-    road_key: str = "",
     progress=None,
+    rows: tuple[Row, ...] = PAPER_ROWS,
 ) -> EvalResult:
-    """Run the paper's evaluation over ``frames`` (see ``evaluate_frames``)."""
+    """Run the paper's evaluation over ``frames`` (see ``evaluate_frames``).
+
+    Args:
+        roads: the road source of the road rows (``rows.ROAD``), or a dict of road-source name
+            -> source (the demo adds ``rows.ORACLE``); None: no road (the road rows fail).
+        rows: the rows to compute, in one pass.
+    """
     if gt_file is not None and len(gt_file) != len(frames):
         raise InputError(f"{gt_file.path}: holds {len(gt_file)} frames but the split has {len(frames)} lines")
     check_prediction_array(predictions, frames)
+    if not isinstance(roads, dict):
+        roads = {ROAD: roads}
+    roads = {name: source for name, source in roads.items() if source is not None}
     names = [e.name for e in frames.entries]
     sequences = [e.folder for e in frames.entries]
     # The cache is keyed by content: weights, predictions, masks, scans, images, calibration.
     gt_id = file_sha256(gt_file.path) if gt_file is not None else frames.gt_kind
-    key = hashlib.sha256(f"{predictions.identity()}|{road_key}|{gt_id}".encode()).hexdigest()
-    missing_reason = getattr(road, "missing_reason", Reason.NO_ROAD_MASK)
+    road_ids = ";".join(f"{name}={source.identity}" for name, source in sorted(roads.items()))
+    key = hashlib.sha256(f"{predictions.identity()}|{road_ids}|{gt_id}".encode()).hexdigest()
 
     def frame_key(i: int) -> str:
         files = list(frames.input_files(i))
-        for source in (predictions, getattr(road, "mask_folder", None)):
+        for source in (predictions, *roads.values()):
             frame_file = getattr(source, "frame_file", None)
             if frame_file is not None:
                 files.append(frame_file(i))
@@ -138,11 +94,13 @@ def evaluate_kitti(
         depth = predictions.depth(i)
         _check_prediction(depth, frames, i)
         K = frames.calibration(i).K_for(depth.shape)
-        mask = road(i, frames, depth, K) if road is not None else None
+        road_frame = RoadFrame(depth=depth, K=K, frames=frames, index=i)
+        masks = {name: source.road_mask(road_frame) for name, source in roads.items()}
+        missing = {name: roads[name].missing_reason for name, mask in masks.items() if mask is None}
         gt = gt_file.depth(i) if gt_file is not None else frames.ground_truth(i)[0]
         return FrameInputs(
-            name=names[i], sequence=sequences[i], depth=depth, K=K, road_mask=mask, gt_depth=gt,
-            road_missing_reason=missing_reason if road is not None else Reason.NO_ROAD_MASK,
+            name=names[i], sequence=sequences[i], depth=depth, K=K, gt_depth=gt, road_masks=masks,
+            road_missing=missing,
         )  # fmt: skip
 
-    return evaluate_frames(names, load, config, cache_dir, key, progress, frame_key=frame_key)
+    return evaluate_frames(names, load, config, cache_dir, key, progress, frame_key=frame_key, rows=rows)

@@ -17,17 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..calibration import Calibration, FixedRoadPlane, GTMedianScale, RoadCalibrator
+from ..calibration import Calibration, Reason, RoadCalibrator
 from ..calibration.frame import Frame
 from ..errors import InputError
 from ..io import atomic_open, write_json
 from ..metrics import METRIC_NAMES, compute_errors, evaluation_mask, resize_prediction
 from . import paper
+from .rows import PAPER_ROWS, ROAD, Row
 
 __all__ = ["EvalConfig", "FrameInputs", "EvalResult", "evaluate_frames", "FAILURE_POLICIES"]
 
 FAILURE_POLICIES = ("none", "last", "median")
-_CACHE_VERSION = 2
+_CACHE_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -74,16 +75,21 @@ class EvalConfig:
 
 @dataclass
 class FrameInputs:
-    """What the loop needs for one frame (loaded lazily by the caller's ``load``)."""
+    """What the loop needs for one frame (loaded lazily by the caller's ``load``).
+
+    Attributes:
+        road_masks: road-source name (``rows.ROAD``, ``rows.ORACLE``) -> (h, w) bool mask on the
+            depth's grid, or None when that source has nothing for the frame.
+        road_missing: road-source name -> the failure reason of a None mask (e.g. ``no_lidar``).
+    """
 
     name: str
     sequence: str
     depth: np.ndarray
     K: np.ndarray
-    road_mask: np.ndarray | None
     gt_depth: np.ndarray
-    #: the failure reason of a frame whose road source gave no mask (e.g. no LiDAR scan)
-    road_missing_reason: str = "no_road_mask"
+    road_masks: dict[str, np.ndarray | None] = field(default_factory=dict)
+    road_missing: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -99,6 +105,8 @@ class EvalResult:
     ablation_lateral: dict[float, dict]
     failures: dict[str, int] = field(default_factory=dict)
     gt_single_test_scale: float = math.nan
+    #: per road-method row key, its failure reasons counted (``failures`` is the "road" row's)
+    failures_by_row: dict[str, dict[str, int]] = field(default_factory=dict)
 
 
 def _calibration_record(cal: Calibration) -> dict:
@@ -112,27 +120,33 @@ def _scale_of(record: dict) -> float:
     return math.nan if s is None or not record.get("ok") else float(s)
 
 
-def _frame_stage(inputs: FrameInputs, config: EvalConfig) -> tuple[dict, np.ndarray, np.ndarray]:
+def _frame_stage(
+    inputs: FrameInputs, config: EvalConfig, rows: tuple[Row, ...]
+) -> tuple[dict, np.ndarray, np.ndarray]:
     gt = np.asarray(inputs.gt_depth, dtype=np.float64)
     mask = evaluation_mask(gt, config.min_depth, config.max_depth, config.crop)
     pred_full = resize_prediction(inputs.depth, gt.shape)
     gt_values, pred_values = gt[mask], pred_full[mask]
-    frame = Frame(depth=inputs.depth, K=inputs.K, road_mask=inputs.road_mask, gt_depth=gt)
     record: dict = {"name": inputs.name, "sequence": inputs.sequence, "num_gt_pixels": int(mask.sum())}
-    gt_median = GTMedianScale(crop=config.crop).estimate(frame)
-    record["gt_median"] = _calibration_record(gt_median)
-    fixed = FixedRoadPlane(config.camera_height, config.max_distance, config.max_lateral, config.min_points)
-    record["fixed_plane"] = _calibration_record(fixed.estimate(frame))
-    record["road"] = _calibration_record(config.calibrator().estimate(frame))
-    if inputs.road_mask is None:
-        for name in ("road", "fixed_plane"):
-            record[name]["reason"] = inputs.road_missing_reason
+    frames = {}
+    for row in rows:
+        if row.estimator is None:
+            continue
+        road_mask = inputs.road_masks.get(row.road) if row.road is not None else None
+        if row.road not in frames:
+            frames[row.road] = Frame(depth=inputs.depth, K=inputs.K, road_mask=road_mask, gt_depth=gt)
+        record[row.key] = _calibration_record(row.estimator(config).estimate(frames[row.road]))
+        if row.road is not None and road_mask is None:
+            record[row.key]["reason"] = inputs.road_missing.get(row.road, Reason.NO_ROAD_MASK)
+    sweep_frame = frames.get(ROAD) or Frame(
+        depth=inputs.depth, K=inputs.K, road_mask=inputs.road_masks.get(ROAD), gt_depth=gt
+    )
     record["distance"] = {
-        str(d): _scale_of(_calibration_record(config.calibrator(max_distance=d).estimate(frame)))
+        str(d): _scale_of(_calibration_record(config.calibrator(max_distance=d).estimate(sweep_frame)))
         for d in config.distances
     }
     record["lateral"] = {
-        str(lat): _scale_of(_calibration_record(config.calibrator(max_lateral=lat).estimate(frame)))
+        str(lat): _scale_of(_calibration_record(config.calibrator(max_lateral=lat).estimate(sweep_frame)))
         for lat in config.laterals
     }
     return record, gt_values.astype(np.float32), pred_values.astype(np.float32)
@@ -217,6 +231,7 @@ def evaluate_frames(
     cache_key: str = "",
     progress: Callable[[Iterable], Iterable] | None = None,
     frame_key: Callable[[int], str] | None = None,
+    rows: tuple[Row, ...] = PAPER_ROWS,
 ) -> EvalResult:
     """Run every method on every frame and build Table 1 and the two ablations.
 
@@ -231,10 +246,16 @@ def evaluate_frames(
         progress: wraps the frame iterator (e.g. tqdm).
         frame_key: ``frame_key(i)`` identifies frame i's own input files by content; a cached
             frame is reused only when it is unchanged.
+        rows: the rows to compute (``rows.PAPER_ROWS``, ``rows.DEMO_ROWS``), all in one pass.
     """
     if len(set(names)) != len(names):
         raise InputError("frame names must be unique")
-    key = hashlib.sha256(f"{_CACHE_VERSION}|{config.scaling_key()}|{cache_key}".encode()).hexdigest()[:20]
+    if any(r.set_scale == "test" for r in rows) and not any(r.key == "gt_median" for r in rows):
+        raise InputError("a GT single scale (test set) row needs the gt_median row")
+    row_keys = ",".join(r.key for r in rows)
+    key = hashlib.sha256(
+        f"{_CACHE_VERSION}|{config.scaling_key()}|{row_keys}|{cache_key}".encode()
+    ).hexdigest()[:20]
     cache = _FrameCache(Path(cache_dir) if cache_dir is not None else None)
     records, arrays = [], []
     iterator = range(len(names)) if progress is None else progress(range(len(names)))
@@ -242,42 +263,44 @@ def evaluate_frames(
         frame_id = key if frame_key is None else f"{key}|{frame_key(i)}"
         cached = cache.load(names[i], frame_id)
         if cached is None:
-            record, gt, pred = _frame_stage(load(i), config)
+            record, gt, pred = _frame_stage(load(i), config, rows)
             cache.store(names[i], record, gt, pred, frame_id)
         else:
             record, gt, pred = cached
         records.append(record)
         arrays.append((gt, pred))
-    return _build_result(names, records, arrays, config)
+    return _build_result(names, records, arrays, config, rows)
 
 
-def _build_result(names, records, arrays, config: EvalConfig) -> EvalResult:
+def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, ...]) -> EvalResult:
     n = len(records)
     sequences = [r["sequence"] for r in records]
-    gt_scales = [_scale_of(r["gt_median"]) for r in records]
+    have_gt = any(r.key == "gt_median" for r in rows)
+    gt_scales = [_scale_of(r["gt_median"]) for r in records] if have_gt else [math.nan] * n
     finite_gt = [s for s in gt_scales if math.isfinite(s)]
     single_test = float(np.median(finite_gt)) if finite_gt else math.nan
 
-    def row(scales: list[float]) -> tuple[dict, list]:
+    def summary(scales: list[float]) -> tuple[dict, list]:
         errs = [_errors(gt, pred, s, config) for (gt, pred), s in zip(arrays, scales, strict=True)]
         return _summarise(errs, n), errs
 
-    road_scales = _apply_policy([_scale_of(r["road"]) for r in records], sequences, config.on_failure)
-    fixed_scales = _apply_policy([_scale_of(r["fixed_plane"]) for r in records], sequences, config.on_failure)
-    row_scales = {
-        "raw": [1.0] * n,
-        "gt_single_train": [config.train_scale if config.train_scale else math.nan] * n,
-        "gt_single_test": [single_test] * n,
-        "fixed_plane": fixed_scales,
-        "road": road_scales,
-        "gt_median": gt_scales,
-    }
-    rows, per_row_errors = {}, {}
-    for name, scales in row_scales.items():
-        if name == "gt_single_train" and not config.train_scale:
-            continue
-        rows[name], per_row_errors[name] = row(scales)
-        rows[name]["paper"] = paper.TABLE1.get(name)
+    set_scales = {"one": 1.0, "train": config.train_scale or math.nan, "test": single_test}
+    row_scales: dict[str, list[float]] = {}
+    for row in rows:
+        if row.set_scale is not None:
+            if row.set_scale == "train" and not config.train_scale:
+                continue  # no training-set scale given: the row is left out
+            row_scales[row.key] = [set_scales[row.set_scale]] * n
+        else:
+            scales = [_scale_of(r[row.key]) for r in records]
+            row_scales[row.key] = (
+                _apply_policy(scales, sequences, config.on_failure) if row.fill_failures else scales
+            )
+    table, per_row_errors = {}, {}
+    for row in rows:
+        if row.key in row_scales:
+            table[row.key], per_row_errors[row.key] = summary(row_scales[row.key])
+            table[row.key]["paper"] = row.paper
 
     def sweep(key: str, values) -> dict:
         out = {}
@@ -285,36 +308,39 @@ def _build_result(names, records, arrays, config: EvalConfig) -> EvalResult:
             raw = [r[key][str(v)] for r in records]
             scales = [math.nan if s is None else float(s) for s in raw]  # JSON keeps NaN as null
             scales = _apply_policy(scales, sequences, config.on_failure)
-            out[v] = row(scales)[0]
+            out[v] = summary(scales)[0]
         return out
 
+    per_frame_rows = [r for r in rows if r.estimator is not None]
+    by_kind = {k: [r for r in per_frame_rows if r.kind == k] for k in ("reference", "baseline", "method")}
     per_frame = []
-    for errs_i, r in enumerate(records):
-        item = {
-            "name": r["name"],
-            "sequence": r["sequence"],
-            "num_gt_pixels": r["num_gt_pixels"],
-            "gt_median_scale": _scale_of(r["gt_median"]),
-            "fixed_plane_scale": _scale_of(r["fixed_plane"]),
-            "road_scale_used": road_scales[errs_i],
-            **{f"road_{k}": v for k, v in r["road"].items() if k != "method"},
-        }
-        for name in ("gt_median", "road", "fixed_plane"):
-            e = per_row_errors[name][errs_i]
-            item[f"{name}_abs_rel"] = e[0] if e is not None else math.nan
+    for i, r in enumerate(records):
+        item = {"name": r["name"], "sequence": r["sequence"], "num_gt_pixels": r["num_gt_pixels"]}
+        for row in by_kind["reference"] + by_kind["baseline"]:
+            item[f"{row.key}_scale"] = _scale_of(r[row.key])
+        for row in by_kind["method"]:
+            item[f"{row.key}_scale_used"] = row_scales[row.key][i]
+            item.update({f"{row.key}_{k}": v for k, v in r[row.key].items() if k != "method"})
+        for row in by_kind["reference"] + by_kind["method"] + by_kind["baseline"]:
+            e = per_row_errors[row.key][i]
+            item[f"{row.key}_abs_rel"] = e[0] if e is not None else math.nan
         per_frame.append(item)
-    failures: dict[str, int] = {}
-    for r in records:
-        if not r["road"]["ok"]:
-            failures[r["road"]["reason"]] = failures.get(r["road"]["reason"], 0) + 1
+    failures_by_row: dict[str, dict[str, int]] = {}
+    for row in by_kind["method"]:
+        counts: dict[str, int] = {}
+        for r in records:
+            if not r[row.key]["ok"]:
+                counts[r[row.key]["reason"]] = counts.get(r[row.key]["reason"], 0) + 1
+        failures_by_row[row.key] = counts
     return EvalResult(
         config=config,
         names=list(names),
         sequences=sequences,
         per_frame=per_frame,
-        rows=rows,
+        rows=table,
         ablation_distance=sweep("distance", config.distances),
         ablation_lateral=sweep("lateral", config.laterals),
-        failures=failures,
+        failures=failures_by_row.get(ROAD, {}),
         gt_single_test_scale=single_test,
+        failures_by_row=failures_by_row,
     )

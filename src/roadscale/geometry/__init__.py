@@ -9,16 +9,18 @@ from .intrinsics import (
     rescale_intrinsics,
 )
 from .orientation import normal_from_pitch_roll, pitch_roll_from_normal, tilt_from_vertical
-from .road_prior import flat_road_depth, flat_road_window, flat_road_xz
+from .road_prior import RoadWindow, flat_road_depth, flat_road_window, flat_road_xz, level_road_scale
 
 __all__ = [
     "MONODEPTH2_KITTI_K_NORMALIZED",
+    "RoadWindow",
     "as_intrinsics",
     "backproject",
     "flat_road_depth",
     "flat_road_window",
     "flat_road_xz",
     "intrinsics_from_normalized",
+    "level_road_scale",
     "intrinsics_to_normalized",
     "normal_from_pitch_roll",
     "pitch_roll_from_normal",

@@ -7,7 +7,19 @@ import numpy as np
 from ..errors import InputError
 from .intrinsics import as_intrinsics
 
-__all__ = ["pixel_rays", "backproject", "valid_depth_mask", "project"]
+__all__ = ["normalized_coordinates", "pixel_rays", "backproject", "valid_depth_mask", "project"]
+
+
+def normalized_coordinates(K: np.ndarray, u, v) -> tuple[np.ndarray, np.ndarray]:
+    """The ray (x, y, 1) through pixel (u, v): the one home of the pixel-ray formula.
+
+    y = (v - cy) / fy and x = (u - cx - s y) / fx with s the skew K[0, 1]; ``u`` and ``v``
+    broadcast (pass a column of v against a row of u for a grid). K must be checked
+    (``as_intrinsics``) by the caller.
+    """
+    y = (v - K[1, 2]) / K[1, 1]
+    x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    return x, y
 
 
 def pixel_rays(K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -26,10 +38,10 @@ def pixel_rays(K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     h, w = shape
     u = np.arange(w, dtype=np.float64)
     v = np.arange(h, dtype=np.float64)
-    y = (v - K[1, 2]) / K[1, 1]
+    x, y = normalized_coordinates(K, u[None, :], v[:, None])
     rays = np.empty((h, w, 3))
-    rays[..., 1] = y[:, None]
-    rays[..., 0] = (u[None, :] - K[0, 2] - K[0, 1] * y[:, None]) / K[0, 0]
+    rays[..., 1] = y
+    rays[..., 0] = x
     rays[..., 2] = 1.0
     return rays
 
@@ -66,9 +78,9 @@ def backproject(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None
     flat = np.flatnonzero(mask)
     v, u = np.divmod(flat, depth.shape[1])
     z = depth.ravel()[flat]
-    y = (v - K[1, 2]) / K[1, 1]
+    x, y = normalized_coordinates(K, u, v)
     points = np.empty((len(z), 3))
-    points[:, 0] = (u - K[0, 2] - K[0, 1] * y) / K[0, 0] * z
+    points[:, 0] = x * z
     points[:, 1] = y * z
     points[:, 2] = z
     return points

@@ -8,13 +8,16 @@ position (X, Z) on a flat road Y = h (Y points down), and only pixels with
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import lru_cache
+
 import numpy as np
 
 from ..errors import InputError
-from .backproject import pixel_rays
+from .backproject import normalized_coordinates, pixel_rays
 from .intrinsics import as_intrinsics
 
-__all__ = ["flat_road_xz", "flat_road_window", "flat_road_depth"]
+__all__ = ["RoadWindow", "flat_road_xz", "flat_road_window", "flat_road_depth", "level_road_scale"]
 
 
 def _check_height(camera_height: float) -> float:
@@ -65,12 +68,82 @@ def flat_road_window(
         raise InputError(f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}")
     K = as_intrinsics(K)
     rows, cols = shape
-    y = (np.arange(rows) - K[1, 2]) / K[1, 1]
-    x = (np.arange(cols)[None, :] - K[0, 2] - K[0, 1] * y[:, None]) / K[0, 0]
+    x, y = normalized_coordinates(K, np.arange(cols)[None, :], np.arange(rows)[:, None])
     near = y > h / max_distance
-    return near[:, None] & (np.abs(x) < (max_lateral / h) * y[:, None])
+    return near & (np.abs(x) < (max_lateral / h) * y)
 
 
 def flat_road_depth(K: np.ndarray, shape: tuple[int, int], camera_height: float) -> np.ndarray:
     """(H, W) depth (camera Z, metres) of a level road at ``camera_height``; NaN at/above the horizon."""
     return flat_road_xz(K, shape, camera_height)[..., 1]
+
+
+@lru_cache(maxsize=16)
+def _cached_window(K_bytes: bytes, shape: tuple[int, int], camera_height, max_distance, max_lateral):
+    # A video has one K: the window is computed once per camera, not once per frame.
+    K = np.frombuffer(K_bytes, dtype=np.float64).reshape(3, 3)
+    window = flat_road_window(K, shape, camera_height, max_distance, max_lateral)
+    window.setflags(write=False)
+    return window
+
+
+@dataclass(frozen=True)
+class RoadWindow:
+    """The paper's flat-road window: pixels whose level-road position has |X| < max_lateral, Z < max_distance.
+
+    The one home of the window's three numbers: the calibrator, the fixed-plane baseline,
+    the ground detector and the evaluation all take one.
+
+    Args:
+        camera_height: h > 0, metres from the camera to the road.
+        max_distance: Z limit, metres (paper: 30).
+        max_lateral: |X| limit, metres (paper: 3).
+    """
+
+    camera_height: float = 1.65
+    max_distance: float = 30.0
+    max_lateral: float = 3.0
+
+    def __post_init__(self):
+        from ..validation import check_number
+
+        object.__setattr__(
+            self, "camera_height", check_number("camera_height", self.camera_height, 0, 100, low_open=True)
+        )
+        object.__setattr__(
+            self, "max_distance", check_number("max_distance", self.max_distance, 0, low_open=True)
+        )
+        object.__setattr__(
+            self, "max_lateral", check_number("max_lateral", self.max_lateral, 0, low_open=True)
+        )
+
+    def mask(self, K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """(H, W) bool window of a grid with intrinsics K (read-only; cached per camera)."""
+        K = as_intrinsics(K)
+        return _cached_window(
+            K.tobytes(), tuple(shape), self.camera_height, self.max_distance, self.max_lateral
+        )
+
+    def road_pixels(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
+        """(H, W) bool: road pixels inside the window with a valid depth (finite, > 0)."""
+        selected = self.mask(K, depth.shape) & road_mask
+        with np.errstate(invalid="ignore"):
+            selected[selected] = np.isfinite(depth[selected]) & (depth[selected] > 0)
+        return selected
+
+
+def level_road_scale(rows: np.ndarray, depth: np.ndarray, K: np.ndarray, camera_height: float) -> float:
+    """The scale that puts pixels on a level road at ``camera_height``: the paper's row (c).
+
+    A level road Y = h puts every pixel of image row v at depth Z = h fy / (v - cy); the scale
+    is median(Z) / median(predicted depth) over the pixels.
+
+    Args:
+        rows: (N,) image rows v of the pixels (below the horizon).
+        depth: (N,) their predicted depth, any unit.
+        K: (3, 3) intrinsics of the depth's grid.
+        camera_height: h, metres.
+    """
+    K = as_intrinsics(K)
+    flat_depth = camera_height * K[1, 1] / (rows - K[1, 2])
+    return float(np.median(flat_depth) / np.median(depth))

@@ -16,7 +16,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.backproject import pixel_rays
 from ..geometry.orientation import normal_from_pitch_roll
-from ..geometry.road_prior import flat_road_window
+from ..geometry.road_prior import RoadWindow
 from ..validation import check_number
 
 __all__ = ["GroundDetector", "surface_normals"]
@@ -110,7 +110,7 @@ class GroundDetector:
                 f"depth must be an (H, W) map larger than {2 * (self.stencil + self.smooth)} pixels a side "
                 f"for stencil {self.stencil} and smooth {self.smooth}, got shape {depth.shape}"
             )
-        window = flat_road_window(K, depth.shape, self.camera_height, self.max_distance, self.max_lateral)
+        window = RoadWindow(self.camera_height, self.max_distance, self.max_lateral).mask(K, depth.shape)
         normals = surface_normals(depth, K, self.stencil, self.smooth)
         expected = normal_from_pitch_roll(self.expected_pitch_deg, self.expected_roll_deg)
         with np.errstate(invalid="ignore"):

@@ -1,4 +1,6 @@
-"""Monodepth2-style checkpoint folders: load strictly and safely, detect the architecture, save.
+"""Monodepth2-style checkpoint folders: read and write them, strictly and safely.
+
+The networks are in ``models.py`` and the list of architectures in ``registry.py``.
 
 A folder holds ``encoder.pth`` (the encoder's state dict plus ``height``,
 ``width``, ``use_stereo``), ``depth.pth`` and optionally ``pose_encoder.pth``
@@ -14,19 +16,15 @@ from __future__ import annotations
 import os
 import pickle
 import re
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
-from PIL import Image
 from torch import nn
 
-from ..errors import CheckpointError, InputError
+from ..errors import CheckpointError
 from ..io import atomic_open
-from .layers import disp_to_depth
-from .monodepth2 import DepthDecoder, PoseDecoder, ResnetEncoder
-from .rtmonodepth import RTMonoDepthSDecoder, RTMonoDepthSEncoder
+from .models import DepthModel, PoseModel, new_pose_model
+from .registry import ARCHITECTURES, build_depth_networks, detect_architecture
 
 __all__ = [
     "CheckpointError",
@@ -34,17 +32,17 @@ __all__ = [
     "PoseModel",
     "ARCHITECTURES",
     "detect_architecture",
+    "build_depth_networks",
+    "new_pose_model",
     "load_depth_model",
     "load_pose_model",
     "save_depth_model",
     "save_pose_model",
     "load_state_dict_file",
     "check_state_dict",
-    "build_depth_networks",
 ]
 
 EXTRA_KEYS = ("height", "width", "use_stereo")
-ARCHITECTURES = ("resnet18", "resnet34", "resnet50", "resnet101", "resnet152", "rtmonodepth-s")
 
 
 def load_state_dict_file(path: str | os.PathLike) -> dict:
@@ -85,109 +83,6 @@ def check_state_dict(state: dict, model: nn.Module, path: str | os.PathLike) -> 
     if problems:
         raise CheckpointError(f"{path}: does not match the network; " + "; ".join(problems))
     return {k: given[k] for k in expected if k in given}
-
-
-def detect_architecture(encoder_state: dict, path: str | os.PathLike = "encoder.pth") -> str:
-    """The architecture a depth encoder state dict was saved from, read from its keys."""
-    keys = set(encoder_state)
-    if "encoder.conv1.weight" in keys and "encoder.layer1.0.conv1.weight" in keys:
-        bottleneck = "encoder.layer1.0.conv3.weight" in keys
-        blocks = len({k.split(".")[2] for k in keys if k.startswith("encoder.layer3.")})
-        depth = {(False, 2): 18, (False, 6): 34, (True, 6): 50, (True, 23): 101, (True, 36): 152}.get(
-            (bottleneck, blocks)
-        )
-        if depth is None:
-            raise CheckpointError(f"{path}: a ResNet with {blocks} blocks in layer3 is not a known depth")
-        return f"resnet{depth}"
-    if "conv1.weight" in keys and "convs.0.0.weight" in keys and "convs.2.2.weight" in keys:
-        return "rtmonodepth-s"
-    raise CheckpointError(
-        f"{path}: unknown encoder (neither a Monodepth2 ResNet nor RT-MonoDepth-S); "
-        f"first keys: {', '.join(sorted(keys)[:4])}"
-    )
-
-
-def build_depth_networks(arch: str) -> tuple[nn.Module, nn.Module]:
-    """A fresh (encoder, decoder) pair of the named architecture."""
-    if arch == "rtmonodepth-s":
-        return RTMonoDepthSEncoder(), RTMonoDepthSDecoder()
-    if arch.startswith("resnet") and arch[6:].isdigit():
-        encoder = ResnetEncoder(int(arch[6:]))
-        return encoder, DepthDecoder(encoder.num_ch_enc)
-    raise CheckpointError(f"unknown architecture {arch!r}; choose one of {', '.join(ARCHITECTURES)}")
-
-
-@dataclass
-class DepthModel:
-    """A depth encoder and decoder with the input size they were trained at.
-
-    ``predict`` takes RGB images and returns sigmoid disparity at the model's
-    resolution; ``depth`` converts it with disp_to_depth(0.1, 100) (relative
-    units: monocular models have no metric scale).
-    """
-
-    encoder: nn.Module
-    decoder: nn.Module
-    height: int
-    width: int
-    arch: str
-    use_stereo: bool = False
-
-    def to(self, device) -> DepthModel:
-        self.encoder.to(device)
-        self.decoder.to(device)
-        return self
-
-    def eval(self) -> DepthModel:
-        self.encoder.eval()
-        self.decoder.eval()
-        return self
-
-    def parameters(self):
-        yield from self.encoder.parameters()
-        yield from self.decoder.parameters()
-
-    @property
-    def device(self) -> torch.device:
-        return next(self.encoder.parameters()).device
-
-    def forward(self, images: torch.Tensor) -> dict[int, torch.Tensor]:
-        """(B, 3, height, width) in [0, 1] -> {scale: (B, 1, h_s, w_s) sigmoid disparity}."""
-        return self.decoder(self.encoder(images))
-
-    @torch.no_grad()
-    def predict_disparity(self, images) -> np.ndarray:
-        """Sigmoid disparity (B, height, width) float32 of RGB images.
-
-        ``images``: (B, H, W, 3) / (H, W, 3) uint8 arrays of any size, resized
-        as Monodepth2's data loader does (PIL Lanczos on the 8-bit image; its
-        evaluation numbers depend on it), or a (B, 3, height, width) float
-        tensor in [0, 1] used as is.
-        """
-        x = images
-        if isinstance(x, np.ndarray):
-            x = images_to_tensor(x, (self.height, self.width))
-        elif tuple(x.shape[-2:]) != (self.height, self.width):
-            raise InputError(f"tensor input must be {self.height}x{self.width}, got {tuple(x.shape)}")
-        x = x.to(self.device)
-        return self.forward(x)[0][:, 0].float().cpu().numpy()
-
-    def predict_depth(self, images) -> np.ndarray:
-        """Relative depth (B, height, width) = 1 / scaled disparity."""
-        return disp_to_depth(self.predict_disparity(images).astype(np.float64))[1]
-
-
-def images_to_tensor(images: np.ndarray, size: tuple[int, int]) -> torch.Tensor:
-    """(B, H, W, 3) or (H, W, 3) uint8 RGB -> (B, 3, h, w) float in [0, 1], PIL-Lanczos resized."""
-    images = np.asarray(images)
-    if images.ndim == 3:
-        images = images[None]
-    if images.ndim != 4 or images.shape[-1] != 3 or images.dtype != np.uint8:
-        raise InputError(f"images must be uint8 (B, H, W, 3) RGB, got {images.dtype} {images.shape}")
-    h, w = size
-    if images.shape[1:3] != (h, w):
-        images = np.stack([np.asarray(Image.fromarray(im).resize((w, h), Image.LANCZOS)) for im in images])
-    return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float().div_(255.0)
 
 
 def _read_folder(folder: Path, name: str) -> dict:
@@ -254,39 +149,6 @@ def save_depth_model(folder: str | os.PathLike, model: DepthModel, half: bool = 
     enc.update(height=model.height, width=model.width, use_stereo=model.use_stereo)
     _save(folder / "encoder.pth", enc)
     _save(folder / "depth.pth", {k: _stored(v, half) for k, v in model.decoder.state_dict().items()})
-
-
-@dataclass
-class PoseModel:
-    """Monodepth2's separate pose network: a 6-channel ResNet encoder and the pose decoder."""
-
-    encoder: ResnetEncoder
-    decoder: PoseDecoder
-
-    def to(self, device) -> PoseModel:
-        self.encoder.to(device)
-        self.decoder.to(device)
-        return self
-
-    def eval(self) -> PoseModel:
-        """Inference mode (BatchNorm on its running statistics), as after loading."""
-        return self.train(False)
-
-    def train(self, mode: bool = True) -> PoseModel:
-        self.encoder.train(mode)
-        self.decoder.train(mode)
-        return self
-
-    def forward(self, pair: torch.Tensor):
-        """(B, 6, H, W) two RGB frames in [0, 1] -> (axis-angle, translation), each (B, 1, 1, 3)."""
-        return self.decoder([self.encoder(pair)])
-
-
-def new_pose_model(num_layers: int = 18) -> PoseModel:
-    encoder = ResnetEncoder(num_layers, num_input_images=2)
-    return PoseModel(
-        encoder, PoseDecoder(encoder.num_ch_enc, num_input_features=1, num_frames_to_predict_for=2)
-    )
 
 
 def load_pose_model(folder: str | os.PathLike, device: str = "cpu") -> PoseModel:

@@ -88,7 +88,7 @@ def fit_plane_lstsq(points: np.ndarray) -> PlaneFit:
     return PlaneFit(
         normal=normal,
         offset=offset,
-        inliers=np.ones(len(points), dtype=bool),
+        inlier_mask=np.ones(len(points), dtype=bool),
         residual_scale=float(np.sqrt(np.mean(residuals**2))),
         method="lstsq",
     )
@@ -316,7 +316,7 @@ def fit_plane(
     return PlaneFit(
         normal=normal,
         offset=float(offset),
-        inliers=inliers,
+        inlier_mask=inliers,
         residual_scale=float(sigma),
         method=method,
     )

@@ -30,7 +30,15 @@ from ..io.images import probe_image
 from ..io.paths import file_sha256
 from ..io.run_folder import RunFolder
 
-__all__ = ["PredictOutputs", "check_images", "discover_images", "frame_names", "run_predict", "ROW_FIELDS", "IMAGE_EXTS"]
+__all__ = [
+    "PredictOutputs",
+    "check_images",
+    "discover_images",
+    "frame_names",
+    "run_predict",
+    "ROW_FIELDS",
+    "IMAGE_EXTS",
+]
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg")
 ROW_FIELDS = (

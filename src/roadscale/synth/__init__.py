@@ -3,11 +3,13 @@
 from .plane_points import noisy_plane_points
 from .plane_scene import PlaneScene, plane_scene
 from .reader import read_dense_depth, read_drive_truth, read_labels, read_road_mask
-from .world import LABELS, CameraState, SynthFrame, SynthWorld
+from .surfaces import LABELS, Surface
+from .world import CameraState, SynthFrame, SynthWorld
 from .writer import SYNTH_DATE, drive_folder, write_sequence
 
 __all__ = [
     "LABELS",
+    "Surface",
     "SYNTH_DATE",
     "CameraState",
     "PlaneScene",

@@ -11,7 +11,7 @@ from PIL import Image
 
 from ..io import InputError
 from ..kitti.split import SplitEntry
-from .world import LABELS
+from .surfaces import LABELS
 
 __all__ = ["read_labels", "read_road_mask", "read_dense_depth", "read_drive_truth"]
 

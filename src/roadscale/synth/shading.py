@@ -6,19 +6,28 @@ changes where it is, so depth, labels and planes do not depend on this file.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
+from .surfaces import Surface
 from .texture import fractal_noise, value_noise
 
-if TYPE_CHECKING:
-    from .world import SynthWorld
+__all__ = ["SKY", "SUN", "shade", "hash01", "ShadedWorld"]
 
-__all__ = ["SKY", "SUN", "shade", "hash01"]
-
-SKY = 255  # surface code of a ray that hits nothing
+SKY = Surface.SKY  # surface code of a ray that hits nothing
 SUN = np.array([0.35, -0.45, 0.82]) / np.linalg.norm([0.35, -0.45, 0.82])
+
+
+class ShadedWorld(Protocol):
+    """What shading needs of a world (``SynthWorld`` is one); no import of the geometry."""
+
+    seed: int
+    car_colours: np.ndarray
+
+    def road_coords(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def ground_z(self, x, y): ...
 
 
 def hash01(key: np.ndarray, salt: int) -> np.ndarray:
@@ -28,7 +37,7 @@ def hash01(key: np.ndarray, salt: int) -> np.ndarray:
     return ((h >> 8) & 0xFFFF).astype(np.float32) / 65535.0
 
 
-def shade(world: SynthWorld, surface: np.ndarray, point: np.ndarray, normal: np.ndarray, extra: np.ndarray,
+def shade(world: ShadedWorld, surface: np.ndarray, point: np.ndarray, normal: np.ndarray, extra: np.ndarray,
           d: np.ndarray) -> np.ndarray:  # fmt: skip
     """(N, 3) uint8 colours of N ray hits.
 
@@ -46,7 +55,7 @@ def shade(world: SynthWorld, surface: np.ndarray, point: np.ndarray, normal: np.
     finite_x, finite_y = (np.nan_to_num(v, posinf=0.0, neginf=0.0) for v in (x, y))
     s, t = world.road_coords(finite_x, finite_y)
     seed = world.seed * 7919
-    road = surface == 0
+    road = surface == Surface.ROAD
     if road.any():
         g = 0.28 + 0.16 * fractal_noise(x[road] / 0.35, y[road] / 0.35, 3, seed) \
             + 0.06 * value_noise(x[road] / 0.08, y[road] / 0.08, seed + 1)  # fmt: skip
@@ -55,12 +64,12 @@ def shade(world: SynthWorld, surface: np.ndarray, point: np.ndarray, normal: np.
         white = (np.abs(np.abs(tr) - 3.5) < 0.08) | ((np.abs(tr) < 0.07) & (np.mod(sr, 9.0) < 4.5))
         col[white] = 0.85
         albedo[road] = col
-    side = surface == 1
+    side = surface == Surface.SIDEWALK
     if side.any():
         tile = ((np.floor(s[side] / 0.6) + np.floor(t[side] / 0.6)) % 2).astype(np.float32)
         g = 0.52 + 0.06 * tile + 0.12 * fractal_noise(x[side] / 0.25, y[side] / 0.25, 2, seed + 2)
         albedo[side] = np.stack([g * 1.02, g, g * 0.95], -1)
-    bld = surface == 2
+    bld = surface == Surface.BUILDING
     if bld.any():
         sb, zb = s[bld], z[bld] - world.ground_z(x[bld], y[bld])
         key = extra[bld].astype(np.int64)
@@ -70,7 +79,7 @@ def shade(world: SynthWorld, surface: np.ndarray, point: np.ndarray, normal: np.
         col = base * brick[:, None]
         col[window] = col[window] * 0.25 + 0.05
         albedo[bld] = col
-    car = surface == 13
+    car = surface == Surface.CAR
     if car.any():
         ids = extra[car].astype(int)
         colour = world.car_colours[ids]
@@ -80,9 +89,9 @@ def shade(world: SynthWorld, surface: np.ndarray, point: np.ndarray, normal: np.
         glass = zc > 1.05
         col[glass] = 0.12
         albedo[car] = col
-    pole = surface == 5
+    pole = surface == Surface.POLE
     albedo[pole] = 0.42
-    veg = surface == 8
+    veg = surface == Surface.VEGETATION
     if veg.any():
         g = fractal_noise(x[veg] / 0.3 + z[veg] / 0.3, y[veg] / 0.3, 3, seed + 5)
         trunk = (z[veg] - world.ground_z(x[veg], y[veg])) < 2.3

@@ -31,15 +31,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry.backproject import normalized_coordinates
 from ..geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED, intrinsics_from_normalized
 from ..geometry.orientation import pitch_roll_from_normal
 from ..plane import fit_plane_lstsq
-from .shading import SKY, shade
+from .shading import shade
+from .surfaces import LABELS, Surface
 
 __all__ = ["SynthWorld", "CameraState", "SynthFrame", "LABELS"]
 
-#: Cityscapes train ids of the classes the world contains.
-LABELS = {"road": 0, "sidewalk": 1, "building": 2, "pole": 5, "vegetation": 8, "sky": 10, "car": 13}
 ROAD_HALF_WIDTH = 5.25  # two 3.5 m lanes (edge lines at +-3.5 m) and a 1.75 m parking strip each side
 SIDEWALK_WIDTH = 3.0
 KERB_HEIGHT = 0.15
@@ -256,14 +256,15 @@ class SynthWorld:
             K = intrinsics_from_normalized(MONODEPTH2_KITTI_K_NORMALIZED, shape)
         cam = self.camera(k)
         u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        rays_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
+        x, y = normalized_coordinates(np.asarray(K, dtype=np.float64), u, v)
+        rays_cam = np.stack([x, y, np.ones_like(u)], -1)
         d = rays_cam.reshape(-1, 3) @ cam.R_wc.T  # world directions; hit parameter = camera Z
         o = cam.p_wc
         view = (cam, np.asarray(K, dtype=np.float64), (h, w))
         depth, surface, point, normal, extra = self._cast(o, d, view)
         rgb = shade(self, surface, point, normal, extra, d)
         labels = self._labels(surface)
-        depth = np.where(surface == SKY, 0.0, depth)
+        depth = np.where(surface == Surface.SKY, 0.0, depth)
         frame = SynthFrame(
             rgb=rgb.reshape(h, w, 3),
             depth=depth.reshape(h, w).astype(np.float32),
@@ -279,7 +280,7 @@ class SynthWorld:
     def _cast(self, o, d, view):
         n = len(d)
         best = np.full(n, np.inf)
-        surface = np.full(n, SKY, dtype=np.uint8)
+        surface = np.full(n, Surface.SKY, dtype=np.uint8)
         extra = np.zeros(n, dtype=np.float64)  # per-surface payload (object id, colour seed)
         normal = np.zeros((n, 3))
 
@@ -310,7 +311,10 @@ class SynthWorld:
         B = a * dx + b * dy + 2 * cxx * ox * dx + cxy * (ox * dy + oy * dx) + 2 * cyy * oy * dy - dz
         C0 = self.ground_z(ox, oy) - oz
         outer = ROAD_HALF_WIDTH + SIDEWALK_WIDTH
-        for lift, kind, band in ((0.0, 0, (0, ROAD_HALF_WIDTH)), (KERB_HEIGHT, 1, (ROAD_HALF_WIDTH, outer))):
+        for lift, kind, band in (
+            (0.0, Surface.ROAD, (0, ROAD_HALF_WIDTH)),
+            (KERB_HEIGHT, Surface.SIDEWALK, (ROAD_HALF_WIDTH, outer)),
+        ):
             t0, _ = _smallest_positive_root(A, B, C0 + lift)  # z = q + lift
             px, py = ox + t0 * dx, oy + t0 * dy
             lat = np.abs(self._lateral(px, py))
@@ -326,8 +330,11 @@ class SynthWorld:
         # camera is between them, so the nearest positive root is the one it can see.
         cx, cy = self.centre
         ex, ey = ox - cx, oy - cy
-        for offset, kind in ((ROAD_HALF_WIDTH, 1), (ROAD_HALF_WIDTH + SIDEWALK_WIDTH, 2)):
-            idx = low if kind == 1 else np.arange(len(d))
+        for offset, kind in (
+            (ROAD_HALF_WIDTH, Surface.SIDEWALK),
+            (ROAD_HALF_WIDTH + SIDEWALK_WIDTH, Surface.BUILDING),
+        ):
+            idx = low if kind == Surface.SIDEWALK else np.arange(len(d))
             dd = d[idx]
             dx, dy, dz = dd[:, 0], dd[:, 1], dd[:, 2]
             Ah = dx * dx + dy * dy
@@ -337,7 +344,7 @@ class SynthWorld:
                 t_hit, _ = _smallest_positive_root(Ah, Bh, ex * ex + ey * ey - rho * rho)
                 px, py, pz = ox + t_hit * dx, oy + t_hit * dy, oz + t_hit * dz
                 above = pz - self.ground_z(px, py)
-                if kind == 1:
+                if kind == Surface.SIDEWALK:
                     ok = (above >= -0.01) & (above <= KERB_HEIGHT)
                     payload = None
                 else:
@@ -421,13 +428,13 @@ class SynthWorld:
             rows = np.arange(len(dl))
             nl[rows, axis] = -np.sign(dl[rows, axis])
             nw = np.stack([c * nl[:, 0] - sn * nl[:, 1], sn * nl[:, 0] + c * nl[:, 1], nl[:, 2]], -1)
-            take(np.where(hit, tmin, np.nan), 13, nw, np.full(len(dd), float(i)), idx)
+            take(np.where(hit, tmin, np.nan), Surface.CAR, nw, np.full(len(dd), float(i)), idx)
         for i in self._near(self.poles, o):
             s, t = self.poles[i]
-            self._vertical_cylinder(o, d, s, t, 0.12, 0.0, 6.0, 5, take, view)
+            self._vertical_cylinder(o, d, s, t, 0.12, 0.0, 6.0, Surface.POLE, take, view)
         for i in self._near(self.trees, o):
             s, t = self.trees[i]
-            self._vertical_cylinder(o, d, s, t, 0.22, 0.0, 3.0, 8, take, view)
+            self._vertical_cylinder(o, d, s, t, 0.22, 0.0, 3.0, Surface.VEGETATION, take, view)
             cx, cy = self.road_point(np.asarray(s), np.asarray(t))
             centre = np.array([cx, cy, self.ground_z(cx, cy) + 4.2])
             idx = self._rays_seeing(view, self._box_corners(centre - [0, 0, 2.0], 2.0, 4.0))
@@ -437,7 +444,7 @@ class SynthWorld:
             e = o - centre
             r1, _ = _smallest_positive_root(np.sum(dd * dd, 1), 2 * dd @ e, e @ e - 2.0**2)
             p = o + np.nan_to_num(r1)[:, None] * dd
-            take(r1, 8, (p - centre) / 2.0, None, idx)
+            take(r1, Surface.VEGETATION, (p - centre) / 2.0, None, idx)
 
     def _vertical_cylinder(self, o, d, s, t, radius, z0, z1, kind, take, view):
         cx, cy = self.road_point(np.asarray(s), np.asarray(t))
@@ -458,8 +465,9 @@ class SynthWorld:
     @staticmethod
     def _labels(surface):
         lut = np.full(256, LABELS["sky"], dtype=np.uint8)
-        for kind in (0, 1, 2, 5, 8, 13):
-            lut[kind] = kind
+        for kind in Surface:
+            if kind != Surface.SKY:
+                lut[kind] = kind
         return lut[surface]
 
     def _window_plane(self, cam: CameraState):

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from ..errors import InputError
+from ..networks.registry import ARCHITECTURES, RESNET_DEPTHS
 from ..validation import check_choice, check_number
 
 __all__ = ["TrainConfig"]
@@ -23,8 +24,8 @@ _RANGES = {
     "seed": (0, 2**32 - 1, False), "log_frequency": (1, None, False), "save_frequency": (1, None, False),
 }  # fmt: skip
 _CHOICES = {
-    "arch": ("rtmonodepth-s", "resnet18", "resnet34", "resnet50", "resnet101", "resnet152"),
-    "pose_layers": (18, 34, 50, 101, 152),
+    "arch": ARCHITECTURES,
+    "pose_layers": RESNET_DEPTHS,
     "val_crop": ("garg", ""),
     "device": ("auto", "cpu", "cuda"),
 }

@@ -156,7 +156,7 @@ class Trainer:
     def save(self) -> Path:
         folder = self._folder(self.epoch)
         save_depth_model(folder, self.depth_model())
-        from ..networks.checkpoint import PoseModel
+        from ..networks.models import PoseModel
 
         save_pose_model(folder, PoseModel(self.system.pose_encoder, self.system.pose_decoder))
         with atomic_open(folder / "adam.pth", "wb") as f:

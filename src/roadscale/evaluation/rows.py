@@ -1,0 +1,94 @@
+"""The rows of an evaluation, declared: a row is a name, a scaling method and a road source.
+
+``evaluate_frames`` computes every row of a list in one pass over the frames, and
+``evaluate`` and the demo differ only in the list they pass (``PAPER_ROWS``,
+``DEMO_ROWS``). Adding a scaling method to both is one ``Row`` here.
+
+Kinds of row:
+- a per-frame method (``estimator`` set): its ``estimate(Frame)`` runs on every frame,
+  seeing the road mask of the road source ``road`` (None: no road);
+- a set-level scale (``set_scale`` set): one scale for every frame, from the config
+  (``train``) or from the other rows' per-frame scales (``test``: the median GT ratio).
+
+``kind`` places a row's columns in the per-frame table: "reference" (needs ground truth),
+"baseline", or "method" (a road method: every field of its calibration is kept).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from ..calibration import FixedRoadPlane, GTMedianScale
+from . import paper
+
+__all__ = ["Row", "PAPER_ROWS", "DEMO_ROWS", "ROAD", "ORACLE"]
+
+#: The road-source names an evaluation's frames carry masks for.
+ROAD = "road"
+ORACLE = "oracle"
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row of Table 1.
+
+    Attributes:
+        key: the row's name in results (``results.json``'s ``table1``, per-frame columns).
+        label: how reports name it.
+        kind: "reference", "baseline" or "method" (see the module docstring).
+        estimator: ``estimator(config)`` -> an object with ``estimate(Frame) -> Calibration``.
+        road: the road source whose mask the estimator sees (``ROAD``, ``ORACLE``) or None.
+        set_scale: "train" or "test" for a set-level row; "one" for the raw output.
+        fill_failures: whether the config's failure policy fills this row's failed frames.
+        paper: the paper's numbers for this row, or None.
+    """
+
+    key: str
+    label: str
+    kind: str = "method"
+    estimator: Callable | None = None
+    road: str | None = ROAD
+    set_scale: str | None = None
+    fill_failures: bool = False
+    paper: tuple | None = None
+
+
+def _road_calibrator(config):
+    return config.calibrator()
+
+
+def _fixed_plane(config):
+    return FixedRoadPlane(config.camera_height, config.max_distance, config.max_lateral, config.min_points)
+
+
+def _gt_median(config):
+    return GTMedianScale(crop=config.crop)
+
+
+RAW = Row("raw", paper.ROW_LABELS["raw"], "reference", set_scale="one", road=None)
+GT_SINGLE_TRAIN = Row(
+    "gt_single_train", paper.ROW_LABELS["gt_single_train"], "reference", set_scale="train", road=None,
+    paper=paper.TABLE1["gt_single_train"],
+)  # fmt: skip
+GT_SINGLE_TEST = Row(
+    "gt_single_test", paper.ROW_LABELS["gt_single_test"], "reference", set_scale="test", road=None,
+    paper=paper.TABLE1["gt_single_test"],
+)  # fmt: skip
+FIXED_PLANE = Row(
+    "fixed_plane", paper.ROW_LABELS["fixed_plane"], "baseline", _fixed_plane, ROAD, fill_failures=True,
+    paper=paper.TABLE1["fixed_plane"],
+)  # fmt: skip
+ROAD_PLANE = Row(
+    "road", paper.ROW_LABELS["road"], "method", _road_calibrator, ROAD, fill_failures=True,
+    paper=paper.TABLE1["road"],
+)  # fmt: skip
+ORACLE_PLANE = Row("oracle", "(d) ours, road from an oracle", "method", _road_calibrator, ORACLE)
+GT_MEDIAN = Row(
+    "gt_median", paper.ROW_LABELS["gt_median"], "reference", _gt_median, None, paper=paper.TABLE1["gt_median"]
+)
+
+#: ``roadscale evaluate``: the paper's Table 1.
+PAPER_ROWS = (RAW, GT_SINGLE_TRAIN, GT_SINGLE_TEST, FIXED_PLANE, ROAD_PLANE, GT_MEDIAN)
+#: ``roadscale demo``: Table 1 with the road method on an oracle road beside it.
+DEMO_ROWS = (RAW, GT_SINGLE_TEST, FIXED_PLANE, ROAD_PLANE, ORACLE_PLANE, GT_MEDIAN)

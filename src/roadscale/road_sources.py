@@ -1,0 +1,189 @@
+"""One road-source protocol: every source of road pixels answers ``road_mask(frame)`` on one ``RoadFrame``.
+
+| source | class | looks at |
+| --- | --- | --- |
+| a segmentation network (``KIND:PATH[@HxW]``) | ``SegmenterRoad`` | the image |
+| the segmentation-free ground detector (``ground``) | ``GroundRoad`` | the predicted depth and K |
+| the LiDAR's ground points, an oracle (``lidar``) | ``LidarRoad`` | the frame's Velodyne scan |
+| a folder of mask files | ``MaskFolderRoad`` | the frame's mask file |
+| the synthetic world's true labels, an oracle | ``LabelRoad`` | the frame's label image |
+
+Each returns an (h, w) bool mask on the depth's grid, or None when it has nothing for
+the frame (its ``missing_reason`` says why, e.g. ``no_lidar``), and has an ``identity``
+that changes when its weights or files change (evaluation caches key on it).
+``road_source_from_spec`` reads the ``--road-source`` option of every verb.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+
+from .calibration.result import Reason
+from .imaging import resize_mask
+
+if TYPE_CHECKING:
+    from .evaluation.inputs import MaskFolder
+    from .kitti import KittiFrames
+
+__all__ = [
+    "RoadFrame",
+    "RoadSource",
+    "SegmenterRoad",
+    "GroundRoad",
+    "LidarRoad",
+    "MaskFolderRoad",
+    "LabelRoad",
+    "as_road_source",
+    "road_source_from_spec",
+]
+
+
+@dataclass
+class RoadFrame:
+    """What a road source may look at for one frame.
+
+    Attributes:
+        depth: (h, w) predicted relative depth (the grid the mask is wanted on).
+        K: (3, 3) intrinsics of that grid.
+        image: (H, W, 3) uint8 RGB image, or None to read it from ``frames`` when needed.
+        frames: the data set the frame belongs to (KITTI layout), for file-based sources.
+        index: the frame's index in ``frames``.
+    """
+
+    depth: np.ndarray
+    K: np.ndarray
+    image: np.ndarray | None = None
+    frames: KittiFrames | None = field(default=None, repr=False)
+    index: int | None = None
+
+    def rgb(self) -> np.ndarray:
+        if self.image is None:
+            if self.frames is None or self.index is None:
+                raise ValueError("this road source needs the frame's image")
+            self.image = self.frames.image(self.index)
+        return self.image
+
+
+@runtime_checkable
+class RoadSource(Protocol):
+    """Anything that gives a frame's road pixels."""
+
+    identity: str
+    missing_reason: str
+
+    def road_mask(self, frame: RoadFrame) -> np.ndarray | None: ...
+
+
+class SegmenterRoad:
+    """A road segmentation network (anything with ``road_mask(image) -> (H, W) bool``) on the image."""
+
+    missing_reason = Reason.NO_ROAD_MASK
+
+    def __init__(self, segmenter, identity: str):
+        self.segmenter = segmenter
+        self.identity = identity
+
+    def road_mask(self, frame: RoadFrame) -> np.ndarray:
+        return resize_mask(self.segmenter.road_mask(frame.rgb()), frame.depth.shape)
+
+
+class GroundRoad:
+    """The segmentation-free ground detector on the predicted depth itself."""
+
+    missing_reason = Reason.NO_ROAD_MASK
+
+    def __init__(self, detector):
+        self.detector = detector
+        self.identity = f"ground:{detector!r}"
+
+    def road_mask(self, frame: RoadFrame) -> np.ndarray:
+        return self.detector.road_mask(frame.depth, frame.K)
+
+
+class LidarRoad:
+    """Oracle road: pixels of Velodyne points within ``ground_tolerance`` of the LiDAR's ground plane."""
+
+    missing_reason = Reason.NO_LIDAR
+
+    def __init__(self, ground_tolerance: float = 0.10):
+        self.ground_tolerance = ground_tolerance
+        self.identity = "lidar" if ground_tolerance == 0.10 else f"lidar:{ground_tolerance}"
+
+    def road_mask(self, frame: RoadFrame) -> np.ndarray | None:
+        from .kitti import lidar_ground
+
+        frames, i = frame.frames, frame.index
+        if frames is None or not frames.has_velodyne(i):
+            return None  # a failed frame of its own: Reason.NO_LIDAR
+        ground = lidar_ground(
+            frames.velodyne(i), frames.calibration(i), ground_tolerance=self.ground_tolerance
+        )
+        return resize_mask(ground.ground_mask, frame.depth.shape)
+
+
+class MaskFolderRoad:
+    """Road masks from files named like the frames (``MaskFolder``); their content keys the cache."""
+
+    missing_reason = Reason.NO_ROAD_MASK
+
+    def __init__(self, folder: MaskFolder):
+        self.mask_folder = folder
+        self.identity = f"masks:{folder.road_class}"
+
+    def road_mask(self, frame: RoadFrame) -> np.ndarray:
+        mask = self.mask_folder.mask(frame.index)
+        return mask if mask.shape == frame.depth.shape else resize_mask(mask, frame.depth.shape)
+
+    def frame_file(self, index: int) -> Path | None:
+        return self.mask_folder.frame_file(index)
+
+
+class LabelRoad:
+    """Oracle road from the synthetic world's true labels (``roadscale synth`` output under ``root``)."""
+
+    missing_reason = Reason.NO_ROAD_MASK
+
+    def __init__(self, root: str | os.PathLike):
+        self.root = Path(root)
+        self.identity = "labels"
+
+    def road_mask(self, frame: RoadFrame) -> np.ndarray:
+        from .synth import read_road_mask
+
+        return resize_mask(read_road_mask(self.root, frame.frames.entries[frame.index]), frame.depth.shape)
+
+
+def as_road_source(source) -> RoadSource:
+    """``source`` itself if it follows the protocol, else the adapter for a ``GroundDetector`` or a
+    segmenter (``road_mask(image)``)."""
+    from .ground import GroundDetector
+
+    if isinstance(source, RoadSource):
+        return source
+    if isinstance(source, GroundDetector):
+        return GroundRoad(source)
+    if callable(getattr(source, "road_mask", None)):
+        return SegmenterRoad(source, identity=f"segmenter:{type(source).__name__}")
+    raise TypeError(f"{type(source).__name__} is not a road source (no road_mask)")
+
+
+def road_source_from_spec(spec: str, camera_height: float = 1.65, device: str = "cpu") -> RoadSource:
+    """The road source an option names: ``ground``, ``lidar`` or a network ``KIND:PATH[@HxW]``."""
+    from .io.paths import road_spec_fingerprint
+    from .road_spec import parse_road_spec
+
+    parsed = parse_road_spec(spec)
+    if parsed.kind == "ground":
+        from .ground import GroundDetector
+
+        return GroundRoad(GroundDetector(camera_height=camera_height))
+    if parsed.kind == "lidar":
+        return LidarRoad()
+    from .networks.segmentation import load_road_model
+
+    return SegmenterRoad(load_road_model(spec, device=device), road_spec_fingerprint(spec))
