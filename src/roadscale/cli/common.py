@@ -163,5 +163,28 @@ def check_choice(option: str, value: str, choices) -> str:
     return value
 
 
+def print_metrics_table(rows: dict, title: str, labels: dict | None = None, bold: str | None = None) -> None:
+    """Table 1 on the console (the paper's value in brackets where a row has one)."""
+    from rich.table import Table
+
+    from ..evaluation.report import format_number
+    from ..metrics import METRIC_NAMES
+
+    table = Table(title=title, show_edge=False)
+    table.add_column("row")
+    table.add_column("frames", justify="right")
+    for m in METRIC_NAMES:
+        table.add_column(m, justify="right")
+    for key, row in rows.items():
+        cells = []
+        for j, m in enumerate(METRIC_NAMES):
+            ours = "n/a" if row["frames_used"] == 0 else format_number(row[m])
+            cells.append(ours + (f" [{row['paper'][j]:.3f}]" if row.get("paper") else ""))
+        label = row.get("label") or (labels or {}).get(key, key)
+        used = f"{row['frames_used']}/{row['frames_total']}"
+        table.add_row(label, used, *cells, style="bold" if key == bold else None)
+    console.print(table)
+
+
 def is_interactive() -> bool:
     return sys.stderr.isatty()

@@ -6,13 +6,19 @@ import time
 from pathlib import Path
 
 import typer
-from rich.table import Table
 from tqdm import tqdm
 
 from ..io.paths import check_output_folder
 from ..io.run_folder import lock_folder
-from ..metrics import METRIC_NAMES
-from .common import UserError, check_height, check_range, console, parse_size, reports_errors
+from .common import (
+    UserError,
+    check_height,
+    check_range,
+    console,
+    parse_size,
+    print_metrics_table,
+    reports_errors,
+)
 from .road_source import check_road_spec
 
 
@@ -21,16 +27,7 @@ def _progress(iterable, desc: str, total: int | None = None):
 
 
 def print_demo_table(rows: dict) -> None:
-    table = Table(title="Table 1 on the demo's frames", show_edge=False)
-    table.add_column("row")
-    table.add_column("frames", justify="right")
-    for m in METRIC_NAMES:
-        table.add_column(m, justify="right")
-    for key, row in rows.items():
-        cells = ["n/a" if row["frames_used"] == 0 else f"{row[m]:.3f}" for m in METRIC_NAMES]
-        style = "bold" if key == "road" else None
-        table.add_row(row["label"], f"{row['frames_used']}/{row['frames_total']}", *cells, style=style)
-    console.print(table)
+    print_metrics_table(rows, "Table 1 on the demo's frames", bold="road")
 
 
 @reports_errors

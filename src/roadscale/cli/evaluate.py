@@ -5,23 +5,28 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.table import Table
 from tqdm import tqdm
 
 from ..calibration import Frame, GTMedianScale, GTSingleScale
 from ..evaluation import EvalConfig, GroundTruthFile, MaskFolder, PredictionSource, export_ground_truth
 from ..evaluation.inputs import PRED_KINDS
 from ..evaluation.kitti_eval import ModelPredictions, check_prediction_array, evaluate_kitti
-from ..evaluation.paper import ROW_LABELS
 from ..evaluation.report import write_report
 from ..evaluation.runner import FAILURE_POLICIES
 from ..io.paths import check_output_file, check_output_folder
 from ..io.run_folder import lock_folder
 from ..kitti import KittiFrames, read_split_file
 from ..kitti.dataset import GT_KINDS
-from ..metrics import METRIC_NAMES
 from ..road_sources import MaskFolderRoad
-from .common import UserError, check_choice, check_height, check_range, console, reports_errors
+from .common import (
+    UserError,
+    check_choice,
+    check_height,
+    check_range,
+    console,
+    print_metrics_table,
+    reports_errors,
+)
 from .road_source import check_road_spec, road_source_of
 
 
@@ -35,18 +40,7 @@ def _frames(split: Path, kitti_root: Path | None, object_root: Path | None, gt_k
 
 
 def print_table1(result) -> None:
-    table = Table(title="Table 1 (ours; paper's value in brackets)", show_edge=False)
-    table.add_column("row")
-    table.add_column("frames", justify="right")
-    for m in METRIC_NAMES:
-        table.add_column(m, justify="right")
-    for name, row in result.rows.items():
-        cells = []
-        for j, m in enumerate(METRIC_NAMES):
-            ours = "n/a" if row["frames_used"] == 0 else f"{row[m]:.3f}"
-            cells.append(ours + (f" [{row['paper'][j]:.3f}]" if row.get("paper") else ""))
-        table.add_row(ROW_LABELS[name], f"{row['frames_used']}/{row['frames_total']}", *cells)
-    console.print(table)
+    print_metrics_table(result.rows, "Table 1 (ours; paper's value in brackets)", result.labels)
 
 
 @reports_errors

@@ -9,24 +9,13 @@ from __future__ import annotations
 
 import base64
 import html
-import math
 from pathlib import Path
 
-from ..evaluation.report import csv_text
+from ..evaluation.report import METRIC_LABELS, csv_text, format_number, metrics_markdown
 from ..io import write_text
 from ..metrics import METRIC_NAMES
 
 __all__ = ["write_reports", "table_markdown"]
-
-_METRIC_LABELS = {
-    "abs_rel": "Abs Rel",
-    "sq_rel": "Sq Rel",
-    "rmse": "RMSE",
-    "rmse_log": "RMSE log",
-    "a1": "d<1.25",
-    "a2": "d<1.25^2",
-    "a3": "d<1.25^3",
-}
 
 _FIGURES = (
     (
@@ -50,20 +39,8 @@ _FIGURES = (
 )
 
 
-def _fmt(v) -> str:
-    return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3f}"
-
-
 def table_markdown(rows: dict[str, dict]) -> str:
-    header = "| row | frames | " + " | ".join(_METRIC_LABELS[m] for m in METRIC_NAMES) + " |"
-    lines = [header, "| --- " * (len(METRIC_NAMES) + 2) + "|"]
-    for row in rows.values():
-        lines.append(
-            f"| {row['label']} | {row['frames_used']}/{row['frames_total']} | "
-            + " | ".join(_fmt(row[m]) for m in METRIC_NAMES)
-            + " |"
-        )
-    return "\n".join(lines)
+    return metrics_markdown(rows)
 
 
 def _facts_lines(facts: dict) -> list[str]:
@@ -83,7 +60,7 @@ def _facts_lines(facts: dict) -> list[str]:
         f"the oracle row from the {facts['oracle_road_source']}.",
         f"- Camera height {facts['camera_height']} m; window |X| < {facts['window']['max_lateral']} m, "
         f"Z < {facts['window']['max_distance']} m; Least Median of Squares plane fit.",
-        f"- Single GT scale of the sequence: {_fmt(facts['single_scale'])}.",
+        f"- Single GT scale of the sequence: {format_number(facts['single_scale'])}.",
     ]
     fails = facts["road_failures"]
     for key, name in (("method", "our row"), ("oracle", "the oracle row")):
@@ -146,12 +123,12 @@ window.addEventListener('load', function () {
 def _html(rows, facts, pngs: dict[str, bytes]) -> str:
     e = html.escape
     head = "<tr><th>row</th><th>frames</th>" + "".join(
-        f"<th>{e(_METRIC_LABELS[m])}</th>" for m in METRIC_NAMES
+        f"<th>{e(METRIC_LABELS[m])}</th>" for m in METRIC_NAMES
     )
     body = []
     for key, row in rows.items():
         cls = ' class="ours"' if key == "road" else ""
-        cells = "".join(f"<td>{_fmt(row[m])}</td>" for m in METRIC_NAMES)
+        cells = "".join(f"<td>{format_number(row[m])}</td>" for m in METRIC_NAMES)
         body.append(
             f"<tr{cls}><td>{e(row['label'])}</td><td>{row['frames_used']}/{row['frames_total']}</td>"
             f"{cells}</tr>"

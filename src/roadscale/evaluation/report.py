@@ -14,25 +14,56 @@ from ..metrics import METRIC_NAMES
 from . import paper
 from .runner import EvalResult
 
-__all__ = ["table1_markdown", "ablation_markdown", "write_report", "plot_scales", "csv_text"]
+__all__ = [
+    "METRIC_LABELS",
+    "format_number",
+    "metrics_markdown",
+    "table1_markdown",
+    "ablation_markdown",
+    "write_report",
+    "plot_scales",
+    "csv_text",
+]
 
-_HEADER = "| row | frames | Abs Rel | Sq Rel | RMSE | RMSE log | d<1.25 | d<1.25^2 | d<1.25^3 |"
+#: How tables name the metrics (Monodepth2's order).
+METRIC_LABELS = {
+    "abs_rel": "Abs Rel",
+    "sq_rel": "Sq Rel",
+    "rmse": "RMSE",
+    "rmse_log": "RMSE log",
+    "a1": "d<1.25",
+    "a2": "d<1.25^2",
+    "a3": "d<1.25^3",
+}
 
 
-def _fmt(v) -> str:
+def format_number(v) -> str:
+    """Every table's number: three decimals, "n/a" for a missing value."""
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3f}"
+
+
+def metrics_markdown(
+    rows: dict[str, dict], labels: dict[str, str] | None = None, with_paper: bool = False
+) -> str:
+    """A Markdown table of rows (key -> frames_used, frames_total, metrics[, label, paper])."""
+    header = "| row | frames | " + " | ".join(METRIC_LABELS[m] for m in METRIC_NAMES) + " |"
+    lines = [header, "| --- " * (len(METRIC_NAMES) + 2) + "|"]
+    for key, row in rows.items():
+        label = row.get("label") or (labels or {}).get(key, key)
+        used = f"{row['frames_used']}/{row['frames_total']}"
+        lines.append(
+            f"| {label} | {used} | " + " | ".join(format_number(row[m]) for m in METRIC_NAMES) + " |"
+        )
+        if with_paper and row.get("paper"):
+            lines.append(
+                "| &nbsp;&nbsp;paper | 697 | " + " | ".join(format_number(v) for v in row["paper"]) + " |"
+            )
+    return "\n".join(lines)
 
 
 def table1_markdown(result: EvalResult, with_paper: bool = True) -> str:
     """Table 1: ours beside the paper's numbers (the paper's on the 697-frame Eigen split)."""
-    lines = [_HEADER, "| --- " * 9 + "|"]
-    for name, row in result.rows.items():
-        label = paper.ROW_LABELS[name]
-        used = f"{row['frames_used']}/{row['frames_total']}"
-        lines.append(f"| {label} | {used} | " + " | ".join(_fmt(row[m]) for m in METRIC_NAMES) + " |")
-        if with_paper and row.get("paper"):
-            lines.append("| &nbsp;&nbsp;paper | 697 | " + " | ".join(_fmt(v) for v in row["paper"]) + " |")
-    return "\n".join(lines)
+    return metrics_markdown(result.rows, result.labels, with_paper)
 
 
 def ablation_markdown(result: EvalResult, which: str) -> str:
@@ -44,9 +75,9 @@ def ablation_markdown(result: EvalResult, which: str) -> str:
     lines = [
         f"| {unit} | " + " | ".join(f"{v:g}" for v in values) + " |",
         "| --- " * (len(values) + 1) + "|",
-        "| Abs Rel (ours) | " + " | ".join(_fmt(sweep[v]["abs_rel"]) for v in values) + " |",
+        "| Abs Rel (ours) | " + " | ".join(format_number(sweep[v]["abs_rel"]) for v in values) + " |",
         "| frames used | " + " | ".join(str(sweep[v]["frames_used"]) for v in values) + " |",
-        "| Abs Rel (paper) | " + " | ".join(_fmt(published.get(v)) for v in values) + " |",
+        "| Abs Rel (paper) | " + " | ".join(format_number(published.get(v)) for v in values) + " |",
     ]
     return "\n".join(lines)
 
@@ -130,7 +161,7 @@ def markdown_report(result: EvalResult, figure_name: str | None = "figure1.png")
         f"{result.config.fit_method}; failure policy `{result.config.on_failure}`.",
         "",
         f"Road method failures: {n_fail} ({fail_text}). GT single scale of the test set: "
-        f"{_fmt(result.gt_single_test_scale)}.",
+        f"{format_number(result.gt_single_test_scale)}.",
         "",
         "## Table 1",
         "",

@@ -107,6 +107,8 @@ class EvalResult:
     gt_single_test_scale: float = math.nan
     #: per road-method row key, its failure reasons counted (``failures`` is the "road" row's)
     failures_by_row: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: row key -> how reports name it (from the declared rows)
+    labels: dict[str, str] = field(default_factory=dict)
 
 
 def _calibration_record(cal: Calibration) -> dict:
@@ -343,4 +345,5 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
         failures=failures_by_row.get(ROAD, {}),
         gt_single_test_scale=single_test,
         failures_by_row=failures_by_row,
+        labels={row.key: row.label for row in rows},
     )
