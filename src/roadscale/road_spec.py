@@ -55,16 +55,17 @@ def parse_road_spec(
     if not sep or kind not in ROAD_MODEL_KINDS or not rest:
         raise InputError(f"{option} must be {choices}; got {spec!r}")
     path_text, _, size_text = rest.partition("@")
-    size = None
+    size: tuple[int, int] | None = None
     if size_text:
         try:
-            size = tuple(int(v) for v in size_text.lower().split("x"))
+            sides = [int(v) for v in size_text.lower().split("x")]
         except ValueError:
-            size = ()
-        if len(size) != 2 or min(size) < 16 or max(size) > 8192:
+            sides = []
+        if len(sides) != 2 or min(sides) < 16 or max(sides) > 8192:
             raise InputError(
                 f"{option}: the input size after '@' must be HxW such as 256x896, got {size_text!r}"
             )
+        size = (sides[0], sides[1])
     path = Path(path_text)
     if not path.exists():
         raise InputError(f"{option} {spec}: {path}: road model weights not found")

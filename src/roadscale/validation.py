@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["check_number", "check_choice"]
+__all__ = ["check_number", "check_choice", "check_fields"]
 
 
 def check_number(
@@ -53,3 +53,13 @@ def check_choice(name: str, value, choices: tuple) -> str:
     if value not in choices:
         raise InputError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
     return value
+
+
+def check_fields(obj, ranges) -> None:
+    """Check (and normalise to Python numbers) a frozen dataclass's fields by declaration.
+
+    ``ranges``: (field, low, high, low_open, integer) tuples, one per numeric field.
+    """
+    for name, low, high, low_open, integer in ranges:
+        value = check_number(name, getattr(obj, name), low, high, low_open=low_open, integer=integer)
+        object.__setattr__(obj, name, value)

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -120,7 +121,7 @@ class FixedRoadPlane:
         depth, road_mask, K = check_frame_arrays(depth, road_mask, K)
         selected = self.window.road_pixels(depth, road_mask, K)
         count = int(np.count_nonzero(selected))
-        extra = {"num_points": count, "camera_height": float(self.camera_height)}
+        extra: dict[str, Any] = {"num_points": count, "camera_height": float(self.camera_height)}
         if count < self.min_points:
             return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
         rows = np.nonzero(selected)[0]

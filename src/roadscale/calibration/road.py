@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from ..geometry.intrinsics import as_intrinsics
 from ..geometry.orientation import normal_from_pitch_roll, pitch_roll_from_normal
 from ..geometry.road_prior import RoadWindow, level_road_scale
 from ..plane import DegenerateFitError, fit_plane
-from ..validation import check_choice, check_number
+from ..validation import check_choice, check_fields
 from .frame import Frame
 from .result import Calibration, Reason
 
@@ -92,9 +93,7 @@ class RoadCalibrator:
 
     def __post_init__(self):
         # (field, low, high, low_open, integer): every field is checked here, by declaration.
-        for name, low, high, low_open, integer in _FIELD_RANGES:
-            value = check_number(name, getattr(self, name), low, high, low_open=low_open, integer=integer)
-            object.__setattr__(self, name, value)
+        check_fields(self, _FIELD_RANGES)
         check_choice("method", self.method, FIT_METHODS)
 
     @property
@@ -130,7 +129,7 @@ class RoadCalibrator:
         depth, road_mask, K = check_frame_arrays(depth, road_mask, K)
         selected = self.window.road_pixels(depth, road_mask, K)
         points = backproject(depth, K, selected)
-        extra = {"num_points": len(points), "camera_height": float(self.camera_height)}
+        extra: dict[str, Any] = {"num_points": len(points), "camera_height": float(self.camera_height)}
         if len(points) < self.min_points:
             return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
         rows = np.flatnonzero(selected) // selected.shape[1]

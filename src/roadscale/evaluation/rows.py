@@ -62,6 +62,12 @@ def _fixed_plane(config):
     return FixedRoadPlane(config.camera_height, config.max_distance, config.max_lateral, config.min_points)
 
 
+def _dnet(config):
+    from ..calibration.dnet import DNetScale
+
+    return DNetScale(camera_height=config.camera_height)
+
+
 def _gt_median(config):
     return GTMedianScale(crop=config.crop)
 
@@ -84,11 +90,15 @@ ROAD_PLANE = Row(
     paper=paper.TABLE1["road"],
 )  # fmt: skip
 ORACLE_PLANE = Row("oracle", "(d) ours, road from an oracle", "method", _road_calibrator, ORACLE)
+DNET = Row(
+    "dnet", "DNet scale recovery (ground normals, median camera height; no road mask)", "method", _dnet,
+    road=None, fill_failures=True,
+)  # fmt: skip
 GT_MEDIAN = Row(
     "gt_median", paper.ROW_LABELS["gt_median"], "reference", _gt_median, None, paper=paper.TABLE1["gt_median"]
 )
 
 #: ``roadscale evaluate``: the paper's Table 1.
-PAPER_ROWS = (RAW, GT_SINGLE_TRAIN, GT_SINGLE_TEST, FIXED_PLANE, ROAD_PLANE, GT_MEDIAN)
+PAPER_ROWS = (RAW, GT_SINGLE_TRAIN, GT_SINGLE_TEST, FIXED_PLANE, ROAD_PLANE, DNET, GT_MEDIAN)
 #: ``roadscale demo``: Table 1 with the road method on an oracle road beside it.
-DEMO_ROWS = (RAW, GT_SINGLE_TEST, FIXED_PLANE, ROAD_PLANE, ORACLE_PLANE, GT_MEDIAN)
+DEMO_ROWS = (RAW, GT_SINGLE_TEST, FIXED_PLANE, ROAD_PLANE, ORACLE_PLANE, DNET, GT_MEDIAN)

@@ -186,7 +186,7 @@ def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> lis
 
 def _summarise(errors: list[tuple | None], n_frames: int) -> dict:
     used = [e for e in errors if e is not None]
-    out = {"frames_used": len(used), "frames_total": n_frames}
+    out: dict[str, float | int] = {"frames_used": len(used), "frames_total": n_frames}
     if used:
         out.update(dict(zip(METRIC_NAMES, np.mean(np.array(used), axis=0).tolist(), strict=True)))
     else:

@@ -17,7 +17,7 @@ from ..errors import InputError
 from ..geometry.backproject import pixel_rays
 from ..geometry.orientation import normal_from_pitch_roll
 from ..geometry.road_prior import RoadWindow
-from ..validation import check_number
+from ..validation import check_fields
 
 __all__ = ["GroundDetector", "surface_normals"]
 
@@ -98,9 +98,7 @@ class GroundDetector:
     name = "ground"
 
     def __post_init__(self):
-        for name, low, high, low_open, integer in _FIELD_RANGES:
-            value = check_number(name, getattr(self, name), low, high, low_open=low_open, integer=integer)
-            object.__setattr__(self, name, value)
+        check_fields(self, _FIELD_RANGES)
 
     def road_mask(self, depth: np.ndarray, K: np.ndarray) -> np.ndarray:
         """(H, W) bool road pixels of a (relative) depth map with intrinsics K."""

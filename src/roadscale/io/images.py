@@ -40,8 +40,11 @@ MAX_IMAGE_PIXELS = 100_000_000
 
 
 @contextlib.contextmanager
-def _open_image(path: Path, what: str):
-    """PIL image of ``path`` with every decoding problem turned into one InputError naming the file."""
+def _open_image(path: Path, what: str, decode: bool = True):
+    """PIL image of ``path`` with every decoding problem turned into one InputError naming the file.
+
+    ``decode=False`` reads the header only (size and mode), for a quick check of many files.
+    """
     if not path.is_file():
         raise InputError(f"{path}: no such {what} file")
     try:
@@ -53,7 +56,8 @@ def _open_image(path: Path, what: str):
                         f"{path}: claims {im.width}x{im.height} pixels, more than the "
                         f"{MAX_IMAGE_PIXELS:,} roadscale decodes; resize it first"
                     )
-                im.load()
+                if decode:
+                    im.load()
                 yield im
     except InputError:
         raise
@@ -66,19 +70,8 @@ def _open_image(path: Path, what: str):
 def probe_image(path: str | os.PathLike) -> tuple[int, int]:
     """(H, W) of an image from its header alone; InputError if unreadable, too large or too small."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such image file")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", Image.DecompressionBombWarning)
-            with Image.open(path) as im:
-                size = (im.height, im.width)
-    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
-        raise InputError(f"{path}: the image is too large to decode safely; resize it first") from None
-    except (UnidentifiedImageError, OSError, EOFError, ValueError, SyntaxError) as exc:
-        raise InputError(f"{path}: not a readable image ({exc.__class__.__name__})") from None
-    if size[0] * size[1] > MAX_IMAGE_PIXELS:
-        raise InputError(f"{path}: claims {size[1]}x{size[0]} pixels, more than roadscale decodes")
+    with _open_image(path, "image", decode=False) as im:
+        size = (im.height, im.width)
     if min(size) < MIN_IMAGE_SIDE:
         raise InputError(
             f"{path}: the image is {size[0]}x{size[1]}; at least {MIN_IMAGE_SIDE} pixels a side are needed"
