@@ -7,10 +7,9 @@ from pathlib import Path
 import typer
 from tqdm import tqdm
 
-from ..calibration import Frame, GTMedianScale, GTSingleScale
 from ..evaluation import EvalConfig, GroundTruthFile, MaskFolder, PredictionSource, export_ground_truth
 from ..evaluation.inputs import PRED_KINDS
-from ..evaluation.kitti_eval import ModelPredictions, check_prediction_array, evaluate_kitti
+from ..evaluation.kitti_eval import ModelPredictions, check_prediction_array, evaluate_kitti, single_scale_of
 from ..evaluation.report import write_report
 from ..evaluation.runner import FAILURE_POLICIES
 from ..io.paths import check_output_file, check_output_folder
@@ -123,7 +122,9 @@ def evaluate(
     gt = GroundTruthFile(gt_file) if gt_file is not None else None
     if train_split is not None:
         train_frames = _frames(train_split, kitti_root, object_root, gt_kind)
-        train_scale = single_scale_of(train_frames, ModelPredictions(preds.model, train_frames, ""))
+        train_scale = single_scale_of(
+            train_frames, ModelPredictions(preds.model, train_frames, ""), _progress("train scale")
+        )
         console.print(
             f"GT single scale of {train_split.name} ({len(train_frames)} frames): {train_scale:.3f}",
             markup=False,
@@ -173,17 +174,6 @@ def export_gt(
     frames = _frames(split, kitti_root, object_root, gt_kind)
     export_ground_truth(out, frames.entries, lambda i: frames.ground_truth(i)[0], _progress("export-gt"))
     console.print(f"wrote {len(frames)} ground-truth maps to {out}", markup=False)
-
-
-def single_scale_of(frames: KittiFrames, predictions) -> float:
-    """Median per-frame GT ratio of a set of frames (the paper's row (a) on a training set)."""
-    ratios = []
-    for i in tqdm(range(len(frames)), desc="train scale", unit="frame", leave=False):
-        frame = Frame(depth=predictions.depth(i), gt_depth=frames.ground_truth(i)[0])
-        ratio = GTMedianScale().ratio(frame)
-        if ratio is not None:
-            ratios.append(ratio)
-    return GTSingleScale().fit_ratios(ratios).scale_
 
 
 def load_depth_model(folder: Path):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..calibration import Frame, GTSingleScale
 from ..errors import InputError
 from ..io.paths import file_sha256, files_sha256
 from ..kitti import KittiFrames
@@ -15,7 +16,7 @@ from .inputs import GroundTruthFile, PredictionSource
 from .rows import PAPER_ROWS, ROAD, Row
 from .runner import EvalConfig, EvalResult, FrameInputs, evaluate_frames
 
-__all__ = ["evaluate_kitti", "check_prediction_array", "ModelPredictions"]
+__all__ = ["evaluate_kitti", "check_prediction_array", "single_scale_of", "ModelPredictions"]
 
 
 class ModelPredictions:
@@ -44,6 +45,15 @@ def _check_prediction(depth: np.ndarray, frames: KittiFrames, i: int) -> None:
             f"prediction of split line {i + 1} '{frames.entries[i].line()}' is {depth.shape[0]}x"
             f"{depth.shape[1]}, which does not match the image's aspect ({h}x{w})"
         )
+
+
+def single_scale_of(frames: KittiFrames, predictions, progress=None) -> float:
+    """The paper's row (a) on a training set: ``GTSingleScale`` fitted on these frames' predictions."""
+    indices = range(len(frames)) if progress is None else progress(range(len(frames)))
+    fit = GTSingleScale().fit(
+        Frame(depth=predictions.depth(i), gt_depth=frames.ground_truth(i)[0]) for i in indices
+    )
+    return float(fit.scale_)
 
 
 def check_prediction_array(predictions, frames: KittiFrames) -> None:

@@ -14,6 +14,7 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -25,7 +26,15 @@ from ..metrics import METRIC_NAMES, compute_errors, evaluation_mask, resize_pred
 from . import paper
 from .rows import PAPER_ROWS, ROAD, Row
 
-__all__ = ["EvalConfig", "FrameInputs", "EvalResult", "evaluate_frames", "FAILURE_POLICIES"]
+__all__ = [
+    "EvalConfig",
+    "FrameInputs",
+    "FrameRecord",
+    "RowSummary",
+    "EvalResult",
+    "evaluate_frames",
+    "FAILURE_POLICIES",
+]
 
 FAILURE_POLICIES = ("none", "last", "median")
 _CACHE_VERSION = 3
@@ -73,6 +82,31 @@ class EvalConfig:
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
+class RowSummary(TypedDict, total=False):
+    """One row of Table 1: how many frames it used and its mean errors over them (NaN if none)."""
+
+    frames_used: int
+    frames_total: int
+    abs_rel: float
+    sq_rel: float
+    rmse: float
+    rmse_log: float
+    a1: float
+    a2: float
+    a3: float
+    paper: tuple | None
+
+
+class FrameRecord(TypedDict, total=False):
+    """One frame's cached stage result: per row key its calibration fields, plus the sweeps."""
+
+    name: str
+    sequence: str
+    num_gt_pixels: int
+    distance: dict[str, float]
+    lateral: dict[str, float]
+
+
 @dataclass
 class FrameInputs:
     """What the loop needs for one frame (loaded lazily by the caller's ``load``).
@@ -100,9 +134,9 @@ class EvalResult:
     names: list[str]
     sequences: list[str]
     per_frame: list[dict]
-    rows: dict[str, dict]
-    ablation_distance: dict[float, dict]
-    ablation_lateral: dict[float, dict]
+    rows: dict[str, RowSummary]
+    ablation_distance: dict[float, RowSummary]
+    ablation_lateral: dict[float, RowSummary]
     failures: dict[str, int] = field(default_factory=dict)
     gt_single_test_scale: float = math.nan
     #: per road-method row key, its failure reasons counted (``failures`` is the "road" row's)
@@ -184,14 +218,15 @@ def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> lis
     ]
 
 
-def _summarise(errors: list[tuple | None], n_frames: int) -> dict:
+def _summarise(errors: list[tuple | None], n_frames: int) -> RowSummary:
     used = [e for e in errors if e is not None]
-    out: dict[str, float | int] = {"frames_used": len(used), "frames_total": n_frames}
-    if used:
-        out.update(dict(zip(METRIC_NAMES, np.mean(np.array(used), axis=0).tolist(), strict=True)))
-    else:
-        out.update({m: math.nan for m in METRIC_NAMES})
-    return out
+    means = np.mean(np.array(used), axis=0).tolist() if used else [math.nan] * len(METRIC_NAMES)
+    out: dict = {
+        "frames_used": len(used),
+        "frames_total": n_frames,
+        **dict(zip(METRIC_NAMES, means, strict=True)),
+    }
+    return RowSummary(**out)
 
 
 class _FrameCache:
@@ -282,7 +317,7 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
     finite_gt = [s for s in gt_scales if math.isfinite(s)]
     single_test = float(np.median(finite_gt)) if finite_gt else math.nan
 
-    def summary(scales: list[float]) -> tuple[dict, list]:
+    def summary(scales: list[float]) -> tuple[RowSummary, list]:
         errs = [_errors(gt, pred, s, config) for (gt, pred), s in zip(arrays, scales, strict=True)]
         return _summarise(errs, n), errs
 
@@ -298,13 +333,14 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
             row_scales[row.key] = (
                 _apply_policy(scales, sequences, config.on_failure) if row.fill_failures else scales
             )
-    table, per_row_errors = {}, {}
+    table: dict[str, RowSummary] = {}
+    per_row_errors: dict[str, list] = {}
     for row in rows:
         if row.key in row_scales:
             table[row.key], per_row_errors[row.key] = summary(row_scales[row.key])
             table[row.key]["paper"] = row.paper
 
-    def sweep(key: str, values) -> dict:
+    def sweep(key: str, values) -> dict[float, RowSummary]:
         out = {}
         for v in values:
             raw = [r[key][str(v)] for r in records]
