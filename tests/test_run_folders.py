@@ -250,3 +250,17 @@ def test_the_demo_renders_again_when_the_render_options_change(tmp_path):
     synthetic_data(tmp_path, seed=301, num_frames=2, size=(64, 192), camera_height=1.3, workers=1)
     assert image.read_bytes() != first  # another camera height: rendered again
     assert os.path.exists(tmp_path / "render_0301.json")
+
+
+def test_predict_temporal_adds_a_scale_for_every_frame(frames, tmp_path):
+    out = tmp_path / "out"
+    proc = _run(*_predict_args(frames, out, "--temporal", "offline"))
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads((out / "calibration.json").read_text())
+    assert all(r["fused_scale"] > 0 and r["fused_scale_low"] <= r["fused_scale"] <= r["fused_scale_high"]
+               for r in rows)  # fmt: skip
+    assert {r["fused_flag"] for r in rows} <= {"measured", "gated", "filled"}
+    ok = [r for r in rows if r["ok"]]
+    assert all(r["scale_low"] < r["scale"] < r["scale_high"] for r in ok)
+    header = (out / "calibration.csv").read_text().splitlines()[0]
+    assert header.endswith("fused_scale,fused_scale_low,fused_scale_high,fused_flag")

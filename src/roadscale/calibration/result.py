@@ -54,6 +54,9 @@ class Calibration:
         num_points: road points the plane was fitted to (0 without a plane).
         inlier_ratio: share of them the robust fit kept (NaN without a plane).
         camera_height: h in metres that the scale maps the plane to (NaN if unused).
+        scale_low, scale_high: the scale's confidence interval (``RoadCalibrator.interval_level``,
+            90% by default; a jackknife over blocks of road points, see
+            ``roadscale.calibration.confidence``); NaN where the method gives none.
     """
 
     scale: float
@@ -66,6 +69,8 @@ class Calibration:
     num_points: int = 0
     inlier_ratio: float = math.nan
     camera_height: float = math.nan
+    scale_low: float = math.nan
+    scale_high: float = math.nan
 
     @classmethod
     def failed(cls, method: str, reason: str, **extra) -> Calibration:
@@ -97,6 +102,8 @@ class Calibration:
             "roll_deg": self.roll_deg,
             "num_points": self.num_points,
             "inlier_ratio": self.inlier_ratio,
+            "scale_low": self.scale_low,
+            "scale_high": self.scale_high,
         }
         if self.plane is not None:
             n = self.plane.normal

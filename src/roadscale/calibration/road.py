@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
-from ..geometry.backproject import backproject
+from ..geometry.backproject import backproject, backproject_pixels
 from ..geometry.intrinsics import as_intrinsics
 from ..geometry.orientation import normal_from_pitch_roll, pitch_roll_from_normal
 from ..geometry.road_prior import RoadWindow, level_road_scale
 from ..plane import DegenerateFitError, fit_plane
 from ..validation import check_choice, check_fields
+from .confidence import block_ids, scale_interval
 from .frame import Frame
 from .result import Calibration, Reason
 
@@ -35,6 +36,8 @@ _FIELD_RANGES = (
     ("num_hypotheses", 1, None, False, True),
     ("seed", 0, None, False, True),
     ("max_fit_points", 3, None, False, True),
+    ("interval_level", 0.0, 1.0, False, False),
+    ("interval_floor", 0.0, 1.0, False, False),
 )
 
 
@@ -72,6 +75,12 @@ class RoadCalibrator:
         max_fit_points: the plane is fitted to at most this many road points,
             drawn at random (seeded) when there are more; thousands of points
             already pin a plane down far below the depth network's noise.
+        interval_level: coverage of the scale's interval (``scale_low``, ``scale_high``): a
+            jackknife over blocks of road pixels (``roadscale.calibration.confidence``); 0: none.
+        interval_floor: log-scale standard deviation added to the jackknife's in quadrature: the
+            error of the road's scale against the frame's that the road points cannot show
+            (0.05: measured as 0.049 on synthetic training drives 100-101 with the shipped
+            network for 90% coverage, ``scripts/interval_floor.py``; never on evaluation frames).
     """
 
     camera_height: float = 1.65
@@ -88,18 +97,24 @@ class RoadCalibrator:
     num_hypotheses: int = 200
     seed: int = 0
     max_fit_points: int = 4096
+    interval_level: float = 0.9
+    interval_floor: float = 0.05
+    _window: RoadWindow = field(init=False, repr=False, compare=False)
 
     name = "road"
 
     def __post_init__(self):
         # (field, low, high, low_open, integer): every field is checked here, by declaration.
         check_fields(self, _FIELD_RANGES)
+        object.__setattr__(
+            self, "_window", RoadWindow(self.camera_height, self.max_distance, self.max_lateral)
+        )
         check_choice("method", self.method, FIT_METHODS)
 
     @property
     def window(self) -> RoadWindow:
         """The flat-road window of this calibrator's camera height, distance and width."""
-        return RoadWindow(self.camera_height, self.max_distance, self.max_lateral)
+        return self._window
 
     def road_pixels(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
         """(h, w) bool: the pixels the plane is fitted to (mask, valid depth, flat-road window)."""
@@ -128,15 +143,16 @@ class RoadCalibrator:
         """
         depth, road_mask, K = check_frame_arrays(depth, road_mask, K)
         selected = self.window.road_pixels(depth, road_mask, K)
-        points = backproject(depth, K, selected)
+        flat = np.flatnonzero(selected)
+        points = backproject_pixels(depth, K, flat)
         extra: dict[str, Any] = {"num_points": len(points), "camera_height": float(self.camera_height)}
         if len(points) < self.min_points:
             return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
-        rows = np.flatnonzero(selected) // selected.shape[1]
+        rows, cols = np.divmod(flat, selected.shape[1])
         if len(points) > self.max_fit_points:
             rng = np.random.default_rng(self.seed)
             keep = np.sort(rng.choice(len(points), self.max_fit_points, replace=False))
-            points, rows = points[keep], rows[keep]
+            points, rows, cols = points[keep], rows[keep], cols[keep]
         # The depth's unit is arbitrary (1e-30 to 1e40 are seen): fit in a unit near the points'
         # size. A power of two scales every float exactly, so the fit is the same to the bit.
         unit = _power_of_two_unit(points)
@@ -161,6 +177,12 @@ class RoadCalibrator:
         flat_scale = level_road_scale(rows, points[:, 2], K, self.camera_height)  # the same points
         if not 1.0 / self.max_flat_ratio <= scale / flat_scale <= self.max_flat_ratio:
             return Calibration.failed(self.name, Reason.DISAGREES_WITH_FLAT_ROAD, **extra)
+        if self.interval_level > 0:
+            inl = plane.inlier_mask
+            extra["scale_low"], extra["scale_high"] = scale_interval(
+                points[inl] / unit, block_ids(rows[inl], cols[inl]), scale, self.interval_level,
+                self.interval_floor,
+            )  # fmt: skip
         return Calibration(scale=scale, ok=True, method=self.name, **extra)
 
     def estimate(self, frame: Frame) -> Calibration:

@@ -58,12 +58,18 @@ def predict(
     resume: bool = typer.Option(
         False, help="Continue an interrupted run (same options and models; changed images are redone)."
     ),
+    temporal: str = typer.Option(
+        "none",
+        help="Add a sequence-level scale per frame (fused_* columns): 'online' (causal) or 'offline' "
+        "(the whole sequence); frames without road get one too. A sequence is one folder's images.",
+    ),
 ):
     """Metric depth for your images: depth network, road source, calibration, per-frame outputs."""
     check_height(camera_height)
     check_range("--batch-size", batch_size, 1, 1024)
     check_range("--cam", cam, 0, 3)
     check_choice("--device", device, DEVICES)
+    check_choice("--temporal", temporal, ("none", "online", "offline"))
     check_road_spec(road_source, "--road-source", allow=("ground",))
     if intrinsics is not None and calib is not None:
         raise UserError("give --calib or --intrinsics, not both")
@@ -92,7 +98,7 @@ def predict(
         "K_size": K_size,
         "camera_height": camera_height,
         "device": device,
-    }
+    }  # --temporal is not here: it only adds columns, recomputed from the rows at the end
     run = RunFolder(out, "predict", settings, PREDICT_OUTPUTS, overwrite=overwrite, resume=resume)
     run.check()  # before any model loads
 
@@ -116,7 +122,7 @@ def predict(
         return tqdm(total=total, initial=initial, desc="predict", unit="frame", disable=None)
 
     with run:
-        result = run_predict(images, run, pipeline_for, batch_size, progress)
+        result = run_predict(images, run, pipeline_for, batch_size, progress, temporal)
     rows = result.rows
     failed = [r for r in rows if not r["ok"]]
     console.print(

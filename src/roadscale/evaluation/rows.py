@@ -7,6 +7,8 @@
 Kinds of row:
 - a per-frame method (``estimator`` set): its ``estimate(Frame)`` runs on every frame,
   seeing the road mask of the road source ``road`` (None: no road);
+- a sequence-level scale (``fuse`` set): another row's per-frame scales fused along each
+  sequence in frame order, every frame filled;
 - a set-level scale (``set_scale`` set): one scale for every frame, from the config
   (``train``) or from the other rows' per-frame scales (``test``: the median GT ratio).
 
@@ -42,6 +44,9 @@ class Row:
         set_scale: "train" or "test" for a set-level row; "one" for the raw output.
         fill_failures: whether the config's failure policy fills this row's failed frames.
         paper: the paper's numbers for this row, or None.
+        fuse: a sequence-level row: the key of the per-frame row whose scales (and intervals) it
+            fuses along each sequence; ``fuse_mode`` "offline" (``temporal.smooth_scales``: every
+            frame sees the whole sequence) or "online" (``temporal.ScaleTracker``: causal).
     """
 
     key: str
@@ -52,6 +57,8 @@ class Row:
     set_scale: str | None = None
     fill_failures: bool = False
     paper: tuple | None = None
+    fuse: str | None = None
+    fuse_mode: str = "offline"
 
 
 def _road_calibrator(config):
@@ -90,6 +97,14 @@ ROAD_PLANE = Row(
     paper=paper.TABLE1["road"],
 )  # fmt: skip
 ORACLE_PLANE = Row("oracle", "(d) ours, road from an oracle", "method", _road_calibrator, ORACLE)
+ROAD_SEQUENCE = Row(
+    "road_sequence", "(d) ours, sequence (offline fusion of the road scales)", "method", road=ROAD,
+    fuse="road",
+)  # fmt: skip
+ROAD_ONLINE = Row(
+    "road_online", "(d) ours, sequence online (causal fusion of the road scales)", "method", road=ROAD,
+    fuse="road", fuse_mode="online",
+)  # fmt: skip
 DNET = Row(
     "dnet", "DNet scale recovery (ground normals, median camera height; no road mask)", "method", _dnet,
     road=None, fill_failures=True,
@@ -99,6 +114,26 @@ GT_MEDIAN = Row(
 )
 
 #: ``roadscale evaluate``: the paper's Table 1.
-PAPER_ROWS = (RAW, GT_SINGLE_TRAIN, GT_SINGLE_TEST, FIXED_PLANE, ROAD_PLANE, DNET, GT_MEDIAN)
+PAPER_ROWS = (
+    RAW,
+    GT_SINGLE_TRAIN,
+    GT_SINGLE_TEST,
+    FIXED_PLANE,
+    ROAD_PLANE,
+    ROAD_SEQUENCE,
+    ROAD_ONLINE,
+    DNET,
+    GT_MEDIAN,
+)
 #: ``roadscale demo``: Table 1 with the road method on an oracle road beside it.
-DEMO_ROWS = (RAW, GT_SINGLE_TEST, FIXED_PLANE, ROAD_PLANE, ORACLE_PLANE, DNET, GT_MEDIAN)
+DEMO_ROWS = (
+    RAW,
+    GT_SINGLE_TEST,
+    FIXED_PLANE,
+    ROAD_PLANE,
+    ROAD_SEQUENCE,
+    ROAD_ONLINE,
+    ORACLE_PLANE,
+    DNET,
+    GT_MEDIAN,
+)

@@ -218,6 +218,33 @@ def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> lis
     ]
 
 
+def _fuse_along_sequences(records: list[dict], key: str, sequences: list[str], mode: str) -> list:
+    """Row ``key``'s per-frame scales and intervals fused sequence by sequence (frame order).
+
+    ``mode`` "offline": ``temporal.smooth_scales``; "online": a ``temporal.ScaleTracker`` per sequence.
+    """
+    from ..temporal import ScaleTracker, smooth_scales
+
+    def fuse(scales, lows, highs):
+        if mode == "offline":
+            return smooth_scales(scales, lows, highs)
+        tracker = ScaleTracker()
+        return [tracker.update(*values) for values in zip(scales, lows, highs, strict=True)]
+
+    out: list = [None] * len(records)
+    for sequence in dict.fromkeys(sequences):
+        index = [i for i, q in enumerate(sequences) if q == sequence]
+
+        def column(name, index=index):
+            return [math.nan if records[i][key].get(name) is None or not records[i][key]["ok"]
+                    else float(records[i][key][name]) for i in index]  # fmt: skip
+
+        fused = fuse(column("scale"), column("scale_low"), column("scale_high"))
+        for i, f in zip(index, fused, strict=True):
+            out[i] = f
+    return out
+
+
 def _summarise(errors: list[tuple | None], n_frames: int) -> RowSummary:
     used = [e for e in errors if e is not None]
     means = np.mean(np.array(used), axis=0).tolist() if used else [math.nan] * len(METRIC_NAMES)
@@ -323,8 +350,12 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
 
     set_scales = {"one": 1.0, "train": config.train_scale or math.nan, "test": single_test}
     row_scales: dict[str, list[float]] = {}
+    fused: dict[str, list] = {}
     for row in rows:
-        if row.set_scale is not None:
+        if row.fuse is not None:
+            fused[row.key] = _fuse_along_sequences(records, row.fuse, sequences, row.fuse_mode)
+            row_scales[row.key] = [f.scale for f in fused[row.key]]
+        elif row.set_scale is not None:
             if row.set_scale == "train" and not config.train_scale:
                 continue  # no training-set scale given: the row is left out
             row_scales[row.key] = [set_scales[row.set_scale]] * n
@@ -350,6 +381,7 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
         return out
 
     per_frame_rows = [r for r in rows if r.estimator is not None]
+    sequence_rows = [r for r in rows if r.fuse is not None]
     by_kind = {k: [r for r in per_frame_rows if r.kind == k] for k in ("reference", "baseline", "method")}
     per_frame = []
     for i, r in enumerate(records):
@@ -359,7 +391,13 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
         for row in by_kind["method"]:
             item[f"{row.key}_scale_used"] = row_scales[row.key][i]
             item.update({f"{row.key}_{k}": v for k, v in r[row.key].items() if k != "method"})
-        for row in by_kind["reference"] + by_kind["method"] + by_kind["baseline"]:
+        for row in sequence_rows:
+            f = fused[row.key][i]
+            item.update({f"{row.key}_scale": f.scale, f"{row.key}_scale_low": f.scale_low,
+                         f"{row.key}_scale_high": f.scale_high, f"{row.key}_flag": f.flag})  # fmt: skip
+        for row in by_kind["reference"] + by_kind["method"] + sequence_rows + by_kind["baseline"]:
+            if row.key not in per_row_errors:
+                continue
             e = per_row_errors[row.key][i]
             item[f"{row.key}_abs_rel"] = e[0] if e is not None else math.nan
         per_frame.append(item)

@@ -7,7 +7,14 @@ import numpy as np
 from ..errors import InputError
 from .intrinsics import as_intrinsics
 
-__all__ = ["normalized_coordinates", "pixel_rays", "backproject", "valid_depth_mask", "project"]
+__all__ = [
+    "normalized_coordinates",
+    "pixel_rays",
+    "backproject",
+    "backproject_pixels",
+    "valid_depth_mask",
+    "project",
+]
 
 
 def normalized_coordinates(K: np.ndarray, u, v) -> tuple[np.ndarray, np.ndarray]:
@@ -74,8 +81,12 @@ def backproject(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None
     if mask.shape != depth.shape:
         raise InputError(f"mask shape {mask.shape} does not match depth shape {depth.shape}")
     # Only the masked pixels' rays: a full (H, W, 3) ray grid would cost more than the plane fit.
+    return backproject_pixels(depth, K, np.flatnonzero(mask))
+
+
+def backproject_pixels(depth: np.ndarray, K: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """(N, 3) camera points of the pixels with row-major indices ``flat`` of an (H, W) depth map."""
     K = as_intrinsics(K)
-    flat = np.flatnonzero(mask)
     v, u = np.divmod(flat, depth.shape[1])
     z = depth.ravel()[flat]
     x, y = normalized_coordinates(K, u, v)

@@ -42,9 +42,11 @@ __all__ = [
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg")
 ROW_FIELDS = (
-    "frame", "image", "ok", "reason", "scale", "pitch_deg", "roll_deg", "num_points", "inlier_ratio",
-    "normal_x", "normal_y", "normal_z", "offset",
+    "frame", "image", "ok", "reason", "scale", "scale_low", "scale_high", "pitch_deg", "roll_deg",
+    "num_points", "inlier_ratio", "normal_x", "normal_y", "normal_z", "offset",
 )  # fmt: skip
+#: The columns ``--temporal`` adds (the sequence-level scale, ``roadscale.temporal``).
+FUSED_FIELDS = ("fused_scale", "fused_scale_low", "fused_scale_high", "fused_flag")
 #: What a predict run writes in its folder (``--overwrite`` removes these first).
 PREDICT_OUTPUTS = ("depth", "vis", "road", "calibration.csv", "calibration.json")
 
@@ -127,13 +129,42 @@ def _write_frame(out: Path, name: str, result) -> None:
     write_png(out / "road" / f"{name}.png", result.road_mask)
 
 
+def add_fused_scales(rows: list[dict], images: list[Path], mode: str) -> list[dict]:
+    """The rows with the sequence-level scale of each frame (``FUSED_FIELDS``).
+
+    A sequence is the inputs of one folder, in input order; ``mode`` "online" (causal,
+    ``temporal.ScaleTracker``) or "offline" (``temporal.smooth_scales``).
+    """
+    from ..temporal import ScaleTracker, smooth_scales
+
+    def value(row, key):
+        v = row.get(key)
+        return float(v) if v is not None and row.get("ok") else float("nan")
+
+    out = [dict(r) for r in rows]
+    folders = [str(p.parent) for p in images]
+    for folder in dict.fromkeys(folders):
+        index = [i for i, f in enumerate(folders) if f == folder]
+        columns = [[value(rows[i], key) for i in index] for key in ("scale", "scale_low", "scale_high")]
+        if mode == "offline":
+            fused = smooth_scales(*columns)
+        else:
+            tracker = ScaleTracker()
+            fused = [tracker.update(*values) for values in zip(*columns, strict=True)]
+        for i, f in zip(index, fused, strict=True):
+            values = zip(FUSED_FIELDS[:3], (f.scale, f.scale_low, f.scale_high), strict=True)
+            out[i].update({k: (v if np.isfinite(v) else None) for k, v in values}, fused_flag=f.flag)
+    return out
+
+
 def write_tables(out: Path, rows: list[dict]) -> None:
     """``calibration.csv`` (quoted where needed) and ``calibration.json``."""
+    fields = ROW_FIELDS + (FUSED_FIELDS if rows and "fused_flag" in rows[0] else ())
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=ROW_FIELDS, extrasaction="ignore", lineterminator="\n")
+    writer = csv.DictWriter(buffer, fieldnames=fields, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: "" if row.get(k) is None else row.get(k) for k in ROW_FIELDS})
+        writer.writerow({k: "" if row.get(k) is None else row.get(k) for k in fields})
     write_text(out / "calibration.csv", buffer.getvalue())
     write_json(out / "calibration.json", rows)
 
@@ -149,6 +180,7 @@ def run_predict(
     pipeline_for: Callable[[tuple[int, int]], object],
     batch_size: int = 4,
     progress: Callable | None = None,
+    temporal: str = "none",
 ) -> PredictOutputs:
     """Run every image through its pipeline into ``run``'s folder, reusing the frames already logged.
 
@@ -158,6 +190,7 @@ def run_predict(
         pipeline_for: ``pipeline_for((H, W))`` gives the ``MetricDepthPipeline`` for that image size.
         batch_size: images per network call (same-size images are batched together).
         progress: ``progress(total, initial)`` -> a context manager with ``update(n)`` (e.g. tqdm).
+        temporal: "none", or "online"/"offline" to add each frame's sequence-level scale.
     """
     check_images(images)
     names = frame_names(images)
@@ -197,6 +230,8 @@ def run_predict(
                     bar.update(1)
     rows = [done[i] for i in range(len(images))]
     run.compact(key_text)  # the log of a finished run is the same whatever interrupted it
+    if temporal != "none":
+        rows = add_fused_scales(rows, images, temporal)
     write_tables(out, rows)
     return PredictOutputs(rows=rows, computed=computed, reused=len(images) - computed)
 
