@@ -153,3 +153,17 @@ def test_the_kitti_readers_and_evaluate_use_it_unchanged(tmp_path):
         rows = list(csv.DictReader(f))
     assert len(rows) == 6 and all(r["road_ok"] == "True" for r in rows)
     assert all(float(r["gt_median_scale"]) == pytest.approx(1.0, abs=1e-6) for r in rows)
+
+
+def test_a_truck_ahead_hides_the_road_only_in_its_frames():
+    from roadscale.synth import SynthWorld
+
+    plain, with_truck = SynthWorld(11), SynthWorld(11, truck_frames=(5, 8))
+    inside, outside = with_truck.render(6, (96, 320)), with_truck.render(9, (96, 320))
+    reference = plain.render(9, (96, 320))
+    np.testing.assert_array_equal(outside.rgb, reference.rgb)  # the world is unchanged elsewhere
+    np.testing.assert_array_equal(outside.depth, reference.depth)
+    centre = inside.labels[60:, 130:190]
+    assert np.mean(centre == 13) > 0.9  # the lane ahead is truck
+    assert (inside.labels == 0).sum() < 0.7 * (plain.render(6, (96, 320)).labels == 0).sum()
+    assert np.all(inside.depth[60:, 130:190] < 6.0)  # its rear face, 4 m ahead

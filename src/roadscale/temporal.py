@@ -11,7 +11,9 @@ with r_t from the frame's own 90% interval (``Calibration.scale_low/high``: more
 points, more inliers and a flatter fit give a narrower interval, so more weight) plus a
 floor for what the interval cannot see. A measurement further than ``gate`` standard
 deviations from the prediction is gated out (flag ``gated``), unless ``reset_after``
-of them come in a row (the scale did jump: the filter restarts there). Frames with no
+of them come in a row and agree with each other (the scale did jump: the filter restarts
+there; outliers, such as bogus fits on the strips of road beside a truck, scatter and
+are kept out). Frames with no
 usable road are flagged ``filled`` and take the filtered scale.
 
 ``ScaleTracker`` is causal (a stream: one ``update`` per frame); ``smooth_scales`` runs
@@ -71,7 +73,7 @@ class ScaleTracker:
         floor: uncertainty every frame's scale has beyond its own interval (log std; the
             calibrator's intervals already hold their measured floor, so this one is small).
         gate: measurements beyond this many standard deviations of the prediction are gated out.
-        reset_after: this many gated frames in a row restart the filter at the measurement.
+        reset_after: this many gated frames in a row that agree restart the filter there.
         level: the coverage of the intervals it reports (and assumes the frames' ones have).
         jitter: how far one frame's own scale strays from the smooth one (log std); the reported
             interval is for the frame's scale, so it adds this to the filter's variance (0.035:
@@ -101,13 +103,22 @@ class ScaleTracker:
         """Forget the stream (a new drive)."""
         self.mean = math.nan  # posterior mean of the log-scale
         self.var = math.nan
-        self._gated_run = 0
+        self._gated_run: list[tuple[float, float]] = []  # (log-scale, variance) of the gated frames
 
     def _report(self, flag: str) -> FusedScale:
         if not math.isfinite(self.mean):
             return FusedScale(math.nan, math.nan, math.nan, flag)
         half = self._z * math.sqrt(self.var + self.jitter**2)
         return FusedScale(math.exp(self.mean), math.exp(self.mean - half), math.exp(self.mean + half), flag)
+
+    def _jumped(self) -> bool:
+        """``reset_after`` gated frames in a row that agree with each other (within their 90%
+        intervals): a real change of the unit, not a run of outliers (which scatter)."""
+        if len(self._gated_run) < self.reset_after:
+            return False
+        values = [z for z, _ in self._gated_run]
+        spread = max(values) - min(values)
+        return spread <= 2.0 * _Z90 * math.sqrt(max(r for _, r in self._gated_run))
 
     def step(self, scale: float, low: float = math.nan, high: float = math.nan) -> tuple[FusedScale, dict]:
         """``update`` that also returns the filter's internals (prior, posterior) for a smoother."""
@@ -123,16 +134,16 @@ class ScaleTracker:
             else:
                 innovation = z - prior_mean
                 if abs(innovation) > self.gate * math.sqrt(prior_var + r):
-                    self._gated_run += 1
-                    if self._gated_run >= self.reset_after:  # the scale did jump: restart here
-                        self.mean, self.var, flag, self._gated_run = z, r, MEASURED, 0
+                    self._gated_run = [*self._gated_run, (z, r)][-self.reset_after :]
+                    if self._jumped():  # the scale did jump: restart here
+                        self.mean, self.var, flag, self._gated_run = z, r, MEASURED, []
                         return self._report(flag), {"prior": (math.nan, math.nan), "post": (z, r)}
                     self.mean, self.var, flag = prior_mean, prior_var, GATED
                 else:
                     gain = prior_var / (prior_var + r)
                     self.mean = prior_mean + gain * innovation
                     self.var = (1.0 - gain) * prior_var
-                    self._gated_run = 0
+                    self._gated_run = []
                     flag = MEASURED
         elif math.isfinite(prior_mean):
             self.mean, self.var = prior_mean, prior_var

@@ -22,6 +22,9 @@ def synth(
     speed: float = typer.Option(1.0, help="Metres per frame."),
     camera_height: float = typer.Option(1.65, help="Nominal camera height, metres."),
     workers: int = typer.Option(0, help="Rendering processes (0: every core)."),
+    truck: str = typer.Option(
+        None, help="START-END: frames START to END-1 have a truck 4 m ahead in the lane, hiding the road."
+    ),
 ):
     """Synthetic drives with exact depth, labels, poses, camera height, pitch, roll and sparse LiDAR."""
     check_height(camera_height)
@@ -30,11 +33,22 @@ def synth(
     check_range("--speed", speed, 0, 100, low_open=True)
     check_range("--workers", workers, 0, 1024)
     seed_list = parse_seeds(seeds)
+    truck_frames = None
+    if truck is not None:
+        bounds = truck.split("-")
+        if (
+            len(bounds) != 2
+            or not all(b.isascii() and b.isdigit() for b in bounds)
+            or int(bounds[0]) >= int(bounds[1])
+        ):
+            raise UserError(f"--truck must be START-END with START < END (frames), got {truck!r}")
+        truck_frames = (int(bounds[0]), int(bounds[1]))
     check_output_folder(out, "--out")
     with lock_folder(out, "--out"):
         for seed in seed_list:
             bar = lambda it, n, s=seed: tqdm(it, total=n, desc=f"synth seed {s}", unit="frame")  # noqa: E731
-            write_sequence(out, seed, frames, shape, speed, camera_height, workers or None, progress=bar)
+            write_sequence(out, seed, frames, shape, speed, camera_height, workers or None, progress=bar,
+                           truck_frames=truck_frames)  # fmt: skip
             console.print(f"seed {seed}: {frames} frames -> {out}/splits/synth_{seed:04d}.txt", markup=False)
 
 

@@ -40,6 +40,7 @@ from .surfaces import LABELS, Surface
 
 __all__ = ["SynthWorld", "CameraState", "SynthFrame", "LABELS"]
 
+TRUCK_HALF_LENGTH = 4.0
 ROAD_HALF_WIDTH = 5.25  # two 3.5 m lanes (edge lines at +-3.5 m) and a 1.75 m parking strip each side
 SIDEWALK_WIDTH = 3.0
 KERB_HEIGHT = 0.15
@@ -125,10 +126,25 @@ class SynthWorld:
         camera_height: nominal camera height; each world adds a fixed offset of
             up to +-4 cm (a loaded car) and +-0.5 cm of per-frame jitter.
         length: metres of road populated with objects.
+        truck_frames: (start, end): in frames start <= k < end a truck drives ``truck_gap``
+            metres ahead in the camera's lane (its rear face that far from the camera), hiding
+            the road as a lorry in a queue does; None: no truck (the world is unchanged).
+        truck_gap: metres from the camera to the truck's rear face.
     """
 
-    def __init__(self, seed: int = 0, speed: float = 1.0, camera_height: float = 1.65, length: float = 600.0):
+    def __init__(
+        self,
+        seed: int = 0,
+        speed: float = 1.0,
+        camera_height: float = 1.65,
+        length: float = 600.0,
+        truck_frames: tuple[int, int] | None = None,
+        truck_gap: float = 4.0,
+    ):
         rng = np.random.default_rng(seed)
+        self.truck_frames = tuple(truck_frames) if truck_frames is not None else None
+        self.truck_gap = float(truck_gap)
+        self._truck_s: float | None = None
         self.seed = seed
         self.speed = float(speed)
         self.length = float(length)
@@ -207,7 +223,8 @@ class SynthWorld:
                                  rng.uniform(0.05, 0.95, 3)))  # fmt: skip
                 s += rng.uniform(5.5, 12.0)
         self.cars = cars
-        self.car_colours = np.array([c[3] for c in cars], dtype=np.float32).reshape(-1, 3)
+        colours = [c[3] for c in cars] + ([(0.85, 0.85, 0.8)] if self.truck_frames else [])
+        self.car_colours = np.array(colours, dtype=np.float32).reshape(-1, 3)  # a truck's is last
         self.poles = [(s, side * (ROAD_HALF_WIDTH + 0.5)) for side in (1.0, -1.0)
                       for s in np.arange(rng.uniform(0, 20), L, 27.0)]  # fmt: skip
         self.trees = [(s, side * (ROAD_HALF_WIDTH + 1.7)) for side in (1.0, -1.0)
@@ -255,6 +272,8 @@ class SynthWorld:
         if K is None:
             K = intrinsics_from_normalized(MONODEPTH2_KITTI_K_NORMALIZED, shape)
         cam = self.camera(k)
+        ahead = self.truck_frames is not None and self.truck_frames[0] <= k < self.truck_frames[1]
+        self._truck_s = self.speed * k + self.truck_gap + TRUCK_HALF_LENGTH if ahead else None
         u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
         x, y = normalized_coordinates(np.asarray(K, dtype=np.float64), u, v)
         rays_cam = np.stack([x, y, np.ones_like(u)], -1)
@@ -403,32 +422,11 @@ class SynthWorld:
         # Parked cars: boxes 4.2 x 1.8 x 1.5 m aligned with the road at their position.
         for i in self._near(self.cars, o):
             s, t, yaw, _colour = self.cars[i]
-            cx, cy = self.road_point(np.asarray(s), np.asarray(t))
-            cz = self.ground_z(cx, cy)
-            idx = self._rays_seeing(view, self._box_corners((cx, cy, cz), 2.3, 1.6))
-            if idx is None:
-                continue
-            dd = d[idx]
-            psi = self.heading(s) + yaw
-            c, sn = math.cos(psi), math.sin(psi)
-            rel = np.array([o[0] - cx, o[1] - cy, o[2] - cz])
-            # Into the box frame (x along the car, y across, z up).
-            ol = np.array([c * rel[0] + sn * rel[1], -sn * rel[0] + c * rel[1], rel[2]])
-            dl = np.stack([c * dd[:, 0] + sn * dd[:, 1], -sn * dd[:, 0] + c * dd[:, 1], dd[:, 2]], -1)
-            lo, hi = np.array([-2.1, -0.9, 0.0]), np.array([2.1, 0.9, 1.5])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t1 = (lo - ol) / dl
-                t2 = (hi - ol) / dl
-            near_t = np.minimum(t1, t2)
-            tmin = np.nanmax(near_t, axis=1)
-            tmax = np.nanmin(np.maximum(t1, t2), axis=1)
-            hit = (tmax >= tmin) & (tmin > 1e-6)
-            axis = np.argmax(np.nan_to_num(near_t, nan=-np.inf), axis=1)
-            nl = np.zeros_like(dl)
-            rows = np.arange(len(dl))
-            nl[rows, axis] = -np.sign(dl[rows, axis])
-            nw = np.stack([c * nl[:, 0] - sn * nl[:, 1], sn * nl[:, 0] + c * nl[:, 1], nl[:, 2]], -1)
-            take(np.where(hit, tmin, np.nan), Surface.CAR, nw, np.full(len(dd), float(i)), idx)
+            self._cast_box(o, d, take, view, s, t, yaw, (2.1, 0.9, 1.5), (2.3, 1.6), float(i))
+        if self._truck_s is not None:  # the lead truck: 8 x 2.5 x 3.5 m in the camera's lane
+            half = (TRUCK_HALF_LENGTH, 1.25, 3.5)
+            self._cast_box(o, d, take, view, self._truck_s, LANE_OFFSET, 0.0, half, (4.3, 3.6),
+                           float(len(self.cars)))  # fmt: skip
         for i in self._near(self.poles, o):
             s, t = self.poles[i]
             self._vertical_cylinder(o, d, s, t, 0.12, 0.0, 6.0, Surface.POLE, take, view)
@@ -445,6 +443,35 @@ class SynthWorld:
             r1, _ = _smallest_positive_root(np.sum(dd * dd, 1), 2 * dd @ e, e @ e - 2.0**2)
             p = o + np.nan_to_num(r1)[:, None] * dd
             take(r1, Surface.VEGETATION, (p - centre) / 2.0, None, idx)
+
+    def _cast_box(self, o, d, take, view, s, t, yaw, half, bound, payload):
+        """An upright box aligned with the road at (s, t) (+ yaw): half length/width and height."""
+        cx, cy = self.road_point(np.asarray(s), np.asarray(t))
+        cz = self.ground_z(cx, cy)
+        idx = self._rays_seeing(view, self._box_corners((cx, cy, cz), *bound))
+        if idx is None:
+            return
+        dd = d[idx]
+        psi = self.heading(s) + yaw
+        c, sn = math.cos(psi), math.sin(psi)
+        rel = np.array([o[0] - cx, o[1] - cy, o[2] - cz])
+        # Into the box frame (x along the car, y across, z up).
+        ol = np.array([c * rel[0] + sn * rel[1], -sn * rel[0] + c * rel[1], rel[2]])
+        dl = np.stack([c * dd[:, 0] + sn * dd[:, 1], -sn * dd[:, 0] + c * dd[:, 1], dd[:, 2]], -1)
+        lo, hi = np.array([-half[0], -half[1], 0.0]), np.array([half[0], half[1], half[2]])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (lo - ol) / dl
+            t2 = (hi - ol) / dl
+        near_t = np.minimum(t1, t2)
+        tmin = np.nanmax(near_t, axis=1)
+        tmax = np.nanmin(np.maximum(t1, t2), axis=1)
+        hit = (tmax >= tmin) & (tmin > 1e-6)
+        axis = np.argmax(np.nan_to_num(near_t, nan=-np.inf), axis=1)
+        nl = np.zeros_like(dl)
+        rows = np.arange(len(dl))
+        nl[rows, axis] = -np.sign(dl[rows, axis])
+        nw = np.stack([c * nl[:, 0] - sn * nl[:, 1], sn * nl[:, 0] + c * nl[:, 1], nl[:, 2]], -1)
+        take(np.where(hit, tmin, np.nan), Surface.CAR, nw, np.full(len(dd), payload), idx)
 
     def _vertical_cylinder(self, o, d, s, t, radius, z0, z1, kind, take, view):
         cx, cy = self.road_point(np.asarray(s), np.asarray(t))

@@ -67,8 +67,10 @@ _WORKER: dict = {}
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def _init_worker(seed, speed, camera_height):
-    _WORKER["world"] = SynthWorld(seed=seed, speed=speed, camera_height=camera_height)
+def _init_worker(seed, speed, camera_height, truck_frames=None):
+    _WORKER["world"] = SynthWorld(
+        seed=seed, speed=speed, camera_height=camera_height, truck_frames=truck_frames
+    )
 
 
 def _render_and_write(args):
@@ -106,11 +108,13 @@ def write_sequence(
     camera_height: float = 1.65,
     workers: int | None = None,
     progress=None,
+    truck_frames: tuple[int, int] | None = None,
 ) -> list[SplitEntry]:
     """Render ``frames`` frames of the world of ``seed`` into ``root``; returns the split entries.
 
     Frames render in ``workers`` processes (default: every core); each file is
-    written atomically, and the same seed gives identical files.
+    written atomically, and the same seed gives identical files. ``truck_frames`` (start, end)
+    puts a truck just ahead in the camera's lane in those frames (``SynthWorld``).
     """
     if frames < 1:
         raise InputError(f"frames must be >= 1, got {frames}")
@@ -120,7 +124,7 @@ def write_sequence(
     jobs = [(k, drive_dir, tuple(shape)) for k in range(frames)]
     results = []
     if workers == 1:
-        _init_worker(seed, speed, camera_height)
+        _init_worker(seed, speed, camera_height, truck_frames)
         iterator = map(_render_and_write, jobs)
         results = list(progress(iterator, frames) if progress else iterator)
     else:
@@ -131,7 +135,10 @@ def write_sequence(
         try:
             context = multiprocessing.get_context("spawn")
             pool = ProcessPoolExecutor(
-                workers, mp_context=context, initializer=_init_worker, initargs=(seed, speed, camera_height)
+                workers,
+                mp_context=context,
+                initializer=_init_worker,
+                initargs=(seed, speed, camera_height, truck_frames),
             )
             with pool as ex:
                 iterator = ex.map(_render_and_write, jobs, chunksize=max(1, frames // (4 * workers)))
