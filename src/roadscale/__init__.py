@@ -5,7 +5,17 @@ that the plane lies at the known camera height (McCraith, Neumann, Vedaldi:
 "Calibrating Self-supervised Monocular Depth Estimation").
 
 The numpy core (geometry, plane fitting, calibration, metrics) imports no
-deep-learning framework.
+deep-learning framework. One job a module:
+
+- ``errors``: the error classes; ``validation``: declared parameter checks
+- ``geometry``: intrinsics, back-projection, the flat-road window, pitch and roll
+- ``plane``: robust plane fitting; ``calibration``: the road method, baselines, DNet, intervals
+- ``temporal``: sequence-level scale (``ScaleTracker``, ``smooth_scales``)
+- ``road_spec`` / ``road_sources``: the road-source option and the one road-source protocol
+- ``metrics``: Monodepth2's metrics; ``evaluation``: declared rows, the one-pass loop, reports
+- ``kitti``: KITTI files; ``synth``: the synthetic world; ``networks``: the torch networks
+- ``pipeline``: one camera's image -> metric depth; ``runs``: resumable runs over many inputs
+- ``io``: atomic files, decoding, output checks, locked run folders; ``cli``: the command line
 """
 
 from . import geometry, metrics
@@ -20,11 +30,21 @@ from .calibration import (
     Reason,
     RoadCalibrator,
 )
+from .errors import CheckpointError, InputError, OutputError, RoadscaleError
+from .geometry import RoadWindow
 from .plane import DegenerateFitError, PlaneFit, fit_plane
+from .temporal import ScaleTracker, smooth_scales
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CheckpointError",
+    "InputError",
+    "OutputError",
+    "RoadWindow",
+    "RoadscaleError",
+    "ScaleTracker",
+    "smooth_scales",
     "Calibration",
     "CalibrationFailed",
     "DegenerateFitError",
