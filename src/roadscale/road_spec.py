@@ -33,10 +33,6 @@ class RoadSpec:
     path: Path | None = None
     input_size: tuple[int, int] | None = None
 
-    @property
-    def is_model(self) -> bool:
-        return self.kind in ROAD_MODEL_KINDS
-
 
 def parse_road_spec(
     spec: str, option: str = "--road-source", allow: tuple[str, ...] = BUILTIN_ROAD_SOURCES

@@ -184,7 +184,3 @@ def print_metrics_table(rows: dict, title: str, labels: dict | None = None, bold
         used = f"{row['frames_used']}/{row['frames_total']}"
         table.add_row(label, used, *cells, style="bold" if key == bold else None)
     console.print(table)
-
-
-def is_interactive() -> bool:
-    return sys.stderr.isatty()
