@@ -31,7 +31,7 @@ import numpy as np
 
 from .validation import check_number
 
-__all__ = ["FusedScale", "ScaleTracker", "smooth_scales", "MEASURED", "FILLED", "GATED"]
+__all__ = ["FusedScale", "ScaleTracker", "smooth_scales", "fuse_groups", "MEASURED", "FILLED", "GATED"]
 
 MEASURED = "measured"
 FILLED = "filled"
@@ -206,4 +206,32 @@ def smooth_scales(
             continue
         half = z * math.sqrt(max(v, 0.0) + jitter**2)
         out.append(FusedScale(math.exp(m), math.exp(m - half), math.exp(m + half), flag))
+    return out
+
+
+def fuse_groups(calibrations: list[dict], groups: list[str], mode: str = "offline") -> list[FusedScale]:
+    """Fuse per-frame calibrations (dicts with ok, scale, scale_low, scale_high) group by group.
+
+    Frames of one group (a drive, a folder) are fused in the order given; ``mode`` "offline"
+    (``smooth_scales``) or "online" (a fresh ``ScaleTracker`` per group). Frames that are not
+    ok count as having no scale.
+    """
+    if mode not in ("offline", "online"):
+        raise ValueError(f"mode must be 'offline' or 'online', got {mode!r}")
+
+    def value(cal: dict, key: str) -> float:
+        v = cal.get(key)
+        return float(v) if v is not None and cal.get("ok") else math.nan
+
+    out: list = [None] * len(calibrations)
+    for group in dict.fromkeys(groups):
+        index = [i for i, g in enumerate(groups) if g == group]
+        columns = [[value(calibrations[i], k) for i in index] for k in ("scale", "scale_low", "scale_high")]
+        if mode == "offline":
+            fused = smooth_scales(*columns)
+        else:
+            tracker = ScaleTracker()
+            fused = [tracker.update(*values) for values in zip(*columns, strict=True)]
+        for i, f in zip(index, fused, strict=True):
+            out[i] = f
     return out

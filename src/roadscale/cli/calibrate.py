@@ -14,10 +14,10 @@ from ..geometry import rescale_intrinsics
 from ..io import depth_from_disparity, read_depth_file, read_mask_png, save_npy, write_json
 from ..io.paths import check_output_file
 from ..synth import plane_scene
+from ..validation import check_choice
 from .common import (
     EXIT_NO_SCALE,
     UserError,
-    check_choice,
     check_height,
     check_range,
     console,

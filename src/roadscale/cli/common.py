@@ -20,6 +20,7 @@ import typer
 from rich.console import Console
 
 from ..errors import InputError, RoadscaleError
+from ..validation import check_number
 
 console = Console(markup=False)  # messages print verbatim: "[openvino]" is text, not markup
 if not console.is_terminal:
@@ -137,29 +138,12 @@ def check_height(value: float) -> float:
 
 
 def check_range(option: str, value, low=None, high=None, *, low_open=False, allow_none=False):
-    """``value`` within [low, high] (or (low, high] with ``low_open``), finite; else a one-line error."""
+    """``validation.check_number`` for an option (None allowed with ``allow_none``); the value back."""
     if value is None:
         if allow_none:
             return value
         raise UserError(f"{option} needs a value")
-    bounds = []
-    if low is not None:
-        bounds.append(f"{'>' if low_open else '>='} {low}")
-    if high is not None:
-        bounds.append(f"<= {high}")
-    ok = np.isfinite(float(value))
-    if ok and low is not None:
-        ok = value > low if low_open else value >= low
-    if ok and high is not None:
-        ok = value <= high
-    if not ok:
-        raise UserError(f"{option} must be {' and '.join(bounds) or 'finite'}, got {value}")
-    return value
-
-
-def check_choice(option: str, value: str, choices) -> str:
-    if value not in choices:
-        raise UserError(f"{option} must be one of {', '.join(choices)}; got {value!r}")
+    check_number(option, value, low, high, low_open=low_open)
     return value
 
 

@@ -10,6 +10,7 @@ from tqdm import tqdm
 
 from ..io.paths import check_output_folder
 from ..io.run_folder import lock_folder
+from ..road_spec import parse_road_spec
 from .common import (
     UserError,
     check_height,
@@ -19,7 +20,6 @@ from .common import (
     print_metrics_table,
     reports_errors,
 )
-from .road_source import check_road_spec
 
 
 def _progress(iterable, desc: str, total: int | None = None):
@@ -68,7 +68,7 @@ def demo(
     if kitti_root is not None and not kitti_root.is_dir():
         raise UserError(f"--kitti-root {kitti_root}: KITTI raw root folder not found")
     if road_model is not None:
-        check_road_spec(road_model, "--road-model", allow=())
+        parse_road_spec(road_model, "--road-model", allow=())
     if depth_model is not None and not depth_model.is_dir():
         raise UserError(f"--depth-model {depth_model}: no such checkpoint folder")
     started = time.perf_counter()

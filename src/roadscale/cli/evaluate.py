@@ -16,17 +16,17 @@ from ..io.paths import check_output_file, check_output_folder
 from ..io.run_folder import lock_folder
 from ..kitti import KittiFrames, read_split_file
 from ..kitti.dataset import GT_KINDS
-from ..road_sources import MaskFolderRoad
+from ..road_sources import MaskFolderRoad, road_source_from_spec
+from ..road_spec import parse_road_spec
+from ..validation import check_choice
 from .common import (
     UserError,
-    check_choice,
     check_height,
     check_range,
     console,
     print_metrics_table,
     reports_errors,
 )
-from .road_source import check_road_spec, road_source_of
 
 
 def _progress(desc: str):
@@ -102,7 +102,8 @@ def evaluate(
         raise UserError(f"--depth-model {depth_model}: no such checkpoint folder")
     if road_masks is not None and road_source is not None:
         raise UserError("give --road-masks or --road-source, not both")
-    check_road_spec(road_source)
+    if road_source is not None:
+        parse_road_spec(road_source)
     if train_split is not None and (depth_model is None or train_scale is not None):
         raise UserError("--train-split needs --depth-model, and replaces --train-scale")
     check_output_folder(out, "--out")
@@ -115,7 +116,7 @@ def evaluate(
     if road_masks is not None:
         road = MaskFolderRoad(MaskFolder(road_masks, frames.entries, road_class))
     elif road_source is not None:
-        road = road_source_of(road_source, camera_height)
+        road = road_source_from_spec(road_source, camera_height)
     else:
         road = None
         console.print("no road masks given: the road rows will be n/a", style="yellow", markup=False)

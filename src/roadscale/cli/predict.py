@@ -10,17 +10,18 @@ from tqdm import tqdm
 
 from ..io.paths import files_sha256, road_spec_fingerprint
 from ..io.run_folder import RunFolder
+from ..road_sources import road_source_from_spec
+from ..road_spec import parse_road_spec
 from ..runs.predict import PREDICT_OUTPUTS, check_images, discover_images, run_predict
+from ..validation import check_choice
 from .common import (
     UserError,
-    check_choice,
     check_height,
     check_range,
     console,
     parse_intrinsics,
     reports_errors,
 )
-from .road_source import check_road_spec, road_source_of
 
 DEVICES = ("auto", "cpu", "cuda")
 
@@ -70,7 +71,7 @@ def predict(
     check_range("--cam", cam, 0, 3)
     check_choice("--device", device, DEVICES)
     check_choice("--temporal", temporal, ("none", "online", "offline"))
-    check_road_spec(road_source, "--road-source", allow=("ground",))
+    parse_road_spec(road_source, "--road-source", allow=("ground",))
     if intrinsics is not None and calib is not None:
         raise UserError("give --calib or --intrinsics, not both")
     if not depth_model.is_dir():
@@ -108,7 +109,7 @@ def predict(
     from ..pipeline import MetricDepthPipeline
 
     model = load_depth_model(depth_model, arch=arch, device=dev)
-    road = road_source_of(road_source, camera_height, dev)
+    road = road_source_from_spec(road_source, camera_height, dev)
     pipelines: dict[tuple[int, int], MetricDepthPipeline] = {}
 
     def pipeline_for(size):

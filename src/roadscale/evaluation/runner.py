@@ -23,6 +23,7 @@ from ..calibration.frame import Frame
 from ..errors import InputError
 from ..io import atomic_open, write_json
 from ..metrics import METRIC_NAMES, compute_errors, evaluation_mask, resize_prediction
+from ..temporal import fuse_groups
 from . import paper
 from .rows import PAPER_ROWS, ROAD, Row
 
@@ -218,33 +219,6 @@ def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> lis
     ]
 
 
-def _fuse_along_sequences(records: list[dict], key: str, sequences: list[str], mode: str) -> list:
-    """Row ``key``'s per-frame scales and intervals fused sequence by sequence (frame order).
-
-    ``mode`` "offline": ``temporal.smooth_scales``; "online": a ``temporal.ScaleTracker`` per sequence.
-    """
-    from ..temporal import ScaleTracker, smooth_scales
-
-    def fuse(scales, lows, highs):
-        if mode == "offline":
-            return smooth_scales(scales, lows, highs)
-        tracker = ScaleTracker()
-        return [tracker.update(*values) for values in zip(scales, lows, highs, strict=True)]
-
-    out: list = [None] * len(records)
-    for sequence in dict.fromkeys(sequences):
-        index = [i for i, q in enumerate(sequences) if q == sequence]
-
-        def column(name, index=index):
-            return [math.nan if records[i][key].get(name) is None or not records[i][key]["ok"]
-                    else float(records[i][key][name]) for i in index]  # fmt: skip
-
-        fused = fuse(column("scale"), column("scale_low"), column("scale_high"))
-        for i, f in zip(index, fused, strict=True):
-            out[i] = f
-    return out
-
-
 def _summarise(errors: list[tuple | None], n_frames: int) -> RowSummary:
     used = [e for e in errors if e is not None]
     means = np.mean(np.array(used), axis=0).tolist() if used else [math.nan] * len(METRIC_NAMES)
@@ -353,7 +327,7 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
     fused: dict[str, list] = {}
     for row in rows:
         if row.fuse is not None:
-            fused[row.key] = _fuse_along_sequences(records, row.fuse, sequences, row.fuse_mode)
+            fused[row.key] = fuse_groups([r[row.fuse] for r in records], sequences, row.fuse_mode)
             row_scales[row.key] = [f.scale for f in fused[row.key]]
         elif row.set_scale is not None:
             if row.set_scale == "train" and not config.train_scale:

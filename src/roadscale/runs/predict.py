@@ -135,25 +135,12 @@ def add_fused_scales(rows: list[dict], images: list[Path], mode: str) -> list[di
     A sequence is the inputs of one folder, in input order; ``mode`` "online" (causal,
     ``temporal.ScaleTracker``) or "offline" (``temporal.smooth_scales``).
     """
-    from ..temporal import ScaleTracker, smooth_scales
-
-    def value(row, key):
-        v = row.get(key)
-        return float(v) if v is not None and row.get("ok") else float("nan")
+    from ..temporal import fuse_groups
 
     out = [dict(r) for r in rows]
-    folders = [str(p.parent) for p in images]
-    for folder in dict.fromkeys(folders):
-        index = [i for i, f in enumerate(folders) if f == folder]
-        columns = [[value(rows[i], key) for i in index] for key in ("scale", "scale_low", "scale_high")]
-        if mode == "offline":
-            fused = smooth_scales(*columns)
-        else:
-            tracker = ScaleTracker()
-            fused = [tracker.update(*values) for values in zip(*columns, strict=True)]
-        for i, f in zip(index, fused, strict=True):
-            values = zip(FUSED_FIELDS[:3], (f.scale, f.scale_low, f.scale_high), strict=True)
-            out[i].update({k: (v if np.isfinite(v) else None) for k, v in values}, fused_flag=f.flag)
+    for row, f in zip(out, fuse_groups(rows, [str(p.parent) for p in images], mode), strict=True):
+        values = zip(FUSED_FIELDS[:3], (f.scale, f.scale_low, f.scale_high), strict=True)
+        row.update({k: (v if np.isfinite(v) else None) for k, v in values}, fused_flag=f.flag)
     return out
 
 
