@@ -1,8 +1,11 @@
-"""Image -> depth network -> road source -> calibration -> metric depth, for one camera.
+"""Image -> (undistort) -> framing -> depth network -> road source -> calibration -> metric depth.
 
-``MetricDepthPipeline`` ties the stages together; each is replaceable: any
-``DepthModel``, any road source (``roadscale.road_sources``: one ``road_mask(frame)``
-call whatever the source), any calibrator with ``calibrate(depth, road_mask, K)``.
+``MetricDepthPipeline`` ties the stages together for one ``Camera``; each is
+replaceable: any ``DepthModel``, any road source (``roadscale.road_sources``: one
+``road_mask(frame)`` call whatever the source), any calibrator with
+``calibrate(depth, road_mask, K)``. The framing (``roadscale.camera.Framing``) decides
+which window of the image the network sees; the results come on the network's grid
+and, through the disparity, at the input image's own resolution.
 """
 
 from __future__ import annotations
@@ -12,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .calibration import Calibration, RoadCalibrator
+from .camera import Camera, FramedView, Framing, Undistorter
 from .errors import InputError
-from .geometry import rescale_intrinsics
 from .networks.layers import disp_to_depth
 from .road_sources import RoadFrame, as_road_source
 
@@ -22,15 +25,17 @@ __all__ = ["MetricDepthPipeline", "FrameResult"]
 
 @dataclass
 class FrameResult:
-    """One frame through the pipeline (arrays on the depth network's grid).
+    """One frame through the pipeline (arrays on the depth network's (h, w) grid).
 
     Attributes:
         disparity: (h, w) sigmoid disparity of the network.
         relative_depth: (h, w) depth in the network's unknown unit.
-        road_mask: (h, w) bool road pixels used.
+        road_mask: (h, w) bool road pixels used (never on padding).
         K: (3, 3) intrinsics of the (h, w) grid.
         calibration: scale, plane, pitch, roll, ok, reason.
         metric_depth: (h, w) metres, or None when the frame got no scale.
+        view: the framing (window in the input image, the grid's camera).
+        image: (h, w, 3) uint8 the network's input, resized (colours of the grid's pixels).
     """
 
     disparity: np.ndarray
@@ -39,6 +44,18 @@ class FrameResult:
     K: np.ndarray
     calibration: Calibration
     metric_depth: np.ndarray | None
+    view: FramedView | None = None
+    image: np.ndarray | None = None
+
+    def metric_depth_at_input(self) -> np.ndarray | None:
+        """(H, W) float32 metres at the input image's resolution (NaN outside the network's window,
+        the disparity resized as Monodepth2's evaluation does), or None without a scale."""
+        if not self.calibration.ok or self.view is None:
+            return None
+        scaled_disparity = disp_to_depth(self.disparity.astype(np.float64))[0]
+        full = self.view.to_image(scaled_disparity.astype(np.float32))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return (self.calibration.scale / full).astype(np.float32)
 
 
 class MetricDepthPipeline:
@@ -48,29 +65,64 @@ class MetricDepthPipeline:
         depth_model: a ``roadscale.networks.DepthModel``.
         road_source: a ``roadscale.road_sources.RoadSource`` (or a segmenter / ``GroundDetector``,
             wrapped by ``as_road_source``).
-        K_image: (3, 3) intrinsics of the *original* images.
-        image_size: (H, W) of the original images.
-        calibrator: defaults to ``RoadCalibrator(camera_height)``.
+        camera: the ``roadscale.Camera`` of the input images (its size, K, height, mounting,
+            distortion).
+        framing: "crop" (default), "squash" or "pad", or a ``Framing``.
+        calibrator: defaults to ``RoadCalibrator`` with the camera's height and mounting.
     """
 
-    def __init__(self, depth_model, road_source, K_image, image_size, camera_height=1.65, calibrator=None):
+    def __init__(self, depth_model, road_source, camera: Camera, framing="crop", calibrator=None):
+        if not isinstance(camera, Camera):
+            raise InputError(f"camera must be a roadscale.Camera, got {type(camera).__name__}")
         self.depth_model = depth_model
         self.road_source = as_road_source(road_source)
-        self.image_size = tuple(image_size)
-        self.K = rescale_intrinsics(K_image, self.image_size, (depth_model.height, depth_model.width))
-        self.calibrator = calibrator or RoadCalibrator(camera_height=camera_height)
+        self.camera = camera
+        self.undistort = Undistorter(camera) if camera.is_distorted else None
+        grid = (depth_model.height, depth_model.width)
+        self.framing = framing if isinstance(framing, Framing) else Framing(grid, framing)
+        if self.framing.grid != grid:
+            raise InputError(f"the framing is for a {self.framing.grid} network, the model's is {grid}")
+        self.view = self.framing.view(camera.undistorted())
+        self.K = self.view.K
+        self._valid = self.view.valid_grid()
+        self.calibrator = calibrator or RoadCalibrator(
+            camera_height=camera.camera_height,
+            expected_pitch_deg=camera.pitch_deg,
+            expected_roll_deg=camera.roll_deg,
+        )
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return self.camera.size
+
+    def prepare(self, image: np.ndarray) -> np.ndarray:
+        """The network's view of an (H, W, 3) uint8 image: undistorted, framed (not yet resized)."""
+        if image.shape[:2] != self.camera.size:
+            raise InputError(f"image is {image.shape[1]}x{image.shape[0]}, the pipeline's camera "
+                             f"({self.camera.name}) is {self.camera.width}x{self.camera.height}")  # fmt: skip
+        if self.undistort is not None:
+            image = self.undistort(image)
+        return self.view.window(image)
 
     def run(self, images: list[np.ndarray]) -> list[FrameResult]:
-        """Process a batch of (H, W, 3) uint8 images of the pipeline's size (one network call)."""
-        for image in images:
-            if image.shape[:2] != self.image_size:
-                raise InputError(f"image is {image.shape[:2]}, the pipeline's camera is {self.image_size}")
-        disparities = self.depth_model.predict_disparity(np.stack(images))
+        """Process a batch of (H, W, 3) uint8 images of the camera's size (one network call)."""
+        from .networks.models import images_to_tensor
+
+        windows = [self.prepare(image) for image in images]
+        grid = (self.depth_model.height, self.depth_model.width)
+        tensor = images_to_tensor(np.stack(windows), grid)  # one resize a frame, shared below
+        disparities = self.depth_model.predict_disparity(tensor)
+        network_images = (tensor.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
         results = []
-        for image, disparity in zip(images, disparities, strict=True):
+        for window, disparity, small in zip(windows, disparities, network_images, strict=True):
             depth = disp_to_depth(disparity.astype(np.float64))[1]
-            mask = self.road_source.road_mask(RoadFrame(depth=depth, K=self.K, image=image))
+            mask = self.road_source.road_mask(
+                RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
+            )
+            mask = (np.zeros(grid, dtype=bool) if mask is None else mask) & self._valid
             cal = self.calibrator.calibrate(depth, mask, self.K)
             metric = cal.metric_depth(depth) if cal.ok else None
-            results.append(FrameResult(disparity, depth, mask, self.K, cal, metric))
+            if metric is not None and not self._valid.all():
+                metric = np.where(self._valid, metric, np.nan)
+            results.append(FrameResult(disparity, depth, mask, self.K, cal, metric, self.view, small))
         return results

@@ -17,7 +17,7 @@ that changes when its weights or files change (evaluation caches key on it).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
@@ -27,6 +27,7 @@ from .calibration.result import Reason
 from .imaging import resize_mask
 
 if TYPE_CHECKING:
+    from .camera import Camera
     from .evaluation.inputs import MaskFolder
     from .kitti import KittiFrames
 
@@ -53,6 +54,7 @@ class RoadFrame:
         image: (H, W, 3) uint8 RGB image, or None to read it from ``frames`` when needed.
         frames: the data set the frame belongs to (KITTI layout), for file-based sources.
         index: the frame's index in ``frames``.
+        camera: the grid's ``roadscale.Camera`` (height above the road, mounting), when known.
     """
 
     depth: np.ndarray
@@ -60,6 +62,7 @@ class RoadFrame:
     image: np.ndarray | None = None
     frames: KittiFrames | None = field(default=None, repr=False)
     index: int | None = None
+    camera: Camera | None = None
 
     def rgb(self) -> np.ndarray:
         if self.image is None:
@@ -93,16 +96,29 @@ class SegmenterRoad:
 
 
 class GroundRoad:
-    """The segmentation-free ground detector on the predicted depth itself."""
+    """The segmentation-free ground detector on the predicted depth itself.
+
+    A frame that knows its camera gets the detector with that camera's height and mounting
+    pitch and roll (its flat-road prior); otherwise the detector's own.
+    """
 
     missing_reason = Reason.NO_ROAD_MASK
 
     def __init__(self, detector):
         self.detector = detector
         self.identity = f"ground:{detector!r}"
+        self._per_camera: dict = {}
 
     def road_mask(self, frame: RoadFrame) -> np.ndarray:
-        return self.detector.road_mask(frame.depth, frame.K)
+        detector = self.detector
+        if frame.camera is not None:
+            key = (frame.camera.camera_height, frame.camera.pitch_deg, frame.camera.roll_deg)
+            if key not in self._per_camera:
+                self._per_camera[key] = replace(
+                    self.detector, camera_height=key[0], expected_pitch_deg=key[1], expected_roll_deg=key[2]
+                )
+            detector = self._per_camera[key]
+        return detector.road_mask(frame.depth, frame.K)
 
 
 class LidarRoad:

@@ -1,4 +1,4 @@
-"""`roadscale predict`: images -> metric depth, road mask, scale, pitch and roll, per frame."""
+"""`roadscale predict`: images and videos -> metric depth, road mask, scale, pitch and roll, per frame."""
 
 from __future__ import annotations
 
@@ -8,20 +8,16 @@ from pathlib import Path
 import typer
 from tqdm import tqdm
 
-from ..io.paths import files_sha256, road_spec_fingerprint
+from ..camera import FRAMINGS
+from ..io.paths import check_output_file, file_sha256, files_sha256, road_spec_fingerprint
 from ..io.run_folder import RunFolder
 from ..road_sources import road_source_from_spec
 from ..road_spec import parse_road_spec
-from ..runs.predict import PREDICT_OUTPUTS, check_images, discover_images, run_predict
+from ..runs.cameras import CameraChooser
+from ..runs.inputs import VideoSelection, check_inputs, discover_inputs, estimate_frames, iter_frames
+from ..runs.predict import OUTPUT_GRIDS, PREDICT_OUTPUTS, PredictOptions, run_predict, write_video
 from ..validation import check_choice
-from .common import (
-    UserError,
-    check_height,
-    check_range,
-    console,
-    parse_intrinsics,
-    reports_errors,
-)
+from .common import UserError, check_range, console, parse_intrinsics, reports_errors
 
 DEVICES = ("auto", "cpu", "cuda")
 
@@ -38,102 +34,170 @@ def _device(name: str) -> str:
 
 @reports_errors
 def predict(
-    inputs: list[str] = typer.Argument(..., help="Images, folders, glob patterns or KITTI drive folders."),
-    depth_model: Path = typer.Option(
-        ..., help="Monodepth2-style checkpoint folder (encoder.pth, depth.pth)."
+    inputs: list[str] = typer.Argument(
+        ..., help="Images, folders, glob patterns, KITTI drive folders or videos (.mp4, .mov, .mkv, ...)."
+    ),
+    depth_model: str = typer.Option(
+        ...,
+        help="Monodepth2-style checkpoint folder (encoder.pth, depth.pth), or the name of an official "
+        "Monodepth2 release (e.g. mono_640x192: downloaded once, hash-checked, cached).",
     ),
     arch: str = typer.Option(None, help="Insist on an architecture (default: read from the checkpoint)."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
     road_source: str = typer.Option(
         "ground", help="'ground' (no network) or a road model KIND:PATH[@HxW], e.g. espnetv2:weights.pth."
     ),
+    camera: Path = typer.Option(
+        None,
+        help="Camera file: roadscale YAML, OpenCV calibration YAML/XML, ROS camera_info YAML or KITTI "
+        "calibration. A camera.yaml beside an input (or drive.yaml beside drive.mp4) is that input's own.",
+    ),
     calib: Path = typer.Option(
         None, help="KITTI calibration file (calib_cam_to_cam.txt or calib/000000.txt)."
     ),
     cam: int = typer.Option(2, help="KITTI camera index in --calib (2 = left colour)."),
-    intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the original images."),
-    camera_height: float = typer.Option(1.65, help="Camera height above the road, metres."),
-    batch_size: int = typer.Option(4, help="Images per network call."),
+    intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
+    camera_height: float = typer.Option(
+        None, help="Camera height above the road, metres (default: the camera file's, else 1.65)."
+    ),
+    pitch: float = typer.Option(
+        None, help="Mounting pitch, degrees, > 0 looks down (default: the file's, else 0)."
+    ),
+    roll: float = typer.Option(
+        None, help="Mounting roll, degrees, > 0 right side lower (default: the file's, else 0)."
+    ),
+    framing: str = typer.Option(
+        "crop",
+        help="How an image meets the network's aspect: 'crop' (horizon placed as in training), "
+        "'pad', or 'squash' (the whole image resized).",
+    ),
+    output_grid: str = typer.Option(
+        "input", help="Metric depth at the 'input' image's resolution, or on the 'network' grid."
+    ),
+    every: int = typer.Option(1, help="Videos: keep every Nth frame."),
+    start: float = typer.Option(0.0, help="Videos: first second to process."),
+    end: float = typer.Option(None, help="Videos: stop at this second (default: the end)."),
+    video_out: Path = typer.Option(
+        None, help="Write a colourised metric-depth MP4 (scale, pitch, roll, a metres colour bar)."
+    ),
+    pointcloud: bool = typer.Option(False, help="Write a coloured metric PLY point cloud per frame."),
+    pointcloud_every: int = typer.Option(1, help="With --pointcloud: only every Nth frame."),
+    batch_size: int = typer.Option(4, help="Frames per network call."),
     device: str = typer.Option("auto", help="auto, cpu or cuda."),
     overwrite: bool = typer.Option(False, help="Replace the previous run's outputs in a non-empty folder."),
     resume: bool = typer.Option(
-        False, help="Continue an interrupted run (same options and models; changed images are redone)."
+        False, help="Continue an interrupted run (same options and models; changed inputs are redone)."
     ),
     temporal: str = typer.Option(
         "none",
         help="Add a sequence-level scale per frame (fused_* columns): 'online' (causal) or 'offline' "
-        "(the whole sequence); frames without road get one too. A sequence is one folder's images.",
+        "(the whole sequence); frames without road get one too. A sequence is one folder's images "
+        "or one video.",
     ),
 ):
-    """Metric depth for your images: depth network, road source, calibration, per-frame outputs."""
-    check_height(camera_height)
+    """Metric depth for your images and videos: depth network, road source, calibration, per frame."""
+    if camera_height is not None:
+        check_range("--camera-height", camera_height, 0, 100, low_open=True)
+    check_range("--pitch", pitch, -45, 45, allow_none=True)
+    check_range("--roll", roll, -45, 45, allow_none=True)
     check_range("--batch-size", batch_size, 1, 1024)
     check_range("--cam", cam, 0, 3)
+    check_range("--every", every, 1, 1_000_000)
+    check_range("--pointcloud-every", pointcloud_every, 1, 1_000_000)
+    check_range("--start", start, 0, None)
+    if end is not None and end <= start:
+        raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
     check_choice("--device", device, DEVICES)
     check_choice("--temporal", temporal, ("none", "online", "offline"))
+    check_choice("--framing", framing, FRAMINGS)
+    check_choice("--output-grid", output_grid, OUTPUT_GRIDS)
     parse_road_spec(road_source, "--road-source", allow=("ground",))
-    if intrinsics is not None and calib is not None:
-        raise UserError("give --calib or --intrinsics, not both")
-    if not depth_model.is_dir():
-        raise UserError(f"--depth-model {depth_model}: no such checkpoint folder")
-    K_image = parse_intrinsics(intrinsics) if intrinsics is not None else None
-    images, drive_calib = discover_images(inputs, cam)
-    check_images(images)
-    K_size = None
-    if K_image is None:
-        from ..kitti.camera import read_camera_intrinsics
+    if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
+        raise UserError("give one of --camera, --calib and --intrinsics")
+    for option, path in (("--camera", camera), ("--calib", calib)):
+        if path is not None and not path.is_file():
+            raise UserError(f"{option} {path}: no such file")
+    from ..networks.downloads import depth_model_identity, resolve_depth_model
 
-        source = calib or drive_calib
-        if source is None:
-            raise UserError("give the camera: --calib FILE or --intrinsics fx,fy,cx,cy")
-        K_image, K_size = read_camera_intrinsics(source, cam)
-    from ..calibration import RoadCalibrator
-
-    calibrator = RoadCalibrator(camera_height=camera_height)
+    depth_folder = resolve_depth_model(depth_model, "--depth-model", fetch=False)
+    release = depth_model_identity(depth_model)
+    files, drive_calib = discover_inputs(inputs, cam)
+    sizes = check_inputs(files)
+    if video_out is not None:
+        check_output_file(video_out, "--video-out", inputs=[f.path for f in files], suffixes=(".mp4",))
+    chooser = CameraChooser(
+        camera_file=camera,
+        K=parse_intrinsics(intrinsics) if intrinsics is not None else None,
+        kitti_calib=(calib or drive_calib, cam)
+        if (calib or drive_calib) and camera is None and intrinsics is None
+        else None,
+        overrides={"camera_height": camera_height, "pitch_deg": pitch, "roll_deg": roll},
+    )
+    cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}  # every camera checked up front
+    selection = VideoSelection(every, start, end)
+    options = PredictOptions(output_grid, pointcloud_every if pointcloud else 0, video_out is not None,
+                             batch_size, temporal)  # fmt: skip
     settings = {
-        "calibrator": repr(calibrator),
-        "depth_model": files_sha256(depth_model / n for n in ("encoder.pth", "depth.pth")),
+        "depth_model": release or files_sha256(depth_folder / n for n in ("encoder.pth", "depth.pth")),
         "arch": arch,
         "road_source": road_spec_fingerprint(road_source),
-        "K_image": K_image.tolist(),
-        "K_size": K_size,
+        "camera_file": file_sha256(camera) if camera is not None else None,
         "camera_height": camera_height,
+        "pitch_deg": pitch,
+        "roll_deg": roll,
+        "framing": framing,
+        "video": {"every": every, "start": start, "end": end},
         "device": device,
-    }  # --temporal is not here: it only adds columns, recomputed from the rows at the end
+        **options.settings(),
+    }  # cameras are in each frame's key; --temporal only adds columns, recomputed from the rows
     run = RunFolder(out, "predict", settings, PREDICT_OUTPUTS, overwrite=overwrite, resume=resume)
     run.check()  # before any model loads
 
     dev = _device(device)
-    from ..geometry import rescale_intrinsics
     from ..networks import load_depth_model
     from ..pipeline import MetricDepthPipeline
 
-    model = load_depth_model(depth_model, arch=arch, device=dev)
-    road = road_source_from_spec(road_source, camera_height, dev)
-    pipelines: dict[tuple[int, int], MetricDepthPipeline] = {}
+    say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
+    depth_folder = resolve_depth_model(depth_model, "--depth-model", fetch=True, say=say)
+    model = load_depth_model(depth_folder, arch=arch, device=dev)
+    road = road_source_from_spec(road_source, 1.65, dev)
+    pipelines: dict = {}
 
-    def pipeline_for(size):
-        if size not in pipelines:
-            # A KITTI calibration is for its rectified size: rescale K to this image's size.
-            K = rescale_intrinsics(K_image, K_size, size) if K_size not in (None, size) else K_image
-            pipelines[size] = MetricDepthPipeline(model, road, K, size, camera_height, calibrator)
-        return pipelines[size]
+    def pipeline_for(camera):
+        if camera not in pipelines:
+            pipelines[camera] = MetricDepthPipeline(model, road, camera, framing)
+        return pipelines[camera]
 
-    def progress(total, initial):
-        return tqdm(total=total, initial=initial, desc="predict", unit="frame", disable=None)
+    def progress(total):
+        return tqdm(total=total, desc="predict", unit="frame", disable=None)
 
+    items = iter_frames(files, lambda path, size: cameras[path], sizes, selection)
     with run:
-        result = run_predict(images, run, pipeline_for, batch_size, progress, temporal)
+        result = run_predict(items, run, pipeline_for, options, progress, estimate_frames(files, selection))
+        if video_out is not None:
+            video_fps = _video_fps(files, every)
+            write_video(run.path, result.rows, video_out, video_fps)
     rows = result.rows
     failed = [r for r in rows if not r["ok"]]
     console.print(
         f"{len(rows)} frames: {len(rows) - len(failed)} calibrated, {len(failed)} without a scale"
         + (f" ({', '.join(sorted({r['reason'] for r in failed}))})" if failed else "")
         + (f"; {result.reused} reused from the earlier run" if result.reused else "")
-        + f"; outputs in {os.fspath(out)}",
+        + f"; outputs in {os.fspath(out)}"
+        + (f"; video {os.fspath(video_out)}" if video_out is not None else ""),
         markup=False,
         highlight=False,
     )
+
+
+def _video_fps(files, every: int) -> float:
+    """The output video's frame rate: the first input video's, divided by --every (images: 10)."""
+    from ..io.video import probe_video
+
+    for f in files:
+        if f.kind == "video":
+            return probe_video(f.path).fps / every
+    return 10.0
 
 
 __all__ = ["predict"]

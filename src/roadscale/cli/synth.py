@@ -25,6 +25,11 @@ def synth(
     truck: str = typer.Option(
         None, help="START-END: frames START to END-1 have a truck 4 m ahead in the lane, hiding the road."
     ),
+    camera: Path = typer.Option(
+        None,
+        help="Render this pinhole camera (a camera file: size, K, camera height 1.1-2.2 m, mounting "
+        "pitch and roll up to +-5 deg) instead of --size and --camera-height.",
+    ),
 ):
     """Synthetic drives with exact depth, labels, poses, camera height, pitch, roll and sparse LiDAR."""
     check_height(camera_height)
@@ -43,12 +48,25 @@ def synth(
         ):
             raise UserError(f"--truck must be START-END with START < END (frames), got {truck!r}")
         truck_frames = (int(bounds[0]), int(bounds[1]))
+    cam = None
+    if camera is not None:
+        from ..camera import read_camera_file
+
+        cam = read_camera_file(camera)
+        if not 1.1 <= cam.camera_height <= 2.2 or abs(cam.pitch_deg) > 5 or abs(cam.roll_deg) > 5:
+            raise UserError(
+                f"--camera {camera}: the synthetic world renders camera heights 1.1-2.2 m and mounting "
+                f"pitch/roll up to 5 deg (got {cam.camera_height:g} m, {cam.pitch_deg:g}, "
+                f"{cam.roll_deg:g} deg)"
+            )
+        if cam.width * cam.height > 8_000_000:
+            raise UserError(f"--camera {camera}: at most 8 Mpixel a frame (got {cam.width}x{cam.height})")
     check_output_folder(out, "--out")
     with lock_folder(out, "--out"):
         for seed in seed_list:
             bar = lambda it, n, s=seed: tqdm(it, total=n, desc=f"synth seed {s}", unit="frame")  # noqa: E731
             write_sequence(out, seed, frames, shape, speed, camera_height, workers or None, progress=bar,
-                           truck_frames=truck_frames)  # fmt: skip
+                           truck_frames=truck_frames, camera=cam)  # fmt: skip
             console.print(f"seed {seed}: {frames} frames -> {out}/splits/synth_{seed:04d}.txt", markup=False)
 
 

@@ -72,7 +72,16 @@ def _facts_lines(facts: dict) -> list[str]:
     return lines
 
 
-def _markdown(rows, facts, figure_names) -> str:
+_VIDEO_TITLE = "The drive as a video: metric depth from predict"
+_VIDEO_CAPTION = (
+    "The rendered drive written as an MP4 (data/drive.mp4, its camera in data/drive.yaml) and run "
+    "through `roadscale predict` with the ground detector: each frame's input above its metric depth "
+    "(colours fixed in metres, the bar on the right), with the frame's scale, pitch and roll. "
+    "Frames without a scale show their relative depth in grey."
+)
+
+
+def _markdown(rows, facts, figure_names, video: bool = False) -> str:
     parts = [
         "# roadscale demo: metric depth from the road plane",
         "",
@@ -89,6 +98,8 @@ def _markdown(rows, facts, figure_names) -> str:
     for key, title, caption in _FIGURES:
         if key in figure_names:
             parts += [f"## {title}", "", caption, "", f"![{title}]({figure_names[key]})", ""]
+    if video:
+        parts += [f"## {_VIDEO_TITLE}", "", _VIDEO_CAPTION, "", "[depth_video.mp4](depth_video.mp4)", ""]
     parts += [
         "Every frame's scales and errors: [per_frame.csv](per_frame.csv); Table 1 and the run's "
         "facts: [results.json](results.json).",
@@ -105,7 +116,7 @@ table { border-collapse: collapse; font-size: 0.9em; }
 th, td { border-bottom: 1px solid #ddd; padding: 0.3em 0.7em; text-align: right; }
 th:first-child, td:first-child { text-align: left; }
 tr.ours td { font-weight: 600; background: #fff4e5; }
-img { max-width: 100%; border: 1px solid #eee; }
+img, video { max-width: 100%; border: 1px solid #eee; }
 .caption { color: #555; font-size: 0.92em; }
 footer { color: #888; font-size: 0.8em; margin-top: 2em; }
 """
@@ -120,7 +131,7 @@ window.addEventListener('load', function () {
 """
 
 
-def _html(rows, facts, pngs: dict[str, bytes]) -> str:
+def _html(rows, facts, pngs: dict[str, bytes], video: bytes | None = None) -> str:
     e = html.escape
     head = "<tr><th>row</th><th>frames</th>" + "".join(
         f"<th>{e(METRIC_LABELS[m])}</th>" for m in METRIC_NAMES
@@ -142,6 +153,12 @@ def _html(rows, facts, pngs: dict[str, bytes]) -> str:
                 f'<h2>{e(title)}</h2><p class="caption">{e(caption)}</p>'
                 f'<img alt="{e(title)}" src="data:image/png;base64,{data}">'
             )
+    if video is not None:
+        data = base64.b64encode(video).decode("ascii")
+        figures_html.append(
+            f'<h2>{e(_VIDEO_TITLE)}</h2><p class="caption">{e(_VIDEO_CAPTION)}</p>'
+            f'<video controls loop muted playsinline src="data:video/mp4;base64,{data}"></video>'
+        )
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
@@ -156,10 +173,18 @@ def _html(rows, facts, pngs: dict[str, bytes]) -> str:
     )
 
 
-def write_reports(out: Path, rows: dict, per_frame: list[dict], facts: dict, pngs: dict[str, bytes]) -> dict:
-    """Write report.md, report.html and per_frame.csv into ``out``; the figures' PNGs are already there."""
+def write_reports(
+    out: Path,
+    rows: dict,
+    per_frame: list[dict],
+    facts: dict,
+    pngs: dict[str, bytes],
+    video: bytes | None = None,
+) -> dict:
+    """Write report.md, report.html and per_frame.csv into ``out``; the figures' PNGs (and the depth
+    video, ``depth_video.mp4``, whose bytes ``video`` are) are already there."""
     paths = {"markdown": out / "report.md", "html": out / "report.html", "csv": out / "per_frame.csv"}
     write_text(paths["csv"], csv_text(per_frame))
-    write_text(paths["markdown"], _markdown(rows, facts, {k: f"{k}.png" for k in pngs}))
-    write_text(paths["html"], _html(rows, facts, pngs))
+    write_text(paths["markdown"], _markdown(rows, facts, {k: f"{k}.png" for k in pngs}, video is not None))
+    write_text(paths["html"], _html(rows, facts, pngs, video))
     return paths

@@ -248,6 +248,16 @@ def run_demo(
         write_bytes(paths[name], png)
     seconds["figures"] = time.perf_counter() - start
 
+    video = None
+    if data.kind == "synthetic":  # the video path: the drive as an MP4 through predict
+        from .video import demo_video
+
+        start = time.perf_counter()
+        log("the drive as a video through predict: metric-depth MP4")
+        video = demo_video(data, out, depth_model)
+        paths.update(video)
+        seconds["video"] = time.perf_counter() - start
+
     failures = {"method": result.failures_by_row[ROAD], "oracle": result.failures_by_row[ORACLE]}
     facts = {
         "data": data.kind,
@@ -266,5 +276,6 @@ def run_demo(
     }
     paths["json"] = out / "results.json"
     write_json(paths["json"], {"table1": rows, **facts})
-    paths.update(write_reports(out, rows, per_frame, facts, pngs))
+    video_bytes = video["depth_video"].read_bytes() if video else None
+    paths.update(write_reports(out, rows, per_frame, facts, pngs, video_bytes))
     return DemoOutputs(out=out, rows=rows, per_frame=per_frame, paths=paths, seconds=seconds)

@@ -213,6 +213,10 @@ class RunFolder:
         """Logged frames, key -> entry (the last entry of a key wins)."""
         return dict(self._finished)
 
+    def entry(self, key: str) -> dict:
+        """The logged entry of one frame (KeyError if it is not logged)."""
+        return self._finished[key]
+
     def compact(self, keys: list[str]) -> None:
         """Rewrite the log as one line per key, in this order (the run's inputs), atomically."""
         self._log.close()

@@ -130,6 +130,8 @@ class SynthWorld:
             metres ahead in the camera's lane (its rear face that far from the camera), hiding
             the road as a lorry in a queue does; None: no truck (the world is unchanged).
         truck_gap: metres from the camera to the truck's rear face.
+        mount_pitch_deg, mount_roll_deg: the camera's fixed mounting orientation on the car
+            (pitch > 0 looks down, roll > 0 right side lower), added to the suspension's motion.
     """
 
     def __init__(
@@ -140,8 +142,12 @@ class SynthWorld:
         length: float = 600.0,
         truck_frames: tuple[int, int] | None = None,
         truck_gap: float = 4.0,
+        mount_pitch_deg: float = 0.0,
+        mount_roll_deg: float = 0.0,
     ):
         rng = np.random.default_rng(seed)
+        self.mount_pitch_deg = float(mount_pitch_deg)
+        self.mount_roll_deg = float(mount_roll_deg)
         self.truck_frames = tuple(truck_frames) if truck_frames is not None else None
         self.truck_gap = float(truck_gap)
         self._truck_s: float | None = None
@@ -249,8 +255,8 @@ class SynthWorld:
         forward /= np.linalg.norm(forward)
         left = np.cross(up, forward)
         right = -left
-        pitch = math.radians(self._wave("pitch", k))
-        roll = math.radians(self._wave("roll", k))
+        pitch = math.radians(self._wave("pitch", k) + self.mount_pitch_deg)
+        roll = math.radians(self._wave("roll", k) + self.mount_roll_deg)
         # Suspension: pitch (nose down > 0) about the right axis, then roll (right side down > 0).
         fwd_p = math.cos(pitch) * forward - math.sin(pitch) * up
         up_p = math.sin(pitch) * forward + math.cos(pitch) * up

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from ..camera import Camera
 from ..io import InputError, atomic_open, save_npy, write_bytes, write_text
 from ..kitti.split import SplitEntry, write_split_file
 from .world import SynthWorld
@@ -67,15 +68,16 @@ _WORKER: dict = {}
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def _init_worker(seed, speed, camera_height, truck_frames=None):
+def _init_worker(seed, speed, camera_height, truck_frames=None, mount=(0.0, 0.0)):
     _WORKER["world"] = SynthWorld(
-        seed=seed, speed=speed, camera_height=camera_height, truck_frames=truck_frames
-    )
+        seed=seed, speed=speed, camera_height=camera_height, truck_frames=truck_frames,
+        mount_pitch_deg=mount[0], mount_roll_deg=mount[1],
+    )  # fmt: skip
 
 
 def _render_and_write(args):
-    k, drive_dir, shape = args
-    frame = _WORKER["world"].render(k, shape)
+    k, drive_dir, shape, K = args
+    frame = _WORKER["world"].render(k, shape, K)
     name = f"{k:010d}"
     _png(drive_dir / "image_02" / "data" / f"{name}.png", frame.rgb)
     _png(drive_dir / "semantic" / f"{name}.png", frame.labels)
@@ -109,22 +111,33 @@ def write_sequence(
     workers: int | None = None,
     progress=None,
     truck_frames: tuple[int, int] | None = None,
+    camera: Camera | None = None,
 ) -> list[SplitEntry]:
     """Render ``frames`` frames of the world of ``seed`` into ``root``; returns the split entries.
 
     Frames render in ``workers`` processes (default: every core); each file is
     written atomically, and the same seed gives identical files. ``truck_frames`` (start, end)
-    puts a truck just ahead in the camera's lane in those frames (``SynthWorld``).
+    puts a truck just ahead in the camera's lane in those frames (``SynthWorld``). ``camera``
+    (a pinhole ``roadscale.Camera``) sets the image size, K, the nominal camera height and the
+    mounting pitch and roll, in place of ``shape`` and ``camera_height`` (default: Monodepth2's
+    KITTI K at ``shape``, level).
     """
     if frames < 1:
         raise InputError(f"frames must be >= 1, got {frames}")
+    K = None
+    mount = (0.0, 0.0)
+    if camera is not None:
+        if camera.is_distorted:
+            raise InputError(f"{camera.name}: the synthetic world renders pinhole cameras (no distortion)")
+        shape, K, camera_height = camera.size, camera.K, camera.camera_height
+        mount = (camera.pitch_deg, camera.roll_deg)
     root = Path(root)
     drive_dir = root / drive_folder(seed)
     workers = workers or os.cpu_count() or 1
-    jobs = [(k, drive_dir, tuple(shape)) for k in range(frames)]
+    jobs = [(k, drive_dir, tuple(shape), K) for k in range(frames)]
     results = []
     if workers == 1:
-        _init_worker(seed, speed, camera_height, truck_frames)
+        _init_worker(seed, speed, camera_height, truck_frames, mount)
         iterator = map(_render_and_write, jobs)
         results = list(progress(iterator, frames) if progress else iterator)
     else:
@@ -138,7 +151,7 @@ def write_sequence(
                 workers,
                 mp_context=context,
                 initializer=_init_worker,
-                initargs=(seed, speed, camera_height, truck_frames),
+                initargs=(seed, speed, camera_height, truck_frames, mount),
             )
             with pool as ex:
                 iterator = ex.map(_render_and_write, jobs, chunksize=max(1, frames // (4 * workers)))

@@ -1,0 +1,113 @@
+"""Four cameras in the synthetic world: crop against squash, and why one scale does not transfer.
+
+Each camera renders its own held-out drive (seeds 320-323: the shipped network trained on
+seeds 0-99 at Monodepth2's KITTI K), and the shipped network predicts every frame framed
+two ways (``--framing crop`` and ``squash``). Road: the segmentation-free ground detector
+with the camera's height and mounting pitch (no LiDAR). Ground truth: the synthetic 64-beam
+LiDAR at the image's own resolution (1e-3 < d < 80 m), on the pixels inside the crop window
+(the pixels both framings predict), the prediction resized through its disparity.
+
+Per camera and framing: the GT-median row's Abs Rel (per-frame LiDAR median scaling),
+ours (the road scale), our scale / the GT-median scale per frame (median and IQR), and
+"one KITTI scale": the median GT-median scale of the KITTI-like camera (crop) applied to
+every frame of that camera.
+
+    python benchmarks/cameras.py [--frames 20] [--root /tmp/roadscale-cameras]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from roadscale.camera import Camera, Framing
+from roadscale.ground import GroundDetector
+from roadscale.kitti import KittiFrames
+from roadscale.kitti.split import read_split_file
+from roadscale.metrics import evaluate_scaled, median_scale
+from roadscale.networks.layers import disp_to_depth
+from roadscale.pipeline import MetricDepthPipeline
+from roadscale.pretrained import load_shipped_depth_model
+from roadscale.road_sources import GroundRoad
+from roadscale.synth import write_sequence
+
+CAMERAS = {
+    "KITTI-like 375x1242": Camera(721.5, 721.5, 609.6, 172.9, 1242, 375, camera_height=1.65),
+    "900x1600 f 1266 h 1.50": Camera(1266.0, 1266.0, 799.5, 449.5, 1600, 900, camera_height=1.50),
+    "1216x1936 f 2170 h 1.40": Camera(2170.0, 2170.0, 967.5, 607.5, 1936, 1216, camera_height=1.40),
+    "720x1280 f 700 h 1.30 pitch 3": Camera(
+        700.0, 700.0, 639.5, 359.5, 1280, 720, camera_height=1.30, pitch_deg=3.0
+    ),  # fmt: skip
+}
+
+
+def render(root: Path, seed: int, camera: Camera, frames: int) -> KittiFrames:
+    split = root / "splits" / f"synth_{seed:04d}.txt"
+    if not split.is_file():
+        write_sequence(root, seed, frames, camera=camera)
+    return KittiFrames(read_split_file(split)[:frames], raw_root=root)
+
+
+def evaluate(frames: KittiFrames, camera: Camera, model, framing: str, window) -> list[dict]:
+    pipeline = MetricDepthPipeline(model, GroundRoad(GroundDetector()), camera, framing)
+    out = []
+    for i in range(len(frames)):
+        result = pipeline.run([frames.image(i)])[0]
+        gt = frames.ground_truth(i)[0]
+        scaled_disp = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
+        with np.errstate(divide="ignore"):
+            pred = 1.0 / result.view.to_image(scaled_disp)
+        mask = (gt > 1e-3) & (gt < 80) & window & np.isfinite(pred)
+        gt_scale = median_scale(gt, pred, mask)
+        row = {"gt_scale": gt_scale, "gt_median": evaluate_scaled(gt, pred, gt_scale, mask).abs_rel,
+               "ok": result.calibration.ok, "pred": pred, "gt": gt, "mask": mask}  # fmt: skip
+        if result.calibration.ok:
+            row["scale"] = result.calibration.scale
+            row["ours"] = evaluate_scaled(gt, pred, result.calibration.scale, mask).abs_rel
+        out.append(row)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--root", type=Path, default=None, help="keep the rendered drives here")
+    args = parser.parse_args()
+    root_dir = args.root or Path(tempfile.mkdtemp(prefix="roadscale-cameras-"))
+    model = load_shipped_depth_model()
+    results = {}
+    for k, (name, camera) in enumerate(CAMERAS.items()):
+        frames = render(root_dir / f"camera{k}", 320 + k, camera, args.frames)
+        view = Framing((model.height, model.width), "crop").view(camera)
+        window = np.zeros(camera.size, dtype=bool)
+        window[view.top : view.top + view.height, view.left : view.left + view.width] = True
+        results[name] = {f: evaluate(frames, camera, model, f, window) for f in ("crop", "squash")}
+    kitti_scale = float(np.median([r["gt_scale"] for r in results[next(iter(CAMERAS))]["crop"]]))
+    print(f"{args.frames} frames a camera; one KITTI scale = {kitti_scale:.3f} (KITTI-like camera, crop)\n")
+    print(
+        "| camera | framing | GT-median Abs Rel | ours Abs Rel | ours / GT-median | our scale / GT-median "
+        "scale: median (IQR) | frames with a scale | one KITTI scale: Abs Rel | KITTI scale / GT-median |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, by_framing in results.items():
+        for framing, rows in by_framing.items():
+            ok = [r for r in rows if r["ok"]]
+            gt_med = float(np.mean([r["gt_median"] for r in rows]))
+            ours = float(np.mean([r["ours"] for r in ok])) if ok else float("nan")
+            gt_med_ok = float(np.mean([r["gt_median"] for r in ok])) if ok else float("nan")
+            ratio = np.array([r["scale"] / r["gt_scale"] for r in ok])
+            q1, q2, q3 = np.percentile(ratio, [25, 50, 75]) if len(ratio) else (np.nan,) * 3
+            one = float(np.mean([evaluate_scaled(r["gt"], r["pred"], kitti_scale, r["mask"]).abs_rel
+                                 for r in rows]))  # fmt: skip
+            transfer = float(np.median([kitti_scale / r["gt_scale"] for r in rows]))
+            print(
+                f"| {name} | {framing} | {gt_med:.3f} | {ours:.3f} | {ours / gt_med_ok:.3f}x | "
+                f"{q2:.3f} ({q1:.3f}-{q3:.3f}) | {len(ok)}/{len(rows)} | {one:.3f} | {transfer:.3f} |"
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,248 @@
+"""Camera files: roadscale's own YAML, OpenCV calibration files, ROS camera_info, KITTI calibration.
+
+roadscale's camera file (``--camera cam.yaml``; README, "Your own camera")::
+
+    width: 1600            # pixels of the images the intrinsics are for
+    height: 900
+    fx: 1266.4             # pixels
+    fy: 1266.4
+    cx: 816.3
+    cy: 491.5
+    camera_height: 1.50    # metres above the road (optional; default 1.65 or --camera-height)
+    pitch_deg: 0.0         # mounting pitch, > 0 looks down (optional)
+    roll_deg: 0.0          # > 0: right side lower (optional)
+    distortion: [-0.05, 0.01, 0.0, 0.0, 0.0]   # OpenCV k1, k2, p1, p2[, k3...] (optional)
+
+``read_camera_file`` also reads, by content: OpenCV ``cv::FileStorage`` YAML/XML
+(``camera_matrix``, ``distortion_coefficients``, ``image_width``, ``image_height``:
+what ``calibrateCamera`` samples write), ROS ``camera_info`` YAML (the
+``camera_calibration_parsers`` layout, and the message layout with ``K``/``D`` or
+``k``/``d``), and KITTI ``calib_cam_to_cam.txt`` / ``calib/XXXXXX.txt``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..io import write_text
+from .model import Camera
+
+__all__ = ["read_camera_file", "write_camera_file", "CAMERA_FILE_EXTS"]
+
+CAMERA_FILE_EXTS = (".yaml", ".yml", ".xml", ".json", ".txt")
+_OPTIONAL = ("camera_height", "pitch_deg", "roll_deg")
+_MAX_BYTES = 1 << 20
+
+
+def read_camera_file(
+    path: str | os.PathLike,
+    *,
+    cam: int = 2,
+    image_size: tuple[int, int] | None = None,
+    defaults: dict | None = None,
+) -> Camera:
+    """The ``Camera`` a file describes (format found from its content).
+
+    Args:
+        path: the camera file.
+        cam: KITTI camera index (KITTI files only).
+        image_size: (H, W) of the images, for files that do not store it (KITTI object calibration).
+        defaults: camera_height / pitch_deg / roll_deg for files that do not store them.
+
+    Raises:
+        InputError: unreadable, an unknown layout, missing fields (named), numbers that
+            cannot be a camera (``Camera``'s checks), each message naming the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such camera file")
+    if path.stat().st_size > _MAX_BYTES:
+        raise InputError(f"{path}: over 1 MiB; a camera file is a few lines")
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file; give a camera file (YAML, XML or KITTI .txt)") from None
+    defaults = {k: v for k, v in (defaults or {}).items() if v is not None}
+    head = text.lstrip()[:200]
+    try:
+        if head.startswith("%YAML") or head.startswith("<?xml") or path.suffix.lower() == ".xml":
+            fields = _read_opencv(path)
+        elif _looks_like_kitti(text):
+            return _read_kitti(path, cam, image_size, defaults)
+        else:
+            fields = _read_yaml(path, text)
+    except InputError as exc:
+        message = str(exc)
+        raise InputError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+    for key in _OPTIONAL:
+        fields.setdefault(key, defaults.get(key, 1.65 if key == "camera_height" else 0.0))
+    _check_principal_point(path, fields)
+    return Camera(**fields, name=str(path))
+
+
+def write_camera_file(path: str | os.PathLike, camera: Camera, comment: str = "") -> None:
+    """Write ``camera`` as roadscale's camera file (atomically), readable by ``read_camera_file``."""
+    lines = [f"# {line}" for line in comment.splitlines()] if comment else []
+    for key, value in camera.as_dict().items():
+        text = (
+            "[" + ", ".join(repr(float(v)) for v in value) + "]" if isinstance(value, list) else repr(value)
+        )
+        lines.append(f"{key}: {text}")
+    write_text(path, "\n".join(lines) + "\n")
+
+
+# ---- formats ---------------------------------------------------------------------------------
+
+
+def _looks_like_kitti(text: str) -> bool:
+    keys = {line.split(":", 1)[0].strip() for line in text.splitlines() if ":" in line}
+    return any(k.startswith("P_rect_0") or k in ("P0", "P1", "P2", "P3") for k in keys)
+
+
+def _read_kitti(path: Path, cam: int, image_size, defaults) -> Camera:
+    from ..kitti.camera import read_camera_intrinsics
+
+    K, size = read_camera_intrinsics(path, cam)
+    size = size or image_size
+    if size is None:
+        raise InputError(f"{path}: this KITTI calibration does not store the image size; give the images too")
+    fields = {k: defaults.get(k, 1.65 if k == "camera_height" else 0.0) for k in _OPTIONAL}
+    return Camera.from_K(K, size, **fields, name=str(path))
+
+
+def _read_yaml(path: Path, text: str) -> dict:
+    import yaml
+
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        line = f" (line {where.line + 1})" if where is not None else ""
+        raise InputError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: a camera file is a mapping of fields (width, height, fx, fy, cx, cy)")
+    if "camera_matrix" in data or "K" in data or "k" in data:
+        return _from_ros(path, data)
+    required = ("width", "height", "fx", "fy", "cx", "cy")
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise InputError(
+            f"{path}: missing {', '.join(missing)} (a camera file needs width, height, fx, fy, cx, cy; "
+            "README, 'Your own camera')"
+        )
+    unknown = sorted(set(data) - set(required) - set(_OPTIONAL) - {"distortion"})
+    if unknown:
+        raise InputError(f"{path}: unknown field(s) {', '.join(map(str, unknown))}")
+    fields = {k: _number(path, k, data[k]) for k in (*required, *(k for k in _OPTIONAL if k in data))}
+    fields["distortion"] = _numbers(path, "distortion", data.get("distortion") or [])
+    return fields
+
+
+def _from_ros(path: Path, data: dict) -> dict:
+    """ROS camera_info: camera_calibration_parsers' layout, or the message's (K/D or k/d)."""
+    if "camera_matrix" in data:
+        K = _matrix_data(path, "camera_matrix", data["camera_matrix"])
+        dist = data.get("distortion_coefficients")
+        D = _matrix_data(path, "distortion_coefficients", dist) if dist is not None else []
+        size_keys = ("image_width", "image_height")
+    else:
+        key_k, key_d = ("K", "D") if "K" in data else ("k", "d")
+        K = _numbers(path, key_k, data[key_k])
+        D = _numbers(path, key_d, data.get(key_d) or [])
+        size_keys = ("width", "height")
+    missing = [k for k in size_keys if k not in data]
+    if missing:
+        raise InputError(f"{path}: missing {', '.join(missing)} (the image size the camera matrix is for)")
+    model = str(data.get("distortion_model", "plumb_bob"))
+    if D and model not in ("plumb_bob", "rational_polynomial"):
+        raise InputError(
+            f"{path}: distortion_model {model!r} is not supported (plumb_bob or rational_polynomial); "
+            "undistort the images first and give a pinhole camera"
+        )
+    return _from_matrix(path, K, D, data[size_keys[0]], data[size_keys[1]])
+
+
+def _read_opencv(path: Path) -> dict:
+    import cv2
+
+    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_AUTO)
+    if not storage.isOpened():
+        raise InputError(f"{path}: OpenCV cannot read this file as a FileStorage YAML/XML")
+    try:
+        root = storage.root()
+        names = set(root.keys())
+
+        def first(*keys):
+            for key in keys:
+                if key in names and not storage.getNode(key).empty():
+                    return storage.getNode(key)
+            return None
+
+        K_node = first("camera_matrix", "cameraMatrix", "K", "intrinsics")
+        if K_node is None:
+            raise InputError(f"{path}: no camera_matrix (OpenCV calibration files name it camera_matrix)")
+        K = K_node.mat()
+        if K is None:
+            raise InputError(f"{path}: camera_matrix is not a matrix")
+        D_node = first("distortion_coefficients", "dist_coeffs", "distCoeffs", "D")
+        D = D_node.mat() if D_node is not None else None
+        w_node, h_node = first("image_width", "width"), first("image_height", "height")
+        if w_node is None or h_node is None:
+            raise InputError(f"{path}: missing image_width / image_height (the size camera_matrix is for)")
+        width, height = w_node.real(), h_node.real()
+    finally:
+        storage.release()
+    D_values = [] if D is None else np.asarray(D, dtype=np.float64).ravel().tolist()
+    return _from_matrix(path, np.asarray(K, dtype=np.float64).ravel().tolist(), D_values, width, height)
+
+
+# ---- checks ----------------------------------------------------------------------------------
+
+
+def _from_matrix(path: Path, K: list, D: list, width, height) -> dict:
+    if len(K) != 9:
+        raise InputError(f"{path}: the camera matrix must have 9 numbers, got {len(K)}")
+    K_array = np.asarray(K, dtype=np.float64).reshape(3, 3)
+    if not np.allclose(K_array[2], [0.0, 0.0, 1.0]) or abs(K_array[1, 0]) > 1e-9:
+        raise InputError(f"{path}: the camera matrix's last row must be (0, 0, 1), got {K_array[2].tolist()}")
+    if abs(K_array[0, 1]) > 1e-6 * max(abs(K_array[0, 0]), 1.0):
+        raise InputError(f"{path}: the camera matrix has a skew term; roadscale's cameras have none")
+    return {
+        "fx": K_array[0, 0], "fy": K_array[1, 1], "cx": K_array[0, 2], "cy": K_array[1, 2],
+        "width": _number(path, "image width", width), "height": _number(path, "image height", height),
+        "distortion": tuple(D),
+    }  # fmt: skip
+
+
+def _matrix_data(path: Path, key: str, node) -> list:
+    if not isinstance(node, dict) or "data" not in node:
+        raise InputError(f"{path}: {key} must have a 'data' list")
+    return _numbers(path, key, node["data"])
+
+
+def _number(path: Path, key: str, value):
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise InputError(f"{path}: {key} must be a finite number, got {value!r}")
+    return value
+
+
+def _numbers(path: Path, key: str, values) -> list:
+    if not isinstance(values, list | tuple):
+        raise InputError(f"{path}: {key} must be a list of numbers, got {values!r}")
+    return [_number(path, key, v) for v in values]
+
+
+def _check_principal_point(path: Path, fields: dict) -> None:
+    # Inside the image for a camera file: outside means width/height and cx/cy disagree.
+    w, h, cx, cy = (fields[k] for k in ("width", "height", "cx", "cy"))
+    if isinstance(w, int | float) and isinstance(h, int | float) and not (0 <= cx <= w and 0 <= cy <= h):
+        raise InputError(
+            f"{path}: the principal point ({cx:g}, {cy:g}) is outside the {w:g}x{h:g} image: "
+            "are width/height and cx/cy of the same image?"
+        )

@@ -1,0 +1,161 @@
+"""Framing: which window of a camera's image the depth network sees, and how K follows.
+
+A network trained at ``w x h`` learnt one aspect ratio and one horizon placement;
+an image of another shape, squashed to ``w x h``, shows it a distorted scene.
+
+- ``crop`` (default): the largest window of the network's aspect inside the image.
+  A tall image keeps its full width and loses rows: the window is placed so that the
+  horizon row (from K and the mounting pitch) sits at ``horizon_fraction`` of its height,
+  as in the training images, then lowered if needed so that the level road
+  ``near_road_m`` ahead stays in view, and kept inside the image. A wide image keeps its
+  full height and loses columns about the principal point.
+- ``pad``: the smallest window of the network's aspect that holds the whole image (black
+  padding, the horizon placed as for crop where the padding allows); padded pixels are
+  never road and have no depth.
+- ``squash``: the whole image resized to ``w x h`` (roadscale 0.1's behaviour, and
+  Monodepth2's evaluation's).
+
+``FramedView.camera`` is the camera of the network's grid: the window's K, resized.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..validation import check_choice, check_number
+from .model import Camera
+
+__all__ = ["FRAMINGS", "Framing", "FramedView"]
+
+FRAMINGS = ("crop", "squash", "pad")
+
+
+@dataclass(frozen=True)
+class FramedView:
+    """The window of one camera's image that the network sees.
+
+    Attributes:
+        top, left, height, width: the window in input pixels (it may extend past the
+            image: padding).
+        image_size: (H, W) of the input image.
+        grid: (h, w) of the network's input.
+        camera: the camera of the (h, w) grid (K of the window, resized).
+    """
+
+    top: int
+    left: int
+    height: int
+    width: int
+    image_size: tuple[int, int]
+    grid: tuple[int, int]
+    camera: Camera
+
+    @property
+    def K(self) -> np.ndarray:
+        """(3, 3) intrinsics of the network's grid."""
+        return self.camera.K
+
+    def window(self, image: np.ndarray) -> np.ndarray:
+        """The window of an (H, W[, C]) image at input resolution (zeros where it is padding)."""
+        H, W = self.image_size
+        if image.shape[:2] != (H, W):
+            raise InputError(f"image is {image.shape[1]}x{image.shape[0]}, the framing is for {W}x{H}")
+        r0, r1 = max(self.top, 0), min(self.top + self.height, H)
+        c0, c1 = max(self.left, 0), min(self.left + self.width, W)
+        inside = image[r0:r1, c0:c1]
+        if (r0 - self.top, c0 - self.left, self.height, self.width) == (0, 0, *inside.shape[:2]):
+            return inside
+        out = np.zeros((self.height, self.width, *image.shape[2:]), dtype=image.dtype)
+        out[r0 - self.top : r1 - self.top, c0 - self.left : c1 - self.left] = inside
+        return out
+
+    def valid_grid(self) -> np.ndarray:
+        """(h, w) bool: grid pixels whose centre shows the image (False on padding)."""
+        h, w = self.grid
+        H, W = self.image_size
+        rows = self.top + (np.arange(h) + 0.5) * (self.height / h)
+        cols = self.left + (np.arange(w) + 0.5) * (self.width / w)
+        return ((rows >= 0) & (rows <= H))[:, None] & ((cols >= 0) & (cols <= W))[None, :]
+
+    def to_image(self, values: np.ndarray, fill: float = np.nan) -> np.ndarray:
+        """(h, w) grid values at the input image's resolution: bilinear onto the window, pasted.
+
+        Pixels outside the window (cropped away) are ``fill``. Interpolate disparity, not
+        depth (Monodepth2's evaluation resizes the disparity).
+        """
+        import cv2
+
+        values = np.asarray(values, dtype=np.float32)
+        if values.shape != self.grid:
+            raise InputError(f"grid values must be {self.grid}, got {values.shape}")
+        H, W = self.image_size
+        resized = cv2.resize(values, (self.width, self.height), interpolation=cv2.INTER_LINEAR)
+        out = np.full((H, W), fill, dtype=np.float32)
+        r0, r1 = max(self.top, 0), min(self.top + self.height, H)
+        c0, c1 = max(self.left, 0), min(self.left + self.width, W)
+        out[r0:r1, c0:c1] = resized[r0 - self.top : r1 - self.top, c0 - self.left : c1 - self.left]
+        return out
+
+
+@dataclass(frozen=True)
+class Framing:
+    """How images are framed for a network of input size ``grid`` (h, w).
+
+    Args:
+        grid: (h, w) the network's input size.
+        mode: "crop", "squash" or "pad".
+        horizon_fraction: where the horizon sits in the training images, as a fraction of
+            their height from the top (0.5: Monodepth2's KITTI K has cy = 0.5 h, the cameras
+            level; KITTI's rectified images have it at 0.46).
+        near_road_m: crop keeps the level road this far ahead in view, so that the
+            calibration window (Z < 30 m) keeps 10-30 m of road whatever the focal length
+            (KITTI's bottom row sees the road about 6 m ahead).
+    """
+
+    grid: tuple[int, int]
+    mode: str = "crop"
+    horizon_fraction: float = 0.5
+    near_road_m: float = 10.0
+
+    def __post_init__(self):
+        check_choice("framing", self.mode, FRAMINGS)
+        check_number("horizon_fraction", self.horizon_fraction, 0.0, 1.0)
+        check_number("near_road_m", self.near_road_m, 0.0, 1000.0, low_open=True)
+        h, w = (check_number("grid", v, 1, None, integer=True) for v in self.grid)
+        object.__setattr__(self, "grid", (int(h), int(w)))
+
+    def view(self, camera: Camera) -> FramedView:
+        """The window of ``camera``'s (undistorted) images and the network grid's camera."""
+        if camera.is_distorted:
+            raise InputError(f"{camera.name}: frame undistorted images (camera.undistorted())")
+        h, w = self.grid
+        H, W = camera.size
+        if self.mode == "squash":
+            top, left, height, width = 0, 0, H, W
+        else:
+            aspect = w / h
+            wide = W / H > aspect
+            if (self.mode == "crop") == wide:  # full height; the window's width from the aspect
+                height, width, top = H, max(1, round(H * aspect)), 0
+                left = round(camera.cx + 0.5 - width / 2)
+                left = _clamp(left, 0, W - width) if self.mode == "crop" else _clamp(left, W - width, 0)
+            else:  # full width; rows from the aspect, placed by the horizon
+                width, height, left = W, max(1, round(W / aspect)), 0
+                wanted = camera.horizon_row() + 0.5 - self.horizon_fraction * height
+                if self.mode == "crop":
+                    near = camera.road_row(self.near_road_m)
+                    if math.isfinite(near):
+                        wanted = max(wanted, near + 1.0 - height)
+                    top = _clamp(round(wanted), 0, H - height)
+                else:
+                    top = _clamp(round(wanted), H - height, 0)
+        window = camera.cropped(top, left, height, width)
+        return FramedView(top, left, height, width, (H, W), (h, w), window.resized((h, w)))
+
+
+def _clamp(value: float, low: int, high: int) -> int:
+    return int(min(max(value, low), high))

@@ -1,0 +1,176 @@
+"""Video in and out with PyAV (FFmpeg): streaming decode with bounded memory, atomic MP4 writing.
+
+``iter_video_frames`` decodes one frame at a time (nothing but the current frame is
+held), selecting every Nth frame between two times; ``write_mp4`` encodes frames
+(an iterator) to H.264 into a temporary file renamed into place at the end, so a
+killed run never leaves half a video.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, OutputError
+from .atomic import _FILE_MODE
+
+__all__ = ["VIDEO_EXTS", "VideoInfo", "is_video", "probe_video", "iter_video_frames", "write_mp4"]
+
+VIDEO_EXTS = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".ts")
+
+
+def is_video(path: str | os.PathLike) -> bool:
+    return Path(path).suffix.lower() in VIDEO_EXTS
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    """What a video's header says: frame size (height, width), frames/s, frame count (0: unknown)."""
+
+    height: int
+    width: int
+    fps: float
+    frames: int
+    duration_s: float | None
+
+
+def _open(path: Path):
+    import av
+
+    try:
+        container = av.open(str(path), mode="r")
+    except (av.error.FFmpegError, ValueError) as exc:
+        raise InputError(f"{path}: not a readable video ({exc.__class__.__name__}: {exc})") from None
+    if not container.streams.video:
+        container.close()
+        raise InputError(f"{path}: the video has no frames (no video stream in it)")
+    return container
+
+
+def probe_video(path: str | os.PathLike) -> VideoInfo:
+    """The header of a video file; raises InputError when it cannot be decoded or has no frame."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such video file")
+    container = _open(path)
+    try:
+        stream = container.streams.video[0]
+        rate = stream.average_rate or stream.base_rate or Fraction(30)
+        duration = float(stream.duration * stream.time_base) if stream.duration and stream.time_base else None
+        width, height = stream.codec_context.width, stream.codec_context.height
+        frames = int(stream.frames or 0)
+        if not width or not height:  # the header does not say: decode the first frame
+            first = next(_decode(container, path), None)
+            if first is None:
+                raise InputError(f"{path}: the video has no frames")
+            height, width = first[2].shape[:2]
+        return VideoInfo(int(height), int(width), float(rate), frames, duration)
+    finally:
+        container.close()
+
+
+def _decode(container, path: Path) -> Iterator[tuple[int, float, np.ndarray]]:
+    import av
+
+    stream = container.streams.video[0]
+    stream.thread_type = "AUTO"
+    rate = float(stream.average_rate or stream.base_rate or 30)
+    index = 0
+    try:
+        for frame in container.decode(stream):
+            if frame.pts is not None and frame.time_base is not None:
+                time = float(frame.pts * frame.time_base)
+            else:
+                time = index / rate
+            yield index, time, frame.to_ndarray(format="rgb24")
+            index += 1
+    except av.error.FFmpegError as exc:
+        raise InputError(f"{path}: the video is damaged at frame {index} ({exc})") from None
+
+
+def iter_video_frames(
+    path: str | os.PathLike, every: int = 1, start: float = 0.0, end: float | None = None
+) -> Iterator[tuple[int, float, np.ndarray]]:
+    """(frame index, time in seconds from the stream's start, (H, W, 3) uint8 RGB) of a video.
+
+    Args:
+        every: keep every Nth decoded frame (counted from the first frame at or after ``start``).
+        start, end: seconds; frames before ``start`` or at/after ``end`` are skipped.
+
+    Raises:
+        InputError: unreadable, no frame at all (or none in [start, end)), or a frame whose size
+            differs from the first frame's (the message gives the frame index).
+    """
+    path = Path(path)
+    container = _open(path)
+    try:
+        first_time = None
+        size = None
+        kept = 0
+        position = 0
+        for index, time, rgb in _decode(container, path):
+            if size is None:
+                size = rgb.shape[:2]
+            elif rgb.shape[:2] != size:
+                raise InputError(
+                    f"{path}: frame {index} is {rgb.shape[1]}x{rgb.shape[0]} but the video started "
+                    f"{size[1]}x{size[0]}; the frame size must not change (split the video)"
+                )
+            if first_time is None:
+                first_time = time
+            t = time - first_time
+            if t < start - 1e-9:
+                continue
+            if end is not None and t >= end - 1e-9:
+                break
+            if position % every == 0:
+                kept += 1
+                yield index, t, rgb
+            position += 1
+        if size is None:
+            raise InputError(f"{path}: the video has no frames")
+        if kept == 0:
+            raise InputError(f"{path}: no frame between --start {start:g} s and --end {end} s")
+    finally:
+        container.close()
+
+
+def write_mp4(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float, crf: int = 23) -> int:
+    """Encode (H, W, 3) uint8 RGB frames (H, W even) as an H.264 MP4, atomically; returns the count."""
+    import av
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.fchmod(fd, _FILE_MODE)
+    os.close(fd)
+    count = 0
+    try:
+        container = av.open(tmp, mode="w", format="mp4")
+        try:
+            stream = None
+            for rgb in frames:
+                if stream is None:
+                    height, width = rgb.shape[:2]
+                    stream = container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
+                    stream.width, stream.height = width, height
+                    stream.pix_fmt = "yuv420p"
+                    stream.options = {"crf": str(crf), "preset": "veryfast"}
+                frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+                container.mux(stream.encode(frame))
+                count += 1
+            if stream is None:
+                raise OutputError(f"{path}: no frames to write")
+            container.mux(stream.encode())
+        finally:
+            container.close()
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return count

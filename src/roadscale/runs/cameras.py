@@ -1,0 +1,91 @@
+"""Which camera each input has: its own camera file beside it, else the run's camera.
+
+For an image, ``camera.yaml`` (or ``.yml``/``.xml``) in its folder; for a video
+``drive.mp4``, ``drive.yaml`` (``.yml``/``.xml``) beside it, else its folder's
+``camera.yaml``. Otherwise the run's camera: a camera file (``--camera``), pixel
+intrinsics of the images as they are (``--intrinsics``), or a KITTI calibration
+(``--calib``, or the one beside a KITTI drive folder). Options given on the command
+line (camera height, mounting pitch and roll) override what the files say.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Camera, read_camera_file
+from ..errors import InputError
+from ..io.video import is_video
+
+__all__ = ["CameraChooser", "camera_file_beside"]
+
+_SUFFIXES = (".yaml", ".yml", ".xml")
+
+
+def camera_file_beside(path: Path) -> Path | None:
+    """The camera file that belongs to one input, if there is one (module docstring)."""
+    candidates = [path.with_suffix(s) for s in _SUFFIXES] if is_video(path) else []
+    candidates += [path.parent / f"camera{s}" for s in _SUFFIXES]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+@dataclass
+class CameraChooser:
+    """``chooser(path, (H, W))`` -> the ``Camera`` of that input.
+
+    Args:
+        camera_file: the run's camera file (``--camera``), or None.
+        K: (3, 3) pixel intrinsics of the images as they are (``--intrinsics``), or None.
+        kitti_calib: a KITTI calibration file and camera index, or None.
+        overrides: camera_height / pitch_deg / roll_deg from the command line (None: keep the file's).
+        beside: look for a camera file beside each input.
+    """
+
+    camera_file: Path | None = None
+    K: np.ndarray | None = None
+    kitti_calib: tuple[Path, int] | None = None
+    overrides: dict = field(default_factory=dict)
+    beside: bool = True
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        given = [x is not None for x in (self.camera_file, self.K, self.kitti_calib)]
+        if sum(given) > 1:
+            raise InputError("give one of --camera, --intrinsics and --calib")
+        if self.camera_file is not None:  # checked now, even if every input has its own camera
+            try:
+                read_camera_file(self.camera_file)
+            except InputError as exc:
+                if "does not store the image size" not in str(exc):
+                    raise
+
+    def _read(self, path: Path, size, cam: int = 2) -> Camera:
+        key = (os.path.realpath(path), cam, size)
+        if key not in self._cache:
+            defaults = {k: v for k, v in self.overrides.items() if v is not None}
+            self._cache[key] = read_camera_file(path, cam=cam, image_size=size, defaults=defaults)
+        return self._cache[key]
+
+    def __call__(self, path: Path, size: tuple[int, int]) -> Camera:
+        own = camera_file_beside(path) if self.beside else None
+        if own is not None:
+            camera = self._read(own, size)
+        elif self.camera_file is not None:
+            camera = self._read(self.camera_file, size)
+        elif self.kitti_calib is not None:
+            camera = self._read(self.kitti_calib[0], size, self.kitti_calib[1])
+        elif self.K is not None:
+            defaults = {"camera_height": 1.65, "pitch_deg": 0.0, "roll_deg": 0.0}
+            camera = Camera.from_K(self.K, size, **defaults, name="--intrinsics")
+        else:
+            raise InputError(
+                f"{path}: no camera; give --camera FILE (README, 'Your own camera'), --intrinsics "
+                "fx,fy,cx,cy or --calib FILE, or put a camera.yaml beside the images"
+            )
+        values = {k: v for k, v in self.overrides.items() if v is not None}
+        if values:
+            camera = replace(camera, **values)
+        return camera.for_image(size, source=str(path))

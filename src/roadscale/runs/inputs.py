@@ -1,0 +1,185 @@
+"""The inputs of a run: image files, folders, globs, KITTI drive folders and videos, as one stream
+of frames (videos decoded one frame at a time).
+
+Each frame is a ``FrameItem`` with a stable ``name`` (its output files' stem), a ``key``
+(the input's absolute path, content SHA-256, frame index and camera: a resumed run
+reuses a frame only for the same key) and the ``group`` (sequence) it belongs to: the
+folder of an image, the video of a video frame.
+"""
+
+from __future__ import annotations
+
+import glob
+import hashlib
+import json
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Camera
+from ..errors import InputError
+from ..io import read_rgb
+from ..io.images import probe_image
+from ..io.paths import file_sha256
+from ..io.video import VIDEO_EXTS, is_video, iter_video_frames, probe_video
+
+__all__ = [
+    "IMAGE_EXTS",
+    "InputFile",
+    "FrameItem",
+    "VideoSelection",
+    "discover_inputs",
+    "check_inputs",
+    "input_names",
+    "iter_frames",
+    "camera_identity",
+    "estimate_frames",
+]
+
+IMAGE_EXTS = (".png", ".jpg", ".jpeg")
+
+
+@dataclass(frozen=True)
+class InputFile:
+    """One input file: an image, or a video (``kind`` "image" or "video")."""
+
+    path: Path
+    kind: str
+
+
+@dataclass(frozen=True)
+class VideoSelection:
+    """Which frames of a video: every Nth, from ``start`` to ``end`` seconds (None: to the end)."""
+
+    every: int = 1
+    start: float = 0.0
+    end: float | None = None
+
+
+@dataclass
+class FrameItem:
+    """One frame of the stream (see the module docstring); ``rgb`` is None until ``load``."""
+
+    name: str
+    path: Path
+    key: str
+    group: str
+    camera: Camera
+    index: int | None = None
+    timestamp: float | None = None
+    rgb: np.ndarray | None = None
+
+    def load(self) -> np.ndarray:
+        if self.rgb is None:
+            self.rgb = read_rgb(self.path)
+        return self.rgb
+
+
+def discover_inputs(inputs: list[str], cam: int = 2) -> tuple[list[InputFile], Path | None]:
+    """Images and videos of the inputs (files, folders, globs, KITTI drive folders), each once, in order.
+
+    Returns them and a KITTI ``calib_cam_to_cam.txt`` found beside a drive folder (or None).
+    """
+    files: list[Path] = []
+    calib = None
+    exts = IMAGE_EXTS + VIDEO_EXTS
+    for item in inputs:
+        path = Path(item)
+        if any(c in item for c in "*?["):
+            matches = sorted(Path(p) for p in glob.glob(item) if p.lower().endswith(exts))
+            if not matches:
+                raise InputError(f"{item}: the pattern matches no image or video")
+            files += matches
+        elif path.is_dir():
+            data = path / f"image_0{cam}" / "data"
+            folder = data if data.is_dir() else path
+            if data.is_dir() and (path.parent / "calib_cam_to_cam.txt").is_file():
+                calib = path.parent / "calib_cam_to_cam.txt"
+            found = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTS)
+            found = found or sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_EXTS)
+            if not found:
+                raise InputError(
+                    f"{path}: no images (.png/.jpg) or videos ({'/'.join(VIDEO_EXTS)}) in this folder"
+                )
+            files += found
+        elif path.is_file():
+            files.append(path)
+        else:
+            raise InputError(f"{item}: no such image, video, folder or pattern")
+    unique: dict[str, Path] = {}
+    for file in files:
+        unique.setdefault(os.path.realpath(file), file)  # the same file given twice is one input
+    return [InputFile(p, "video" if is_video(p) else "image") for p in unique.values()], calib
+
+
+def check_inputs(files: list[InputFile]) -> dict[Path, tuple]:
+    """Read every input's header (a bad file fails the run before anything is written).
+
+    Returns {path: (height, width)} of every input (a video's frame size).
+    """
+    sizes: dict[Path, tuple] = {}
+    for file in files:
+        if file.kind == "video":
+            info = probe_video(file.path)
+            sizes[file.path] = (info.height, info.width)
+        else:
+            sizes[file.path] = probe_image(file.path)
+    return sizes
+
+
+def input_names(paths: list[Path]) -> list[str]:
+    """Output names of inputs: the file stems, qualified by their folders where two stems collide."""
+    stems = [p.stem for p in paths]
+    if len(set(stems)) == len(stems):
+        return stems
+    names = [f"{p.parent.parent.parent.name}_{p.parent.parent.name}_{p.stem}" if p.parent.name == "data"
+             else f"{p.parent.name}_{p.stem}" for p in paths]  # fmt: skip
+    if len(set(names)) != len(names):
+        names = [f"{k:06d}_{p.stem}" for k, p in enumerate(paths)]
+    return names
+
+
+def camera_identity(camera: Camera) -> str:
+    """A short hash of everything in a camera that changes a number."""
+    text = json.dumps(camera.as_dict(), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def iter_frames(
+    files: list[InputFile],
+    camera_for: Callable[[Path, tuple[int, int]], Camera],
+    sizes: dict[Path, tuple],
+    selection: VideoSelection = VideoSelection(),  # noqa: B008 (frozen)
+) -> Iterator[FrameItem]:
+    """Every frame of the inputs, in order; images are read on ``load``, videos decoded as they go."""
+    names = input_names([f.path for f in files])
+    for file, name in zip(files, names, strict=True):
+        camera = camera_for(file.path, sizes[file.path])
+        base = f"{os.path.abspath(file.path)}|{file_sha256(file.path)}|{camera_identity(camera)}"
+        if file.kind == "image":
+            yield FrameItem(name, file.path, base, str(file.path.parent), camera)
+            continue
+        frames = iter_video_frames(file.path, selection.every, selection.start, selection.end)
+        for index, time, rgb in frames:
+            yield FrameItem(f"{name}_{index:06d}", file.path, f"{base}|{index}", str(file.path), camera,
+                            index=index, timestamp=round(time, 6), rgb=rgb)  # fmt: skip
+
+
+def estimate_frames(files: list[InputFile], selection: VideoSelection) -> int | None:
+    """How many frames the stream will have (for a progress bar), or None if a video does not say."""
+    total = 0
+    for file in files:
+        if file.kind == "image":
+            total += 1
+            continue
+        info = probe_video(file.path)
+        count = info.frames or (round(info.duration_s * info.fps) if info.duration_s else 0)
+        if not count:
+            return None
+        first = round(selection.start * info.fps)
+        last = count if selection.end is None else min(count, round(selection.end * info.fps))
+        total += max(0, -(-(last - first) // selection.every))
+    return total

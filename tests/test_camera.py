@@ -1,0 +1,172 @@
+"""Cameras: the camera-file formats, the checks a user's numbers get, undistortion, framing."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import KITTI_OBJECT, KITTI_RAW, requires_shared
+
+from roadscale.camera import Camera, Framing, Undistorter, read_camera_file, write_camera_file
+from roadscale.errors import InputError
+
+FIELDS = {"fx": 1266.0, "fy": 1266.0, "cx": 816.3, "cy": 491.5}
+
+
+def _cam(**changes):
+    return Camera(**{**FIELDS, "width": 1600, "height": 900, "camera_height": 1.5, **changes})
+
+
+def test_roadscale_yaml_round_trip(tmp_path):
+    camera = _cam(pitch_deg=2.0, roll_deg=-0.5, distortion=(-0.1, 0.02, 0.001, 0.0, 0.0))
+    write_camera_file(tmp_path / "cam.yaml", camera, "a dashcam")
+    back = read_camera_file(tmp_path / "cam.yaml")
+    assert back == camera and back.distortion == camera.distortion
+    assert (tmp_path / "cam.yaml").read_text().startswith("# a dashcam\n")
+
+
+def test_opencv_filestorage_yaml_and_xml(tmp_path):
+    import cv2
+
+    K = np.array([[1266.0, 0, 816.3], [0, 1265.0, 491.5], [0, 0, 1]])
+    D = np.array([[-0.1, 0.02, 0.001, 0.002, 0.0]])
+    for suffix in (".yaml", ".xml"):
+        path = tmp_path / f"calib{suffix}"
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", 1600)
+        fs.write("image_height", 900)
+        fs.write("camera_matrix", K)
+        fs.write("distortion_coefficients", D)
+        fs.release()
+        camera = read_camera_file(path, defaults={"camera_height": 1.4})
+        assert (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height) == (
+            1266.0, 1265.0, 816.3, 491.5, 1600, 900)  # fmt: skip
+        assert camera.distortion == tuple(D.ravel()) and camera.camera_height == 1.4
+
+
+def test_ros_camera_info_both_layouts(tmp_path):
+    parsers = tmp_path / "parsers.yaml"
+    parsers.write_text(
+        "image_width: 1936\nimage_height: 1216\ncamera_name: front\n"
+        "camera_matrix:\n  rows: 3\n  cols: 3\n"
+        "  data: [2170.0, 0.0, 967.5, 0.0, 2170.0, 607.5, 0.0, 0.0, 1.0]\n"
+        "distortion_model: plumb_bob\n"
+        "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [-0.05, 0.01, 0.0, 0.0, 0.0]\n"
+        "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
+    )
+    message = tmp_path / "message.yaml"
+    message.write_text(
+        "height: 1216\nwidth: 1936\ndistortion_model: plumb_bob\nD: [-0.05, 0.01, 0.0, 0.0, 0.0]\n"
+        "K: [2170.0, 0.0, 967.5, 0.0, 2170.0, 607.5, 0.0, 0.0, 1.0]\n"
+    )
+    a, b = read_camera_file(parsers), read_camera_file(message)
+    assert a == b and a.size == (1216, 1936) and a.fx == 2170.0 and a.distortion[0] == -0.05
+
+
+@requires_shared
+def test_kitti_calibration_files():
+    raw = read_camera_file(KITTI_RAW / "2011_09_26" / "calib_cam_to_cam.txt")
+    assert raw.size == (375, 1242) and abs(raw.fx - 721.5377) < 1e-9
+    with pytest.raises(InputError, match="does not store the image size"):
+        read_camera_file(KITTI_OBJECT / "calib" / "000001.txt")
+    obj = read_camera_file(KITTI_OBJECT / "calib" / "000001.txt", image_size=(375, 1242))
+    assert obj.size == (375, 1242)
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("width: 1600\nheight: 900\nfx: 1266\ncx: 800\ncy: 450\n", "missing fy"),
+        ("width: 1600\nheight: 900\nfx: 0.79\nfy: 1.4\ncx: 800\ncy: 450\n", "cannot be in pixels"),
+        ("width: 1600\nheight: 900\nfx: 4.2\nfy: 4.2\ncx: 800\ncy: 450\n", "fx=4.2 cannot be in pixels"),
+        ("width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 1800\ncy: 450\n", "principal point"),
+        (
+            "width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\ncamera_height: -1\n",
+            "camera_height",
+        ),
+        ("width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\nfocal: 3\n", "unknown field"),
+        ("width: 1600\nheight: 900\nfx: .nan\nfy: 1266\ncx: 800\ncy: 450\n", "finite number"),
+        (
+            "width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\ndistortion: [0.1, 0.2, 0.3]\n",
+            "distortion",
+        ),
+        ("width: [1600\n", "not valid YAML"),
+        ("- 1\n- 2\n", "mapping of fields"),
+    ],
+)
+def test_bad_camera_files_name_the_file_and_the_problem(tmp_path, text, fragment):
+    path = tmp_path / "cam.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=fragment) as info:
+        read_camera_file(path)
+    assert str(path) in str(info.value)
+
+
+def test_an_image_of_another_size_is_refused_unless_it_is_a_scaled_copy():
+    camera = _cam()
+    half = camera.for_image((450, 800))
+    np.testing.assert_allclose(half.K[0], [633.0, 0.0, (816.3 + 0.5) / 2 - 0.5])
+    with pytest.raises(InputError, match="x.png: the image is 1280x960 .* for 1600x900"):
+        camera.for_image((960, 1280), source="x.png")
+
+
+def test_undistortion_undoes_opencv_distortion():
+    import cv2
+
+    camera = _cam(cx=799.5, cy=449.5, distortion=(-0.25, 0.08, 0.0, 0.0, 0.0))
+    # A checkerboard of the ideal pinhole, then distorted the way the lens would (OpenCV's model).
+    v, u = np.mgrid[0:900, 0:1600]
+    ideal = ((((u // 50) + (v // 50)) % 2) * 255).astype(np.uint8)
+    ideal_rgb = np.repeat(ideal[..., None], 3, axis=2)
+    points = np.stack([u.ravel(), v.ravel()], -1).astype(np.float64)
+    # Where each distorted pixel comes from in the ideal image: undistortPoints maps distorted -> ideal.
+    ideal_xy = cv2.undistortPoints(points[:, None], camera.K, np.array(camera.distortion), P=camera.K)[:, 0]
+    map_x = ideal_xy[:, 0].reshape(900, 1600).astype(np.float32)
+    map_y = ideal_xy[:, 1].reshape(900, 1600).astype(np.float32)
+    distorted = cv2.remap(ideal_rgb, map_x, map_y, cv2.INTER_LINEAR)
+    restored = Undistorter(camera)(distorted)
+    inner = (slice(150, 750), slice(300, 1300))
+    before = np.mean(distorted[inner] != ideal_rgb[inner])
+    after = np.mean(np.abs(restored[inner].astype(int) - ideal_rgb[inner]) > 64)
+    assert before > 0.15 and after < 0.05
+
+
+def test_crop_keeps_the_horizon_where_training_had_it_and_the_near_road_in_view():
+    # Level 1600x900 camera: full width, 480 rows, the horizon (cy) at half the window's height.
+    view = Framing((192, 640)).view(_cam(cy=449.5))
+    assert (view.left, view.width, view.height) == (0, 1600, 480)
+    assert abs((449.5 - view.top) / 480 - 0.5) < 0.01
+    # K follows the crop and the resize exactly: a pixel's ray is the same in both images.
+    u, v = 1000.0, 700.0  # an input pixel
+    x_in = ((u - 816.3) / 1266.0, (v - 449.5) / 1266.0)
+    ug = (u - view.left + 0.5) * 640 / 1600 - 0.5
+    vg = (v - view.top + 0.5) * 192 / 480 - 0.5
+    K = view.K
+    np.testing.assert_allclose(((ug - K[0, 2]) / K[0, 0], (vg - K[1, 2]) / K[1, 1]), x_in, atol=1e-12)
+    # A camera pitched 5 deg down: its horizon is high, the window moves up but keeps the road
+    # 10 m ahead inside it.
+    pitched = _cam(cy=449.5, pitch_deg=5.0)
+    view = Framing((192, 640)).view(pitched)
+    assert view.top + view.height >= pitched.road_row(10.0)
+    # A very wide image keeps its full height and loses columns about the principal point.
+    wide = Camera(700.0, 700.0, 1000.0, 150.0, 2000, 300)
+    view = Framing((192, 640)).view(wide)
+    assert (view.top, view.height, view.width) == (0, 300, 1000) and view.left == 500
+
+
+def test_pad_shows_the_whole_image_and_marks_the_padding():
+    camera = _cam(cy=449.5)
+    view = Framing((192, 640), "pad").view(camera)
+    assert view.height == 900 and view.width == 3000 and view.left < 0
+    valid = view.valid_grid()
+    assert valid[:, 320].all() and not valid[:, 0].any()
+    image = np.full((900, 1600, 3), 7, dtype=np.uint8)
+    window = view.window(image)
+    assert window.shape == (900, 3000, 3) and window[:, :100].max() == 0 and window[:, 1500].min() == 7
+    back = view.to_image(np.ones((192, 640), dtype=np.float32))
+    assert back.shape == (900, 1600) and np.isfinite(back).all()
+
+
+def test_squash_is_the_whole_image():
+    view = Framing((192, 640), "squash").view(_cam())
+    assert (view.top, view.left, view.height, view.width) == (0, 0, 900, 1600)
+    json.dumps(view.camera.as_dict())
