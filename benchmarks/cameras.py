@@ -1,7 +1,7 @@
 """Four cameras in the synthetic world: crop against squash, and why one scale does not transfer.
 
 Each camera renders its own held-out drive (seeds 320-323: the shipped network trained on
-seeds 0-99 at Monodepth2's KITTI K), and the shipped network predicts every frame framed
+seeds 100-107 at Monodepth2's KITTI K), and the shipped network predicts every frame framed
 two ways (``--framing crop`` and ``squash``). Road: the segmentation-free ground detector
 with the camera's height and mounting pitch (no LiDAR). Ground truth: the synthetic 64-beam
 LiDAR at the image's own resolution (1e-3 < d < 80 m), on the pixels inside the crop window

@@ -163,3 +163,27 @@ def test_roll_sign_right_side_down():
     y_left = -(n[0] * -1.0 + n[2]) / n[1]
     y_right = -(n[0] * 1.0 + n[2]) / n[1]
     assert y_right < y_left
+
+
+def test_a_mounted_cameras_window_covers_the_same_patch_of_road():
+    from roadscale.geometry import RoadWindow, road_axes
+    from roadscale.geometry.road_prior import level_road_scale
+
+    K = np.array([[700.0, 0, 639.5], [0, 700.0, 359.5], [0, 0, 1]])
+    shape = (720, 1280)
+    level = RoadWindow(1.3).mask(K, shape)
+    assert np.array_equal(RoadWindow(1.3, pitch_deg=0.0, roll_deg=0.0).mask(K, shape), level)
+    for pitch, roll in ((3.0, 0.0), (-2.0, 1.5)):
+        window = RoadWindow(1.3, pitch_deg=pitch, roll_deg=roll).mask(K, shape)
+        right, down, forward = road_axes(pitch, roll)
+        v, u = np.nonzero(window)
+        rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones(len(u))], -1)
+        points = rays * (1.3 / (rays @ down))[:, None]  # where each ray meets the mounted road
+        ahead, across = points @ forward, points @ right
+        assert ahead.max() < 30 and ahead.max() > 28 and np.abs(across).max() < 3
+        # The same road points in metres would be found by a level camera's window of a level road.
+        assert abs(len(u) / level.sum() - 1) < 0.35
+        # The level-road scale of a mounted camera's road at twice the metric depth is 1/2.
+        depth = 2.0 * points[:, 2]
+        scale = level_road_scale(v.astype(float), depth, K, 1.3, u.astype(float), pitch, roll)
+        assert abs(scale - 0.5) < 1e-9

@@ -188,8 +188,11 @@ def as_road_source(source) -> RoadSource:
     raise TypeError(f"{type(source).__name__} is not a road source (no road_mask)")
 
 
-def road_source_from_spec(spec: str, camera_height: float = 1.65, device: str = "cpu") -> RoadSource:
-    """The road source an option names: ``ground``, ``lidar`` or a network ``KIND:PATH[@HxW]``."""
+def road_source_from_spec(
+    spec: str, camera_height: float = 1.65, device: str = "cpu", say=None
+) -> RoadSource:
+    """The road source an option names: ``ground``, ``lidar``, a network ``KIND:PATH[@HxW]``, or a bare
+    downloadable ``KIND`` (``say`` is told the weights' licence when they are downloaded)."""
     from .io.paths import road_spec_fingerprint
     from .road_spec import parse_road_spec
 
@@ -202,4 +205,4 @@ def road_source_from_spec(spec: str, camera_height: float = 1.65, device: str = 
         return LidarRoad()
     from .networks.segmentation import load_road_model
 
-    return SegmenterRoad(load_road_model(spec, device=device), road_spec_fingerprint(spec))
+    return SegmenterRoad(load_road_model(spec, device=device, say=say), road_spec_fingerprint(spec))

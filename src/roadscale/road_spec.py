@@ -11,12 +11,20 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["RoadSpec", "parse_road_spec", "ROAD_MODEL_KINDS", "BUILTIN_ROAD_SOURCES"]
+__all__ = [
+    "RoadSpec",
+    "parse_road_spec",
+    "ROAD_MODEL_KINDS",
+    "BUILTIN_ROAD_SOURCES",
+    "DOWNLOADABLE_ROAD_MODELS",
+]
 
 #: Road segmentation networks (``KIND:PATH``).
 ROAD_MODEL_KINDS = ("espnetv2", "espnet", "adas", "segformer")
 #: Road sources with no weights: the segmentation-free detector, the LiDAR oracle.
 BUILTIN_ROAD_SOURCES = ("ground", "lidar")
+#: Road models whose public weights are pinned (``networks.weights``): the bare KIND downloads them.
+DOWNLOADABLE_ROAD_MODELS = ("espnetv2", "espnet", "adas")
 
 
 @dataclass(frozen=True)
@@ -25,7 +33,8 @@ class RoadSpec:
 
     Attributes:
         kind: "ground", "lidar" or a road model kind.
-        path: the weights (file or folder) of a road model, else None.
+        path: the weights (file or folder) of a road model, else None (for a bare downloadable
+            KIND: the pinned public weights, fetched into the cache when the model loads).
         input_size: (H, W) the road model runs at, or None for its default.
     """
 
@@ -40,12 +49,17 @@ def parse_road_spec(
     """Parse and check ``spec`` (the weights must exist; nothing is loaded).
 
     Args:
-        spec: ``ground``, ``lidar`` or ``KIND:PATH[@HxW]``.
+        spec: ``ground``, ``lidar``, ``KIND:PATH[@HxW]``, or a bare ``KIND`` of
+            ``DOWNLOADABLE_ROAD_MODELS`` (its pinned public weights).
         option: the option's name, for messages.
         allow: which weight-free sources this verb accepts.
     """
-    choices = ", ".join([*allow, "KIND:PATH[@HxW] with KIND one of " + "/".join(ROAD_MODEL_KINDS)])
+    downloads = "/".join(DOWNLOADABLE_ROAD_MODELS) + " alone (downloads the public weights)"
+    models = "KIND:PATH[@HxW] with KIND one of " + "/".join(ROAD_MODEL_KINDS)
+    choices = ", ".join([*allow, models, downloads])
     if spec in allow:
+        return RoadSpec(spec)
+    if spec in DOWNLOADABLE_ROAD_MODELS:
         return RoadSpec(spec)
     kind, sep, rest = spec.partition(":")
     if not sep or kind not in ROAD_MODEL_KINDS or not rest:

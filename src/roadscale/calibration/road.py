@@ -61,7 +61,8 @@ class RoadCalibrator:
             of road too short to fix the plane's tilt; a car-mounted camera is
             within a few degrees of its road).
         expected_pitch_deg, expected_roll_deg: the camera's nominal mounting
-            relative to the road (0, 0 for a level camera, as KITTI's).
+            relative to the road (0, 0 for a level camera, as KITTI's): the tilt check's
+            reference, and the flat-road prior's road (the window and the level-road scale).
         max_flat_ratio: the scale may differ from the level-road scale of the
             same pixels (``FixedRoadPlane``) by at most this factor, else
             "disagrees_with_flat_road": a tilt error of a few degrees on a short
@@ -107,7 +108,15 @@ class RoadCalibrator:
         # (field, low, high, low_open, integer): every field is checked here, by declaration.
         check_fields(self, _FIELD_RANGES)
         object.__setattr__(
-            self, "_window", RoadWindow(self.camera_height, self.max_distance, self.max_lateral)
+            self,
+            "_window",
+            RoadWindow(
+                self.camera_height,
+                self.max_distance,
+                self.max_lateral,
+                self.expected_pitch_deg,
+                self.expected_roll_deg,
+            ),  # fmt: skip
         )
         check_choice("method", self.method, FIT_METHODS)
 
@@ -174,7 +183,9 @@ class RoadCalibrator:
         if plane.residual_scale > self.max_relative_residual * plane.offset:
             return Calibration.failed(self.name, Reason.ROAD_NOT_PLANAR, **extra)
         scale = self.camera_height / plane.offset
-        flat_scale = level_road_scale(rows, points[:, 2], K, self.camera_height)  # the same points
+        flat_scale = level_road_scale(
+            rows, points[:, 2], K, self.camera_height, cols, self.expected_pitch_deg, self.expected_roll_deg
+        )  # the same points
         if not 1.0 / self.max_flat_ratio <= scale / flat_scale <= self.max_flat_ratio:
             return Calibration.failed(self.name, Reason.DISAGREES_WITH_FLAT_ROAD, **extra)
         if self.interval_level > 0:

@@ -45,7 +45,9 @@ def predict(
     arch: str = typer.Option(None, help="Insist on an architecture (default: read from the checkpoint)."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
     road_source: str = typer.Option(
-        "ground", help="'ground' (no network) or a road model KIND:PATH[@HxW], e.g. espnetv2:weights.pth."
+        "ground",
+        help="'ground' (no network), a road model KIND:PATH[@HxW] (e.g. espnetv2:weights.pth), or "
+        "espnetv2 / espnet / adas alone: their public weights, downloaded once, hash-checked, cached.",
     ),
     camera: Path = typer.Option(
         None,
@@ -160,7 +162,7 @@ def predict(
     say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
     depth_folder = resolve_depth_model(depth_model, "--depth-model", fetch=True, say=say)
     model = load_depth_model(depth_folder, arch=arch, device=dev)
-    road = road_source_from_spec(road_source, 1.65, dev)
+    road = road_source_from_spec(road_source, 1.65, dev, say=say)
     pipelines: dict = {}
 
     def pipeline_for(camera):

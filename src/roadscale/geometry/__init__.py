@@ -9,7 +9,14 @@ from .intrinsics import (
     rescale_intrinsics,
 )
 from .orientation import normal_from_pitch_roll, pitch_roll_from_normal, tilt_from_vertical
-from .road_prior import RoadWindow, flat_road_depth, flat_road_window, flat_road_xz, level_road_scale
+from .road_prior import (
+    RoadWindow,
+    flat_road_depth,
+    flat_road_window,
+    flat_road_xz,
+    level_road_scale,
+    road_axes,
+)
 
 __all__ = [
     "MONODEPTH2_KITTI_K_NORMALIZED",
@@ -21,6 +28,7 @@ __all__ = [
     "flat_road_xz",
     "intrinsics_from_normalized",
     "level_road_scale",
+    "road_axes",
     "intrinsics_to_normalized",
     "normal_from_pitch_roll",
     "pitch_roll_from_normal",

@@ -4,6 +4,12 @@ This is how the paper selects candidate road pixels without using the
 predicted depth: from K and h alone, every pixel below the horizon has a
 position (X, Z) on a flat road Y = h (Y points down), and only pixels with
 |X| < max_lateral and Z < max_distance are used for the plane fit.
+
+A camera mounted pitched or rolled (``pitch_deg``, ``roll_deg``: README signs) sees
+the road as the plane n . p = h with n = normal_from_pitch_roll(pitch, roll); a pixel's
+(X, Z) are then measured along the road (X across it, Z along the camera's heading
+projected onto it), so the window covers the same patch of road whatever the mounting.
+At pitch = roll = 0 the formulas are the level ones, bit for bit.
 """
 
 from __future__ import annotations
@@ -16,8 +22,16 @@ import numpy as np
 from ..errors import InputError
 from .backproject import normalized_coordinates, pixel_rays
 from .intrinsics import as_intrinsics
+from .orientation import normal_from_pitch_roll
 
-__all__ = ["RoadWindow", "flat_road_xz", "flat_road_window", "flat_road_depth", "level_road_scale"]
+__all__ = [
+    "RoadWindow",
+    "flat_road_xz",
+    "flat_road_window",
+    "flat_road_depth",
+    "level_road_scale",
+    "road_axes",
+]
 
 
 def _check_height(camera_height: float) -> float:
@@ -50,12 +64,35 @@ def flat_road_xz(K: np.ndarray, shape: tuple[int, int], camera_height: float) ->
     return out
 
 
+def road_axes(pitch_deg: float, roll_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(right, down, forward) unit axes (3,) of the road under a mounted camera, in camera coordinates.
+
+    down is the road's normal; forward the camera's Z projected onto the road; right = down x forward.
+    """
+    down = normal_from_pitch_roll(pitch_deg, roll_deg)
+    forward = np.array([0.0, 0.0, 1.0]) - down[2] * down
+    forward /= np.linalg.norm(forward)
+    return np.cross(down, forward), down, forward
+
+
+def _mounted_xz(x: np.ndarray, y: np.ndarray, h: float, pitch_deg: float, roll_deg: float):
+    """(X, Z along the road, camera Z) where rays (x, y, 1) meet the mounted camera's road; NaN above it."""
+    right, down, forward = road_axes(pitch_deg, roll_deg)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where((along := x * down[0] + y * down[1] + down[2]) > 0, h / along, np.nan)
+    lateral = t * (x * right[0] + y * right[1] + right[2])
+    ahead = t * (x * forward[0] + y * forward[1] + forward[2])
+    return lateral, ahead, t
+
+
 def flat_road_window(
     K: np.ndarray,
     shape: tuple[int, int],
     camera_height: float,
     max_distance: float = 30.0,
     max_lateral: float = 3.0,
+    pitch_deg: float = 0.0,
+    roll_deg: float = 0.0,
 ) -> np.ndarray:
     """(H, W) bool: pixels whose flat-road position has |X| < max_lateral and Z < max_distance.
 
@@ -69,6 +106,10 @@ def flat_road_window(
     K = as_intrinsics(K)
     rows, cols = shape
     x, y = normalized_coordinates(K, np.arange(cols)[None, :], np.arange(rows)[:, None])
+    if pitch_deg or roll_deg:
+        lateral, ahead, _ = _mounted_xz(x + 0.0 * y, y + 0.0 * x, h, pitch_deg, roll_deg)
+        with np.errstate(invalid="ignore"):
+            return (ahead < max_distance) & (np.abs(lateral) < max_lateral)
     near = y > h / max_distance
     return near & (np.abs(x) < (max_lateral / h) * y)
 
@@ -79,10 +120,11 @@ def flat_road_depth(K: np.ndarray, shape: tuple[int, int], camera_height: float)
 
 
 @lru_cache(maxsize=16)
-def _cached_window(K_bytes: bytes, shape: tuple[int, int], camera_height, max_distance, max_lateral):
+def _cached_window(K_bytes: bytes, shape: tuple[int, int], camera_height, max_distance, max_lateral,
+                   pitch_deg=0.0, roll_deg=0.0):  # fmt: skip
     # A video has one K: the window is computed once per camera, not once per frame.
     K = np.frombuffer(K_bytes, dtype=np.float64).reshape(3, 3)
-    window = flat_road_window(K, shape, camera_height, max_distance, max_lateral)
+    window = flat_road_window(K, shape, camera_height, max_distance, max_lateral, pitch_deg, roll_deg)
     window.setflags(write=False)
     return window
 
@@ -98,11 +140,14 @@ class RoadWindow:
         camera_height: h > 0, metres from the camera to the road.
         max_distance: Z limit, metres (paper: 30).
         max_lateral: |X| limit, metres (paper: 3).
+        pitch_deg, roll_deg: the camera's nominal mounting to the road (0: level, as KITTI's).
     """
 
     camera_height: float = 1.65
     max_distance: float = 30.0
     max_lateral: float = 3.0
+    pitch_deg: float = 0.0
+    roll_deg: float = 0.0
 
     def __post_init__(self):
         from ..validation import check_number
@@ -116,13 +161,14 @@ class RoadWindow:
         object.__setattr__(
             self, "max_lateral", check_number("max_lateral", self.max_lateral, 0, low_open=True)
         )
+        for name in ("pitch_deg", "roll_deg"):
+            object.__setattr__(self, name, check_number(name, getattr(self, name), -89.0, 89.0))
 
     def mask(self, K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """(H, W) bool window of a grid with intrinsics K (read-only; cached per camera)."""
         K = as_intrinsics(K)
-        return _cached_window(
-            K.tobytes(), tuple(shape), self.camera_height, self.max_distance, self.max_lateral
-        )
+        return _cached_window(K.tobytes(), tuple(shape), self.camera_height, self.max_distance,
+                              self.max_lateral, self.pitch_deg, self.roll_deg)  # fmt: skip
 
     def road_pixels(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
         """(H, W) bool: road pixels inside the window with a valid depth (finite, > 0)."""
@@ -132,18 +178,36 @@ class RoadWindow:
         return selected
 
 
-def level_road_scale(rows: np.ndarray, depth: np.ndarray, K: np.ndarray, camera_height: float) -> float:
+def level_road_scale(
+    rows: np.ndarray,
+    depth: np.ndarray,
+    K: np.ndarray,
+    camera_height: float,
+    cols: np.ndarray | None = None,
+    pitch_deg: float = 0.0,
+    roll_deg: float = 0.0,
+) -> float:
     """The scale that puts pixels on a level road at ``camera_height``: the paper's row (c).
 
     A level road Y = h puts every pixel of image row v at depth Z = h fy / (v - cy); the scale
-    is median(Z) / median(predicted depth) over the pixels.
+    is median(Z) / median(predicted depth) over the pixels. A mounted camera's road (``pitch_deg``,
+    ``roll_deg``) puts pixel (u, v) at Z = h / (n . ray): ``cols`` are then needed.
 
     Args:
         rows: (N,) image rows v of the pixels (below the horizon).
         depth: (N,) their predicted depth, any unit.
         K: (3, 3) intrinsics of the depth's grid.
         camera_height: h, metres.
+        cols: (N,) image columns u (for a mounted camera).
     """
     K = as_intrinsics(K)
+    if pitch_deg or roll_deg:
+        if cols is None:
+            raise InputError("a pitched or rolled camera's level-road scale needs the pixels' columns")
+        x, y = normalized_coordinates(
+            K, np.asarray(cols, dtype=np.float64), np.asarray(rows, dtype=np.float64)
+        )
+        flat_depth = _mounted_xz(x, y, camera_height, pitch_deg, roll_deg)[2]
+        return float(np.nanmedian(flat_depth) / np.median(depth))
     flat_depth = camera_height * K[1, 1] / (rows - K[1, 2])
     return float(np.median(flat_depth) / np.median(depth))

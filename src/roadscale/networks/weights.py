@@ -21,7 +21,15 @@ from pathlib import Path
 
 from ..io import InputError
 
-__all__ = ["KnownWeights", "KNOWN_WEIGHTS", "DEPTH_RELEASES", "cache_dir", "fetch_weights", "sha256_of"]
+__all__ = [
+    "KnownWeights",
+    "KNOWN_WEIGHTS",
+    "DEPTH_RELEASES",
+    "cache_dir",
+    "fetch_road_weights",
+    "fetch_weights",
+    "sha256_of",
+]
 
 
 @dataclass(frozen=True)
@@ -166,3 +174,12 @@ def fetch_weights(
         if os.path.exists(tmp):
             os.unlink(tmp)
     return target
+
+
+def fetch_road_weights(kind: str, cache: str | os.PathLike | None = None, say=None) -> Path:
+    """The cached public weights of a road model kind (``espnetv2``, ``espnet``, ``adas``: the .xml,
+    its .bin beside it), downloaded and checked first if needed."""
+    if kind == "adas":
+        fetch_weights("adas.bin", cache=cache, say=say)
+        return fetch_weights("adas.xml", cache=cache, say=say)
+    return fetch_weights(kind, cache=cache, say=say)

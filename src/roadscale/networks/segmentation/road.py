@@ -227,11 +227,15 @@ class SegFormerRoad:
         return (logits[0].argmax(0) == self.road_class).cpu().numpy()
 
 
-def load_road_model(spec: str, device: str = "cpu"):
-    """A road segmenter from ``KIND:PATH[@HxW]``, e.g. ``espnetv2:weights.pth@256x896``."""
+def load_road_model(spec: str, device: str = "cpu", say=None):
+    """A road segmenter from ``KIND:PATH[@HxW]``, e.g. ``espnetv2:weights.pth@256x896``, or a bare
+    ``espnetv2`` / ``espnet`` / ``adas`` (the pinned public weights, downloaded once; ``say`` is told
+    their licence when they are)."""
+    from ..weights import fetch_road_weights
+
     parsed = parse_road_spec(spec, "road model", allow=())
     kwargs = {"input_size": parsed.input_size} if parsed.input_size else {}
-    path = parsed.path
+    path = parsed.path if parsed.path is not None else fetch_road_weights(parsed.kind, say=say)
     if parsed.kind == "espnetv2":
         return ESPNetv2Road(path, device=device, **kwargs)
     if parsed.kind == "espnet":
