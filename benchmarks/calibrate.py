@@ -32,6 +32,7 @@ def main() -> None:
 
     def cold():
         road_module._cached_window.cache_clear()
+        road_module._cached_indices.cache_clear()
         return calibrator.calibrate(depth, scene.road_mask, scene.K)
 
     warm = median_ms(lambda: calibrator.calibrate(depth, scene.road_mask, scene.K), REPEATS)

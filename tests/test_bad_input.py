@@ -621,7 +621,7 @@ API_CASES = [
     ("api-model-h0", _fn("roadscale.networks.load_depth_model", "@model_h0"), CheckpointError, "height"),
     ("api-model-corrupt", _fn("roadscale.networks.load_depth_model", "@model_corrupt"), CheckpointError,
      "encoder.pth"),
-    ("api-road-spec", _fn("roadscale.road_spec.parse_road_spec", "espnetv2"), InputError, "--road-source"),
+    ("api-road-spec", _fn("roadscale.road_spec.parse_road_spec", "segformer"), InputError, "--road-source"),
     ("api-rescale", _fn("roadscale.geometry.rescale_intrinsics", np.eye(3), (0, 10), (5, 5)), InputError,
      "size"),
 ]  # fmt: skip

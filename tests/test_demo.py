@@ -238,3 +238,26 @@ def test_real_kitti_frames_with_a_road_network(tmp_path):
     assert "espnetv2" in rows["road"]["label"]
     no_scan = [f for f in result.per_frame if "0023" in f["name"]]
     assert no_scan and all(f["oracle_reason"] == "no_lidar" for f in no_scan)  # issue 12: its own reason
+
+
+def test_the_drive_goes_through_predict_as_a_video_shown_in_the_report(demo_run):
+    import av
+
+    out = demo_run.out
+    with av.open(str(out / "data" / "drive.mp4")) as container:
+        assert sum(1 for _ in container.decode(video=0)) == FRAMES
+    rows = _read_csv(out / "predict" / "calibration.csv")
+    assert [int(r["frame_index"]) for r in rows] == list(range(FRAMES))
+    assert all(r["camera"].endswith("drive.yaml") for r in rows)
+    # The video run's per-frame scale is the evaluation's road scale of the same frame: one method,
+    # one camera, whether the frames come from PNG files or the MP4 (H.264 changes pixels a little).
+    ours = [float(f["road_scale"]) for f in _read_csv(out / "per_frame.csv")]
+    video = [float(r["scale"]) for r in rows]
+    assert np.allclose(video, ours, rtol=0.05), (video, ours)
+    with av.open(str(out / "depth_video.mp4")) as container:
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    assert len(frames) == FRAMES and frames[0].shape[1] >= 640
+    page = (out / "report.html").read_text()
+    clip = re.findall(r'<video[^>]+src="data:video/mp4;base64,([^"]+)"', page)
+    assert len(clip) == 1 and base64.b64decode(clip[0]) == (out / "depth_video.mp4").read_bytes()
+    assert "(depth_video.mp4)" in (out / "report.md").read_text()

@@ -187,3 +187,24 @@ def test_a_mounted_cameras_window_covers_the_same_patch_of_road():
         depth = 2.0 * points[:, 2]
         scale = level_road_scale(v.astype(float), depth, K, 1.3, u.astype(float), pitch, roll)
         assert abs(scale - 0.5) < 1e-9
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    fx=st.floats(20, 3000),
+    fy=st.floats(20, 3000),
+    cx=st.one_of(st.floats(-50, 1300), st.integers(0, 640).map(float)),
+    cy=st.floats(-50, 400),
+    rows=st.integers(1, 200),
+    cols=st.integers(1, 700),
+    h=st.floats(0.3, 5.0),
+    distance=st.floats(1.0, 100.0),
+    lateral=st.floats(0.1, 10.0),
+)
+def test_window_indices_are_the_masks_pixels(fx, fy, cx, cy, rows, cols, h, distance, lateral):
+    from roadscale.geometry.road_prior import flat_road_window_indices
+
+    K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    mask = flat_road_window(K, (rows, cols), h, distance, lateral)
+    indices = flat_road_window_indices(K, (rows, cols), h, distance, lateral)
+    assert np.array_equal(indices, np.flatnonzero(mask))

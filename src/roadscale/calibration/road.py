@@ -151,20 +151,19 @@ class RoadCalibrator:
                 is not boolean-like.
         """
         depth, road_mask, K = check_frame_arrays(depth, road_mask, K)
-        selected = self.window.road_pixels(depth, road_mask, K)
-        flat = np.flatnonzero(selected)
-        points = backproject_pixels(depth, K, flat)
-        extra: dict[str, Any] = {"num_points": len(points), "camera_height": float(self.camera_height)}
-        if len(points) < self.min_points:
+        flat = self.window.road_indices(depth, road_mask, K)
+        extra: dict[str, Any] = {"num_points": len(flat), "camera_height": float(self.camera_height)}
+        if len(flat) < self.min_points:
             return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
-        rows, cols = np.divmod(flat, selected.shape[1])
-        if len(points) > self.max_fit_points:
+        if len(flat) > self.max_fit_points:  # the seeded subset first: only its pixels are back-projected
             rng = np.random.default_rng(self.seed)
-            keep = np.sort(rng.choice(len(points), self.max_fit_points, replace=False))
-            points, rows, cols = points[keep], rows[keep], cols[keep]
+            flat = flat[np.sort(rng.choice(len(flat), self.max_fit_points, replace=False))]
+        rows, cols = np.divmod(flat, depth.shape[1])
+        points = backproject_pixels(depth, K, flat, checked=True)
         # The depth's unit is arbitrary (1e-30 to 1e40 are seen): fit in a unit near the points'
         # size. A power of two scales every float exactly, so the fit is the same to the bit.
-        unit = _power_of_two_unit(points)
+        depth_median = float(np.median(points[:, 2]))  # depths are > 0: also the median of |z|
+        unit = _power_of_two_unit(depth_median)
         try:
             plane = fit_plane(
                 points / unit, method=self.method, rng=self.seed, num_hypotheses=self.num_hypotheses
@@ -184,7 +183,14 @@ class RoadCalibrator:
             return Calibration.failed(self.name, Reason.ROAD_NOT_PLANAR, **extra)
         scale = self.camera_height / plane.offset
         flat_scale = level_road_scale(
-            rows, points[:, 2], K, self.camera_height, cols, self.expected_pitch_deg, self.expected_roll_deg
+            rows,
+            points[:, 2],
+            K,
+            self.camera_height,
+            cols,
+            self.expected_pitch_deg,
+            self.expected_roll_deg,
+            depth_median=depth_median,
         )  # the same points
         if not 1.0 / self.max_flat_ratio <= scale / flat_scale <= self.max_flat_ratio:
             return Calibration.failed(self.name, Reason.DISAGREES_WITH_FLAT_ROAD, **extra)
@@ -203,8 +209,8 @@ class RoadCalibrator:
         return self.calibrate(frame.depth, frame.road_mask, frame.K)
 
 
-def _power_of_two_unit(points: np.ndarray) -> float:
-    size = float(np.median(np.abs(points[:, 2])))
+def _power_of_two_unit(size: float) -> float:
+    """The power of two nearest the points' size (their median depth)."""
     if not (np.isfinite(size) and size > 0):
         return 1.0
     return float(2.0 ** np.round(np.log2(size)))

@@ -21,10 +21,13 @@ def normalized_coordinates(K: np.ndarray, u, v) -> tuple[np.ndarray, np.ndarray]
     """The ray (x, y, 1) through pixel (u, v): the one home of the pixel-ray formula.
 
     y = (v - cy) / fy and x = (u - cx - s y) / fx with s the skew K[0, 1]; ``u`` and ``v``
-    broadcast (pass a column of v against a row of u for a grid). K must be checked
+    broadcast (pass a column of v against a row of u for a grid; without skew x keeps u's
+    shape, the same numbers: subtracting 0 s y changes no bit). K must be checked
     (``as_intrinsics``) by the caller.
     """
     y = (v - K[1, 2]) / K[1, 1]
+    if K[0, 1] == 0.0:
+        return (u - K[0, 2]) / K[0, 0], y
     x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
     return x, y
 
@@ -84,9 +87,15 @@ def backproject(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None
     return backproject_pixels(depth, K, np.flatnonzero(mask))
 
 
-def backproject_pixels(depth: np.ndarray, K: np.ndarray, flat: np.ndarray) -> np.ndarray:
-    """(N, 3) camera points of the pixels with row-major indices ``flat`` of an (H, W) depth map."""
-    K = as_intrinsics(K)
+def backproject_pixels(
+    depth: np.ndarray, K: np.ndarray, flat: np.ndarray, checked: bool = False
+) -> np.ndarray:
+    """(N, 3) camera points of the pixels with row-major indices ``flat`` of an (H, W) depth map.
+
+    ``checked``: K is already a checked float64 (3, 3) matrix (``as_intrinsics``).
+    """
+    if not checked:
+        K = as_intrinsics(K)
     v, u = np.divmod(flat, depth.shape[1])
     z = depth.ravel()[flat]
     x, y = normalized_coordinates(K, u, v)

@@ -39,7 +39,8 @@ def as_intrinsics(K: np.ndarray) -> np.ndarray:
         raise InputError(f"K has non-finite entries: {K.tolist()}")
     if K[0, 0] <= 0 or K[1, 1] <= 0:
         raise InputError(f"K must have positive focal lengths, got fx={K[0, 0]}, fy={K[1, 1]}")
-    if not np.allclose(K[2], [0.0, 0.0, 1.0]):
+    a, b, c = K[2].tolist()  # np.allclose(K[2], (0, 0, 1)) on three floats, without its overhead
+    if not (abs(a) <= 1e-8 and abs(b) <= 1e-8 and abs(c - 1.0) <= 1e-8 + 1e-5):
         raise InputError(f"K's last row must be (0, 0, 1), got {K[2].tolist()}")
     return K
 

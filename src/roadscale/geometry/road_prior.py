@@ -119,14 +119,64 @@ def flat_road_depth(K: np.ndarray, shape: tuple[int, int], camera_height: float)
     return flat_road_xz(K, shape, camera_height)[..., 1]
 
 
+def flat_road_window_indices(
+    K: np.ndarray,
+    shape: tuple[int, int],
+    camera_height: float,
+    max_distance: float = 30.0,
+    max_lateral: float = 3.0,
+    pitch_deg: float = 0.0,
+    roll_deg: float = 0.0,
+) -> np.ndarray:
+    """Ascending row-major indices of ``flat_road_window``'s pixels, the same set.
+
+    For a level camera without skew each row's window is one run of columns: |x| < (L / h) y
+    with |x| falling then rising along the row, so a binary search on the row's |x| values
+    finds the run with the very comparisons the mask makes, without a pass over every pixel.
+    """
+    K = as_intrinsics(K)
+    if pitch_deg or roll_deg or K[0, 1] != 0.0:
+        return np.flatnonzero(flat_road_window(K, shape, camera_height, max_distance, max_lateral,
+                                               pitch_deg, roll_deg))  # fmt: skip
+    h = _check_height(camera_height)
+    if not (max_distance > 0 and max_lateral > 0):
+        raise InputError(f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}")
+    rows, cols = shape
+    x, y = normalized_coordinates(K, np.arange(cols), np.arange(rows))
+    near = y > h / max_distance
+    bound = (max_lateral / h) * y[near]  # the mask's right-hand side, row by row
+    magnitude = np.abs(x)
+    split = int(np.searchsorted(x, 0.0, side="left"))  # x < 0 left of it, x >= 0 from it on
+    left = magnitude[:split][::-1]  # non-decreasing once reversed
+    right = magnitude[split:]  # non-decreasing
+    first = split - np.searchsorted(left, bound, side="left")  # |x| < bound: strict, as the mask
+    last = split + np.searchsorted(right, bound, side="left")
+    starts = np.flatnonzero(near) * cols + first
+    lengths = last - first
+    # Concatenated ranges start_i + (0 .. length_i - 1), without a Python loop.
+    offsets = np.arange(int(lengths.sum())) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    return np.repeat(starts, lengths) + offsets
+
+
 @lru_cache(maxsize=16)
-def _cached_window(K_bytes: bytes, shape: tuple[int, int], camera_height, max_distance, max_lateral,
-                   pitch_deg=0.0, roll_deg=0.0):  # fmt: skip
+def _cached_indices(K_bytes: bytes, shape: tuple[int, int], camera_height, max_distance, max_lateral,
+                    pitch_deg=0.0, roll_deg=0.0):  # fmt: skip
     # A video has one K: the window is computed once per camera, not once per frame.
     K = np.frombuffer(K_bytes, dtype=np.float64).reshape(3, 3)
-    window = flat_road_window(K, shape, camera_height, max_distance, max_lateral, pitch_deg, roll_deg)
-    window.setflags(write=False)
-    return window
+    indices = flat_road_window_indices(
+        K, shape, camera_height, max_distance, max_lateral, pitch_deg, roll_deg
+    )
+    indices.setflags(write=False)
+    return indices
+
+
+@lru_cache(maxsize=16)
+def _cached_window(K_bytes: bytes, shape: tuple[int, int], *window):
+    mask = np.zeros(shape[0] * shape[1], dtype=bool)
+    mask[_cached_indices(K_bytes, shape, *window)] = True
+    mask = mask.reshape(shape)
+    mask.setflags(write=False)
+    return mask
 
 
 @dataclass(frozen=True)
@@ -166,15 +216,30 @@ class RoadWindow:
 
     def mask(self, K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """(H, W) bool window of a grid with intrinsics K (read-only; cached per camera)."""
-        K = as_intrinsics(K)
-        return _cached_window(K.tobytes(), tuple(shape), self.camera_height, self.max_distance,
-                              self.max_lateral, self.pitch_deg, self.roll_deg)  # fmt: skip
+        return _cached_window(*self._key(K, shape))
+
+    def indices(self, K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """Ascending row-major indices of the window's pixels (read-only; cached per camera)."""
+        return _cached_indices(*self._key(K, shape))
+
+    def _key(self, K: np.ndarray, shape: tuple[int, int]) -> tuple:
+        window = (self.camera_height, self.max_distance, self.max_lateral, self.pitch_deg, self.roll_deg)
+        return (as_intrinsics(K).tobytes(), tuple(shape), *window)
+
+    def road_indices(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
+        """(N,) ascending row-major indices of ``road_pixels`` (the same pixels, without a full-grid pass)."""
+        indices = self.indices(K, depth.shape)
+        indices = indices[road_mask.ravel()[indices]]
+        values = depth.ravel()[indices]
+        with np.errstate(invalid="ignore"):
+            return indices[np.isfinite(values) & (values > 0)]
 
     def road_pixels(self, depth: np.ndarray, road_mask: np.ndarray, K: np.ndarray) -> np.ndarray:
         """(H, W) bool: road pixels inside the window with a valid depth (finite, > 0)."""
         selected = self.mask(K, depth.shape) & road_mask
+        values = depth[selected]
         with np.errstate(invalid="ignore"):
-            selected[selected] = np.isfinite(depth[selected]) & (depth[selected] > 0)
+            selected[selected] = np.isfinite(values) & (values > 0)
         return selected
 
 
@@ -186,6 +251,7 @@ def level_road_scale(
     cols: np.ndarray | None = None,
     pitch_deg: float = 0.0,
     roll_deg: float = 0.0,
+    depth_median: float | None = None,
 ) -> float:
     """The scale that puts pixels on a level road at ``camera_height``: the paper's row (c).
 
@@ -199,7 +265,10 @@ def level_road_scale(
         K: (3, 3) intrinsics of the depth's grid.
         camera_height: h, metres.
         cols: (N,) image columns u (for a mounted camera).
+        depth_median: ``np.median(depth)`` when the caller has it already.
     """
+    if depth_median is None:
+        depth_median = float(np.median(depth))
     K = as_intrinsics(K)
     if pitch_deg or roll_deg:
         if cols is None:
@@ -208,6 +277,6 @@ def level_road_scale(
             K, np.asarray(cols, dtype=np.float64), np.asarray(rows, dtype=np.float64)
         )
         flat_depth = _mounted_xz(x, y, camera_height, pitch_deg, roll_deg)[2]
-        return float(np.nanmedian(flat_depth) / np.median(depth))
+        return float(np.nanmedian(flat_depth) / depth_median)
     flat_depth = camera_height * K[1, 1] / (rows - K[1, 2])
-    return float(np.median(flat_depth) / np.median(depth))
+    return float(np.median(flat_depth) / depth_median)

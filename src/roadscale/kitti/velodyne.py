@@ -52,44 +52,54 @@ def project_velodyne(
     Kept: x >= 0 and inside the image, in the scan's order. With ``return_index``
     also returns the (M,) indices of the kept points in ``points``.
     """
-    velo = np.asarray(points, dtype=np.float64)
-    index = np.flatnonzero(velo[:, 0] >= 0)
-    velo = velo[index]
-    homog = np.column_stack([velo[:, :3], np.ones(len(velo))])
-    proj = homog @ calib.velo_to_image.T
-    uv = proj[:, :2] / proj[:, 2:3]
-    depth = velo[:, 0] if vel_depth else proj[:, 2]
+    u, v, depth, index = _project(points, calib, vel_depth)
+    projected = np.column_stack([u, v, depth])
+    return (projected, index()) if return_index else projected
+
+
+def _project(points: np.ndarray, calib: CameraCalibration, vel_depth: bool):
+    """u, v, depth of the kept points (``project_velodyne``) and a function giving their indices."""
+    points = np.asarray(points)
+    ahead = points[:, 0] >= 0
+    # Homogeneous float64 points (the reference's precision) of the kept rows; np.compress copies
+    # whole rows, several times faster than fancy indexing here.
+    homog = np.compress(ahead, points, axis=0).astype(np.float64)
+    homog[:, 3] = 1.0
+    proj = calib.velo_to_image @ homog.T  # (3, M), the reference's np.dot(P, velo.T)
+    depth = homog[:, 0] if vel_depth else proj[2]
     # Monodepth2 after KITTI's matlab code: round, then minus one.
-    u = np.round(uv[:, 0]) - 1
-    v = np.round(uv[:, 1]) - 1
+    u = np.round(proj[0] / proj[2]) - 1
+    v = np.round(proj[1] / proj[2]) - 1
     h, w = calib.image_size
     keep = (u >= 0) & (v >= 0) & (u < w) & (v < h)
-    projected = np.column_stack([u[keep], v[keep], depth[keep]])
-    return (projected, index[keep]) if return_index else projected
+    return u[keep], v[keep], depth[keep], lambda: np.flatnonzero(ahead)[keep]
 
 
 def depth_map_from_velodyne(
     points: np.ndarray, calib: CameraCalibration, vel_depth: bool = True
 ) -> np.ndarray:
     """(H, W) float64 ground-truth depth from a scan, 0 where no point landed."""
-    projected = project_velodyne(points, calib, vel_depth)
+    u, v, projected_depth, _ = _project(points, calib, vel_depth)
     h, w = calib.image_size
-    rows = projected[:, 1].astype(np.intp)
-    cols = projected[:, 0].astype(np.intp)
-    values = projected[:, 2]
+    rows = v.astype(np.intp)
+    cols = u.astype(np.intp)
+    # The reference zeroes negative depths at the end; zeroing the values first gives the same map
+    # (a group's minimum of zeroed values is its zeroed minimum) without a pass over every pixel.
+    values = np.maximum(projected_depth, 0.0)
     depth = np.zeros((h, w))
     # Sequential assignment: for repeated pixels the last point wins, as in the reference.
     depth[rows, cols] = values
 
     quirky = rows * (w - 1) + cols - 1
-    _, first, inverse, counts = np.unique(quirky, return_index=True, return_inverse=True, return_counts=True)
-    groups = np.flatnonzero(counts > 1)
-    if groups.size:
-        group_min = np.full(len(counts), np.inf)
-        np.minimum.at(group_min, inverse, values)
-        firsts = first[groups]
-        depth[rows[firsts], cols[firsts]] = group_min[groups]
-    depth[depth < 0] = 0
+    order = np.argsort(quirky, kind="stable")  # stable: a group's first entry is its first point
+    sorted_keys = quirky[order]
+    starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
+    sizes = np.diff(np.r_[starts, len(order)])
+    shared = sizes > 1
+    if shared.any():
+        group_min = np.minimum.reduceat(values[order], starts)[shared]
+        firsts = order[starts[shared]]
+        depth[rows[firsts], cols[firsts]] = group_min
     return depth
 
 
