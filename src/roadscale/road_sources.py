@@ -189,7 +189,7 @@ def as_road_source(source) -> RoadSource:
 
 
 def road_source_from_spec(
-    spec: str, camera_height: float = 1.65, device: str = "cpu", say=None
+    spec: str, camera_height: float = 1.65, device: str = "cpu", say=None, backend: str = "torch"
 ) -> RoadSource:
     """The road source an option names: ``ground``, ``lidar``, a network ``KIND:PATH[@HxW]``, or a bare
     downloadable ``KIND`` (``say`` is told the weights' licence when they are downloaded)."""
@@ -205,4 +205,6 @@ def road_source_from_spec(
         return LidarRoad()
     from .networks.segmentation import load_road_model
 
-    return SegmenterRoad(load_road_model(spec, device=device, say=say), road_spec_fingerprint(spec))
+    return SegmenterRoad(
+        load_road_model(spec, device=device, say=say, backend=backend), road_spec_fingerprint(spec)
+    )

@@ -10,6 +10,7 @@ from .calibrate import calibrate
 from .common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, error_line, set_debug
 from .demo import demo
 from .evaluate import evaluate, export_gt
+from .export import export_onnx
 from .predict import predict
 from .synth import synth
 from .train import train
@@ -44,6 +45,7 @@ app.command()(predict)
 app.command()(synth)
 app.command()(train)
 app.command("export-gt")(export_gt)
+app.command("export-onnx")(export_onnx)
 
 
 def _click_class(name: str) -> type:

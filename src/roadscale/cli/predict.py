@@ -86,6 +86,11 @@ def predict(
     pointcloud_every: int = typer.Option(1, help="With --pointcloud: only every Nth frame."),
     batch_size: int = typer.Option(4, help="Frames per network call."),
     device: str = typer.Option("auto", help="auto, cpu or cuda."),
+    backend: str = typer.Option(
+        "auto",
+        help="Inference runtime: torch, onnx (ONNX Runtime), openvino; auto: torch on a GPU, on CPU the "
+        "fastest installed (OpenVINO, then ONNX Runtime, then torch). Said in the run's log.",
+    ),
     overwrite: bool = typer.Option(False, help="Replace the previous run's outputs in a non-empty folder."),
     resume: bool = typer.Option(
         False, help="Continue an interrupted run (same options and models; changed inputs are redone)."
@@ -110,6 +115,7 @@ def predict(
     if end is not None and end <= start:
         raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
     check_choice("--device", device, DEVICES)
+    check_choice("--backend", backend, ("auto", "torch", "onnx", "openvino"))
     check_choice("--temporal", temporal, ("none", "online", "offline"))
     check_choice("--framing", framing, FRAMINGS)
     check_choice("--output-grid", output_grid, OUTPUT_GRIDS)
@@ -150,6 +156,7 @@ def predict(
         "framing": framing,
         "video": {"every": every, "start": start, "end": end},
         "device": device,
+        "backend": backend,
         **options.settings(),
     }  # cameras are in each frame's key; --temporal only adds columns, recomputed from the rows
     run = RunFolder(out, "predict", settings, PREDICT_OUTPUTS, overwrite=overwrite, resume=resume)
@@ -157,12 +164,22 @@ def predict(
 
     dev = _device(device)
     from ..networks import load_depth_model
+    from ..networks.backends import available_backends, check_backend, compile_depth_model
     from ..pipeline import MetricDepthPipeline
+
+    runtime = check_backend(backend, dev)
+    # ESPNetv2's shape-dependent resizing defeats the ONNX exporter: OpenVINO runs it instead.
+    road_runtime = (
+        runtime if runtime != "onnx" else ("openvino" if "openvino" in available_backends() else "torch")
+    )
 
     say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
     depth_folder = resolve_depth_model(depth_model, "--depth-model", fetch=True, say=say)
-    model = load_depth_model(depth_folder, arch=arch, device=dev)
-    road = road_source_from_spec(road_source, 1.65, dev, say=say)
+    model = compile_depth_model(load_depth_model(depth_folder, arch=arch, device=dev), runtime)
+    road = road_source_from_spec(road_source, 1.65, dev, say=say, backend=road_runtime)
+    chosen = " (auto: the fastest installed on CPU)" if backend == "auto" and dev == "cpu" else ""
+    road_note = f"; road model on {road_runtime}" if road_source.partition(":")[0] == "espnetv2" else ""
+    say(f"backend: depth network on {runtime}{chosen}{road_note}")
     pipelines: dict = {}
 
     def pipeline_for(camera):

@@ -49,9 +49,19 @@ class DepthModel(nn.Module):
         self.width = int(width)
         self.arch = arch
         self.use_stereo = bool(use_stereo)
+        self._runtime = None
+
+    def set_runtime(self, runtime) -> None:
+        """Run ``predict_disparity`` on ``runtime`` (``backends.BackendNetwork``: (B, 3, h, w) -> the
+        scale-0 disparity (B, 1, h, w)); None: on torch. Training and ``forward`` stay on torch."""
+        self._runtime = runtime
+
+    @property
+    def backend(self) -> str:
+        return "torch" if self._runtime is None else self._runtime.backend
 
     def extra_repr(self) -> str:
-        return f"arch={self.arch!r}, height={self.height}, width={self.width}"
+        return f"arch={self.arch!r}, height={self.height}, width={self.width}, backend={self.backend!r}"
 
     @property
     def device(self) -> torch.device:
@@ -75,6 +85,8 @@ class DepthModel(nn.Module):
             x = images_to_tensor(x, (self.height, self.width))
         elif tuple(x.shape[-2:]) != (self.height, self.width):
             raise InputError(f"tensor input must be {self.height}x{self.width}, got {tuple(x.shape)}")
+        if self._runtime is not None:
+            return self._runtime(x)[:, 0].float().numpy()
         x = x.to(self.device)
         return self.forward(x)[0][:, 0].float().cpu().numpy()
 

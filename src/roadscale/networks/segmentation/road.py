@@ -61,13 +61,24 @@ class ESPNetv2Road:
 
     name = "espnetv2"
 
-    def __init__(self, weights: str | os.PathLike, input_size: tuple[int, int] = (256, 896), device="cpu"):
+    def __init__(
+        self,
+        weights: str | os.PathLike,
+        input_size: tuple[int, int] = (256, 896),
+        device="cpu",
+        backend: str = "torch",
+    ):
+        from ..backends import BackendNetwork
+
         self.input_size = _check_size(input_size, 16, "ESPNetv2")
         state = load_state_dict_file(weights)
         self.model = ESPNetv2Segmentation(s=2.0, classes=20)
         self.model.load_state_dict(check_state_dict(state, self.model, weights))
         self.model.to(device).eval()
         self.device = device
+        example = torch.zeros(1, 3, *self.input_size, device=device)
+        self._net = BackendNetwork(self.model, example, backend, tag="espnetv2")
+        self.backend = self._net.backend
 
     def logits(self, image: np.ndarray) -> torch.Tensor:
         """(20, h, w) class scores at the network's input size."""
@@ -76,8 +87,7 @@ class ESPNetv2Road:
         resized = np.asarray(Image.fromarray(image).resize((w, h), Image.BILINEAR), dtype=np.float32)
         x = (resized / 255.0 - _IMAGENET_MEAN) / _IMAGENET_STD
         x = torch.from_numpy(x.transpose(2, 0, 1).copy())[None].to(self.device)
-        with torch.no_grad():
-            return self.model(x)[0]
+        return self._net(x)[0]
 
     def labels(self, image: np.ndarray) -> np.ndarray:
         """(H, W) Cityscapes train ids at the image's size (nearest from the network's size)."""
@@ -227,7 +237,7 @@ class SegFormerRoad:
         return (logits[0].argmax(0) == self.road_class).cpu().numpy()
 
 
-def load_road_model(spec: str, device: str = "cpu", say=None):
+def load_road_model(spec: str, device: str = "cpu", say=None, backend: str = "torch"):
     """A road segmenter from ``KIND:PATH[@HxW]``, e.g. ``espnetv2:weights.pth@256x896``, or a bare
     ``espnetv2`` / ``espnet`` / ``adas`` (the pinned public weights, downloaded once; ``say`` is told
     their licence when they are)."""
@@ -237,7 +247,7 @@ def load_road_model(spec: str, device: str = "cpu", say=None):
     kwargs = {"input_size": parsed.input_size} if parsed.input_size else {}
     path = parsed.path if parsed.path is not None else fetch_road_weights(parsed.kind, say=say)
     if parsed.kind == "espnetv2":
-        return ESPNetv2Road(path, device=device, **kwargs)
+        return ESPNetv2Road(path, device=device, backend=backend, **kwargs)
     if parsed.kind == "espnet":
         return ESPNetRoad(path, device=device, **kwargs)
     if parsed.kind == "adas":

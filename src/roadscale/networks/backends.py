@@ -1,0 +1,221 @@
+"""Inference backends: a network's forward on PyTorch, ONNX Runtime or OpenVINO (CPU).
+
+``export_onnx`` writes a module as ONNX (opset 17, a dynamic batch axis); ``BackendNetwork``
+runs a network with ONNX Runtime (from that export) or OpenVINO (converted from the torch
+module) behind the same call as the torch module (a (B, C, H, W) float tensor in, the chosen
+output out), and ``compile_depth_model`` gives a ``DepthModel`` whose inference runs there.
+Exports and conversions are cached by the weights' content in ``$ROADSCALE_CACHE/onnx/`` and
+``$ROADSCALE_CACHE/openvino/`` (one costs 1-5 s; a cached one about 0.1 s).
+
+Measured on this project's 2-core CPU, RT-MonoDepth-S at 640x192, batch 1, outputs within
+5e-7 of torch: torch 66 ms, ONNX Runtime 53 ms, OpenVINO 39 ms (``benchmarks/chain.py``
+measures them side by side); the default on CPU is the fastest installed, in that order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import io
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..errors import InputError
+from .weights import cache_dir
+
+__all__ = [
+    "BACKENDS",
+    "BackendNetwork",
+    "available_backends",
+    "compile_depth_model",
+    "default_backend",
+    "export_onnx",
+    "module_identity",
+]
+
+BACKENDS = ("torch", "onnx", "openvino")
+#: Fastest first, as measured on CPU (module docstring).
+_CPU_PREFERENCE = ("openvino", "onnx", "torch")
+_PACKAGES = {"onnx": ("onnx", "onnxruntime"), "openvino": ("openvino",), "torch": ("torch",)}
+
+
+def available_backends() -> tuple[str, ...]:
+    """The backends whose packages are installed."""
+    return tuple(b for b in BACKENDS if all(importlib.util.find_spec(p) for p in _PACKAGES[b]))
+
+
+def default_backend(device: str = "cpu") -> str:
+    """torch on a GPU; on CPU the fastest installed backend (OpenVINO, then ONNX Runtime, then torch)."""
+    if device != "cpu":
+        return "torch"
+    installed = available_backends()
+    return next(b for b in _CPU_PREFERENCE if b in installed)
+
+
+def check_backend(name: str, device: str = "cpu") -> str:
+    """``name`` if it can run here ("auto": ``default_backend``), else InputError saying what to install."""
+    if name == "auto":
+        return default_backend(device)
+    if name not in BACKENDS:
+        raise InputError(f"--backend must be auto or one of {', '.join(BACKENDS)}, got {name!r}")
+    if name != "torch" and device != "cpu":
+        raise InputError(f"--backend {name} runs on the CPU; use --backend torch with --device {device}")
+    if name not in available_backends():
+        raise InputError(f"--backend {name}: not installed; pip install 'roadscale[{name}]'")
+    return name
+
+
+class _FirstOutput(nn.Module):
+    """A module's first output as one tensor (ONNX exports tensors, not dicts)."""
+
+    def __init__(self, module: nn.Module, pick):
+        super().__init__()
+        self.module = module
+        self.pick = pick
+
+    def forward(self, x):
+        return self.pick(self.module(x))
+
+
+def module_identity(module: nn.Module) -> str:
+    """SHA-256 of a module's parameters and buffers (names, shapes, bytes)."""
+    digest = hashlib.sha256()
+    for name, tensor in module.state_dict().items():
+        digest.update(name.encode())
+        digest.update(str(tuple(tensor.shape)).encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()
+
+
+def export_onnx(module: nn.Module, example: torch.Tensor, path: str | os.PathLike, pick=None) -> Path:
+    """Write ``module`` (eval mode, CPU) as ONNX with a dynamic batch axis, atomically.
+
+    ``pick(outputs)`` selects the tensor to export from the module's outputs (default: as is).
+    """
+    from ..io import write_bytes
+
+    wrapped = _FirstOutput(module, pick or (lambda out: out)).eval().cpu()
+    buffer = io.BytesIO()
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and folding notes
+        torch.onnx.export(wrapped, (example.cpu(),), buffer, input_names=["input"], output_names=["output"],
+                          dynamic_axes={"input": {0: "batch"}, "output": {0: "batch"}}, opset_version=17,
+                          dynamo=False)  # fmt: skip
+    path = Path(path)
+    write_bytes(path, buffer.getvalue())
+    return path
+
+
+def _cache_key(module: nn.Module, example: torch.Tensor, tag: str) -> str:
+    text = f"{module_identity(module)}|{tuple(example.shape[1:])}|{tag}|{torch.__version__}"
+    return f"{tag}-{hashlib.sha256(text.encode()).hexdigest()[:24]}"
+
+
+def _cached_export(module: nn.Module, example: torch.Tensor, pick, tag: str) -> Path:
+    path = cache_dir() / "onnx" / f"{_cache_key(module, example, tag)}.onnx"
+    if not path.is_file():
+        export_onnx(module, example, path, pick)
+    return path
+
+
+def _cached_openvino(module: nn.Module, example: torch.Tensor, pick, tag: str):
+    """The module as an OpenVINO model, converted from torch once and cached as IR (.xml + .bin).
+
+    OpenVINO converts the torch module itself (it needs no ONNX export, which some networks'
+    shape-dependent resizing defeats); a conversion costs 1-5 s, a cached IR about 0.1 s.
+    """
+    import openvino as ov
+
+    folder = cache_dir() / "openvino" / _cache_key(module, example, tag)
+    xml = folder / "model.xml"
+    if xml.is_file() and (folder / "model.bin").is_file():
+        return ov.Core().read_model(str(xml))
+    wrapped = _FirstOutput(module, pick).eval().cpu()
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")
+        model = ov.convert_model(wrapped, example_input=example.cpu())
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.", suffix=".tmp"))
+    try:
+        ov.save_model(model, str(tmp / "model.xml"), compress_to_fp16=False)
+        os.replace(tmp, folder) if not folder.exists() else None
+    finally:
+        if tmp.exists():
+            import shutil
+
+            shutil.rmtree(tmp)
+    return model
+
+
+class BackendNetwork:
+    """``net(x)``: the module's (picked) output for a (B, C, H, W) float tensor, on ``backend``.
+
+    Args:
+        module: the torch module (its weights are exported once, cached by content).
+        example: a (1, C, H, W) input of the size the network will see.
+        backend: "torch", "onnx" or "openvino".
+        pick: selects the output tensor from the module's outputs (torch and export alike).
+        tag: a name for the cached export file.
+        threads: CPU threads of the runtime (0: its default, every core).
+    """
+
+    def __init__(
+        self, module: nn.Module, example: torch.Tensor, backend: str, pick=None, tag="net", threads=0
+    ):
+        self.backend = check_backend(backend, "cpu" if backend != "torch" else str(example.device.type))
+        self.pick = pick or (lambda out: out)
+        self.module = module
+        if self.backend == "torch":
+            return
+        if self.backend == "onnx":
+            import onnxruntime as ort
+
+            try:
+                onnx_path = _cached_export(module, example, self.pick, tag)
+            except Exception as exc:  # the exporter's many error types: a network it cannot trace
+                raise InputError(
+                    f"{tag}: the ONNX exporter cannot export this network ({exc.__class__.__name__}); "
+                    "use --backend openvino or torch"
+                ) from None
+            options = ort.SessionOptions()
+            if threads:
+                options.intra_op_num_threads = threads
+            self._session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+        else:
+            import openvino as ov
+
+            config: dict = {"INFERENCE_NUM_THREADS": threads} if threads else {}
+            # f32 inference: keeps outputs within 1e-4 of torch (bf16 would not).
+            config["INFERENCE_PRECISION_HINT"] = "f32"
+            model = _cached_openvino(module, example, self.pick, tag)
+            self._compiled = ov.Core().compile_model(model, "CPU", config)
+            self._request = self._compiled.create_infer_request()
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        if self.backend == "torch":
+            with torch.no_grad():
+                return self.pick(self.module(x))
+        array = np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float32)
+        if self.backend == "onnx":
+            out = self._session.run(None, {"input": array})[0]
+        else:
+            out = self._request.infer({0: array})[self._compiled.output(0)]
+        return torch.from_numpy(np.array(out, copy=True))
+
+
+def compile_depth_model(model, backend: str, threads: int = 0):
+    """``model`` (a ``DepthModel``) with its inference on ``backend``; the same object for "torch"."""
+    backend = check_backend(backend, str(model.device.type))
+    if backend == "torch":
+        return model
+    example = torch.zeros(1, 3, model.height, model.width)
+    net = BackendNetwork(model.cpu().eval(), example, backend, pick=lambda out: out[0], tag=model.arch,
+                         threads=threads)  # fmt: skip
+    model.set_runtime(net)
+    return model
