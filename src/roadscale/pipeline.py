@@ -10,6 +10,8 @@ and, through the disparity, at the input image's own resolution.
 
 from __future__ import annotations
 
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +22,36 @@ from .errors import InputError
 from .networks.layers import disp_to_depth
 from .road_sources import RoadFrame, as_road_source
 
-__all__ = ["MetricDepthPipeline", "FrameResult"]
+__all__ = ["MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer"]
+
+
+class StageTimer:
+    """Wall seconds per stage (``with timer("network"): ...``), summed; a no-op when not enabled."""
+
+    def __init__(self, enabled: bool = False):
+        self.enabled = enabled
+        self.seconds: dict[str, float] = {}
+        self.calls: dict[str, int] = {}
+
+    @contextmanager
+    def __call__(self, stage: str):
+        if not self.enabled:
+            yield
+            return
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - start
+            self.calls[stage] = self.calls.get(stage, 0) + 1
+
+
+@dataclass
+class PreparedBatch:
+    """Images ready for the network: the framed windows (input resolution) and the (B, 3, h, w) tensor."""
+
+    windows: list
+    tensor: object
 
 
 @dataclass
@@ -85,6 +116,7 @@ class MetricDepthPipeline:
         self.view = self.framing.view(camera.undistorted())
         self.K = self.view.K
         self._valid = self.view.valid_grid()
+        self.timer = StageTimer()
         self.calibrator = calibrator or RoadCalibrator(
             camera_height=camera.camera_height,
             expected_pitch_deg=camera.pitch_deg,
@@ -106,21 +138,33 @@ class MetricDepthPipeline:
 
     def run(self, images: list[np.ndarray]) -> list[FrameResult]:
         """Process a batch of (H, W, 3) uint8 images of the camera's size (one network call)."""
+        return self.run_prepared(self.prepare_batch(images))
+
+    def prepare_batch(self, images: list[np.ndarray]) -> PreparedBatch:
+        """The CPU work before the network (undistort, frame, resize once): a reader thread may do it."""
         from .networks.models import images_to_tensor
 
         windows = [self.prepare(image) for image in images]
         grid = (self.depth_model.height, self.depth_model.width)
-        tensor = images_to_tensor(np.stack(windows), grid)  # one resize a frame, shared below
-        disparities = self.depth_model.predict_disparity(tensor)
+        return PreparedBatch(windows, images_to_tensor(np.stack(windows), grid))
+
+    def run_prepared(self, batch: PreparedBatch) -> list[FrameResult]:
+        """The network, the road source and the calibration of a prepared batch."""
+        windows, tensor = batch.windows, batch.tensor
+        grid = (self.depth_model.height, self.depth_model.width)
+        timer = self.timer
+        with timer("network"):
+            disparities = self.depth_model.predict_disparity(tensor)
         network_images = (tensor.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
         results = []
         for window, disparity, small in zip(windows, disparities, network_images, strict=True):
             depth = disp_to_depth(disparity.astype(np.float64))[1]
-            mask = self.road_source.road_mask(
-                RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
-            )
+            with timer("road"):
+                frame = RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
+                mask = self.road_source.road_mask(frame)
             mask = (np.zeros(grid, dtype=bool) if mask is None else mask) & self._valid
-            cal = self.calibrator.calibrate(depth, mask, self.K)
+            with timer("calibrate"):
+                cal = self.calibrator.calibrate(depth, mask, self.K)
             metric = cal.metric_depth(depth) if cal.ok else None
             if metric is not None and not self._valid.all():
                 metric = np.where(self._valid, metric, np.nan)

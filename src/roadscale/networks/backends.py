@@ -144,13 +144,16 @@ def _cached_openvino(module: nn.Module, example: torch.Tensor, pick, tag: str):
     tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.", suffix=".tmp"))
     try:
         ov.save_model(model, str(tmp / "model.xml"), compress_to_fp16=False)
-        os.replace(tmp, folder) if not folder.exists() else None
+        if not folder.exists():
+            os.replace(tmp, folder)
     finally:
         if tmp.exists():
             import shutil
 
             shutil.rmtree(tmp)
-    return model
+    # Always compile the saved IR: the model fresh from the converter compiles to other kernels
+    # (outputs 1 ulp apart), and a run must give the same files whether the cache was warm or not.
+    return ov.Core().read_model(str(xml))
 
 
 class BackendNetwork:

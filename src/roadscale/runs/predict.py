@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import csv
 import io
+import queue
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -180,57 +182,139 @@ def run_predict(
     options: PredictOptions = PredictOptions(),  # noqa: B008 (frozen)
     progress: Callable | None = None,
     total: int | None = None,
+    timer=None,
 ) -> PredictOutputs:
     """Run every frame through its camera's pipeline into ``run``'s folder, reusing logged frames.
 
+    Three stages overlap: a reader thread decodes or reads the frames and prepares them for the
+    network (framing, one resize), the calling thread runs the networks and the calibration,
+    and a writer thread writes each frame's files and then logs it, so that writing never
+    blocks the networks (the queues between them hold a few batches: memory stays bounded).
+
     Args:
-        items: the frames (``runs.inputs.iter_frames``), consumed once, in order (memory stays
-            bounded: a batch of frames at a time).
+        items: the frames (``runs.inputs.iter_frames``), consumed once, in order.
         run: the open ``RunFolder``.
         pipeline_for: ``pipeline_for(camera)`` gives the ``MetricDepthPipeline`` of that camera.
         options: outputs and batching (``PredictOptions``).
         progress: ``progress(total)`` -> a context manager with ``update(n)`` (e.g. tqdm).
         total: the number of frames expected (for the progress bar), or None.
+        timer: a ``pipeline.StageTimer`` to sum the reader's and the writer's seconds in.
     """
+    from ..pipeline import StageTimer
+
+    timer = timer or StageTimer()
     finished = run.finished()
     # Reuse a logged frame only if its files are still its own: the last frame logged under a
     # name owns that name's files.
     owner = {entry["name"]: key for key, entry in finished.items()}
-    rows: list[dict] = []
-    groups: list[str] = []
-    keys: list[str] = []
-    names: set[str] = set()
-    computed = 0
-    bar = progress(total) if progress else _NullBar()
-    with bar:
+    lock = threading.Lock()
+
+    def pipeline(camera):
+        with lock:
+            return pipeline_for(camera)
+
+    stop = threading.Event()
+    work: queue.Queue = queue.Queue(maxsize=2)
+    writes: queue.Queue = queue.Queue(maxsize=8)
+    failures: list[BaseException] = []
+
+    def put(q: queue.Queue, value) -> bool:
+        while not stop.is_set():
+            try:
+                q.put(value, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def reader() -> None:
         # Batches are fixed slices of the frame stream, and a batch is computed whole or not at
         # all: the network's output depends on a batch's make-up in the last bit, so a resumed run
         # recomputes an interrupted batch entirely and its files match an uninterrupted run's.
-        for batch in _batches(items, options.batch_size):
-            for item in batch:
-                if item.name in names:
-                    raise InputError(f"{item.path}: two frames would both be written as {item.name!r}")
-                names.add(item.name)
-            reused = [owner.get(item.name) == item.key for item in batch]
-            if not all(reused):
-                by_camera: dict[Camera, list[int]] = {}
-                for i, item in enumerate(batch):
-                    by_camera.setdefault(item.camera, []).append(i)
-                results: dict[int, object] = {}
-                for camera, members in by_camera.items():
-                    outs = pipeline_for(camera).run([batch[i].load() for i in members])
-                    results.update(zip(members, outs, strict=True))
-                for i, item in enumerate(batch):
-                    _write_frame(run.path, item, len(rows) + i, results[i], options)
-                    row = _frame_row(item, results[i])
-                    run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
-                computed += len(batch)
-            for item in batch:
-                rows.append(run.entry(item.key)["row"] | {"frame": item.name, "image": str(item.path)})
-                groups.append(item.group)
-                keys.append(item.key)
-                item.rgb = None  # bounded memory: a decoded frame lives for its batch only
-            bar.update(len(batch))
+        names: set[str] = set()
+        try:
+            for batch in _batches(items, options.batch_size):
+                for item in batch:
+                    if item.name in names:
+                        raise InputError(f"{item.path}: two frames would both be written as {item.name!r}")
+                    names.add(item.name)
+                prepared = None
+                if not all(owner.get(item.name) == item.key for item in batch):
+                    by_camera: dict[Camera, list[int]] = {}
+                    for i, item in enumerate(batch):
+                        by_camera.setdefault(item.camera, []).append(i)
+                    with timer("read and prepare"):
+                        prepared = {
+                            camera: (
+                                members,
+                                pipeline(camera).prepare_batch([batch[i].load() for i in members]),
+                            )
+                            for camera, members in by_camera.items()
+                        }
+                for item in batch:
+                    item.rgb = None  # bounded memory: the prepared windows are all a batch keeps
+                if not put(work, (batch, prepared)):
+                    return
+        except BaseException as exc:  # handed to the calling thread, which raises it
+            put(work, exc)
+            return
+        put(work, None)
+
+    def writer() -> None:
+        while True:
+            job = writes.get()
+            if job is None:
+                return
+            if failures:
+                continue  # after a failed write nothing more is logged; drain the queue
+            item, ordinal, result, row = job
+            try:
+                with timer("write"):
+                    _write_frame(run.path, item, ordinal, result, options)
+                run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
+            except BaseException as exc:
+                failures.append(exc)
+
+    rows: list[dict] = []
+    groups: list[str] = []
+    keys: list[str] = []
+    computed = 0
+    threads = [threading.Thread(target=reader, daemon=True), threading.Thread(target=writer, daemon=True)]
+    for thread in threads:
+        thread.start()
+    bar = progress(total) if progress else _NullBar()
+    try:
+        with bar:
+            while True:
+                job = work.get()
+                if job is None:
+                    break
+                if isinstance(job, BaseException):
+                    raise job
+                if failures:
+                    raise failures[0]
+                batch, prepared = job
+                if prepared is not None:
+                    results: dict[int, object] = {}
+                    for camera, (members, ready) in prepared.items():
+                        results.update(zip(members, pipeline(camera).run_prepared(ready), strict=True))
+                    for i, item in enumerate(batch):
+                        row = _frame_row(item, results[i])
+                        writes.put((item, len(rows), results[i], row))
+                        rows.append(row)
+                    computed += len(batch)
+                else:
+                    rows += [run.entry(item.key)["row"] | {"frame": item.name, "image": str(item.path)}
+                             for item in batch]  # fmt: skip
+                groups += [item.group for item in batch]
+                keys += [item.key for item in batch]
+                bar.update(len(batch))
+    finally:
+        stop.set()
+        writes.put(None)  # the frames already computed are written and logged before we return
+        threads[1].join()
+    if failures:
+        raise failures[0]
     if not rows:
         raise InputError("no frames to process")
     run.compact(keys)  # the log of a finished run is the same whatever interrupted it
