@@ -1,6 +1,6 @@
 """Four cameras in the synthetic world: crop against squash, and why one scale does not transfer.
 
-Each camera renders its own held-out drive (seeds 320-323: the shipped network trained on
+Each camera renders two held-out drives of its own (seeds 320-327: the shipped network trained on
 seeds 100-107 at Monodepth2's KITTI K), and the shipped network predicts every frame framed
 two ways (``--framing crop`` and ``squash``). Road: the segmentation-free ground detector
 with the camera's height and mounting pitch (no LiDAR). Ground truth: the synthetic 64-beam
@@ -12,7 +12,7 @@ ours (the road scale), our scale / the GT-median scale per frame (median and IQR
 "one KITTI scale": the median GT-median scale of the KITTI-like camera (crop) applied to
 every frame of that camera.
 
-    python benchmarks/cameras.py [--frames 20] [--root /tmp/roadscale-cameras]
+    python benchmarks/cameras.py [--frames 20] [--drives 2] [--root /tmp/roadscale-cameras]
 """
 
 from __future__ import annotations
@@ -73,20 +73,26 @@ def evaluate(frames: KittiFrames, camera: Camera, model, framing: str, window) -
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--frames", type=int, default=20, help="frames per drive")
+    parser.add_argument("--drives", type=int, default=2, help="held-out drives per camera")
     parser.add_argument("--root", type=Path, default=None, help="keep the rendered drives here")
     args = parser.parse_args()
     root_dir = args.root or Path(tempfile.mkdtemp(prefix="roadscale-cameras-"))
     model = load_shipped_depth_model()
     results = {}
     for k, (name, camera) in enumerate(CAMERAS.items()):
-        frames = render(root_dir / f"camera{k}", 320 + k, camera, args.frames)
         view = Framing((model.height, model.width), "crop").view(camera)
         window = np.zeros(camera.size, dtype=bool)
         window[view.top : view.top + view.height, view.left : view.left + view.width] = True
-        results[name] = {f: evaluate(frames, camera, model, f, window) for f in ("crop", "squash")}
+        results[name] = {"crop": [], "squash": []}
+        for d in range(args.drives):
+            seed = 320 + args.drives * k + d
+            frames = render(root_dir / f"camera{k}_drive{d}", seed, camera, args.frames)
+            for framing in ("crop", "squash"):
+                results[name][framing] += evaluate(frames, camera, model, framing, window)
     kitti_scale = float(np.median([r["gt_scale"] for r in results[next(iter(CAMERAS))]["crop"]]))
-    print(f"{args.frames} frames a camera; one KITTI scale = {kitti_scale:.3f} (KITTI-like camera, crop)\n")
+    print(f"{args.drives} drives x {args.frames} frames a camera; one KITTI scale = {kitti_scale:.3f} "
+          "(KITTI-like camera, crop)\n")  # fmt: skip
     print(
         "| camera | framing | GT-median Abs Rel | ours Abs Rel | ours / GT-median | our scale / GT-median "
         "scale: median (IQR) | frames with a scale | one KITTI scale: Abs Rel | KITTI scale / GT-median |"

@@ -52,6 +52,7 @@ class PreparedBatch:
 
     windows: list
     tensor: object
+    road_masks: list | None = None
 
 
 @dataclass
@@ -146,7 +147,13 @@ class MetricDepthPipeline:
 
         windows = [self.prepare(image) for image in images]
         grid = (self.depth_model.height, self.depth_model.width)
-        return PreparedBatch(windows, images_to_tensor(np.stack(windows), grid))
+        batch = PreparedBatch(windows, images_to_tensor(np.stack(windows), grid))
+        if callable(getattr(self.road_source, "image_mask", None)):
+            # A road source that looks at the image alone runs here, beside the depth network of
+            # the previous batch when a reader thread prepares batches (runs.predict).
+            with self.timer("road"):
+                batch.road_masks = [self.road_source.image_mask(w, grid) for w in windows]
+        return batch
 
     def run_prepared(self, batch: PreparedBatch) -> list[FrameResult]:
         """The network, the road source and the calibration of a prepared batch."""
@@ -157,11 +164,14 @@ class MetricDepthPipeline:
             disparities = self.depth_model.predict_disparity(tensor)
         network_images = (tensor.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
         results = []
-        for window, disparity, small in zip(windows, disparities, network_images, strict=True):
+        masks = batch.road_masks or [None] * len(windows)
+        for window, disparity, small, ready in zip(windows, disparities, network_images, masks, strict=True):
             depth = disp_to_depth(disparity.astype(np.float64))[1]
-            with timer("road"):
-                frame = RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
-                mask = self.road_source.road_mask(frame)
+            mask = ready
+            if mask is None:
+                with timer("road"):
+                    frame = RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
+                    mask = self.road_source.road_mask(frame)
             mask = (np.zeros(grid, dtype=bool) if mask is None else mask) & self._valid
             with timer("calibrate"):
                 cal = self.calibrator.calibrate(depth, mask, self.K)

@@ -92,7 +92,14 @@ class SegmenterRoad:
         self.identity = identity
 
     def road_mask(self, frame: RoadFrame) -> np.ndarray:
-        return resize_mask(self.segmenter.road_mask(frame.rgb()), frame.depth.shape)
+        return self.image_mask(frame.rgb(), frame.depth.shape)
+
+    def image_mask(self, image: np.ndarray, grid: tuple[int, int]) -> np.ndarray:
+        """The road of an image alone (no depth needed), on a grid of ``grid`` (h, w) pixels.
+
+        A source with this method can run before the depth network, beside it (``pipeline``).
+        """
+        return resize_mask(self.segmenter.road_mask(image), grid)
 
 
 class GroundRoad:

@@ -102,12 +102,14 @@ def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: Pred
     metric = result.metric_depth_at_input() if options.output_grid == "input" else result.metric_depth
     if metric is not None:
         save_npy(depth_npy, metric.astype(np.float32), durable=False)
-        write_depth_png16(depth_png, metric)
+        write_depth_png16(depth_png, metric, durable=False)
     else:  # a frame redone without a scale must not keep an earlier run's depth
         depth_npy.unlink(missing_ok=True)
         depth_png.unlink(missing_ok=True)
-    write_png(out / "vis" / f"{name}.png", colorize(result.disparity))
-    write_png(out / "road" / f"{name}.png", result.road_mask)
+    # Per-frame files are many: atomic renames without an fsync each (see io.atomic_open); the
+    # log line that makes a frame count is written after them.
+    write_png(out / "vis" / f"{name}.png", colorize(result.disparity), durable=False)
+    write_png(out / "road" / f"{name}.png", result.road_mask, durable=False)
     ply = out / "pointcloud" / f"{name}.ply"
     if (
         options.pointcloud_every

@@ -147,7 +147,7 @@ class AdasRoad:
     name = "adas"
     ROAD_CLASSES = (1, 3)
 
-    def __init__(self, xml_path, input_size: tuple[int, int] = (256, 896), device="CPU"):
+    def __init__(self, xml_path, input_size: tuple[int, int] = (256, 896), device="CPU", threads: int = 0):
         try:
             import openvino as ov
         except ImportError:
@@ -166,7 +166,10 @@ class AdasRoad:
                 f"{xml_path}: not a readable OpenVINO IR ({str(exc).splitlines()[0][:120]})"
             ) from None
         model.reshape({model.inputs[0].get_any_name(): [1, 3, *self.input_size]})
-        self.compiled = core.compile_model(model, "CPU", {"INFERENCE_PRECISION_HINT": "f32"})
+        config = {"INFERENCE_PRECISION_HINT": "f32"}
+        if threads:
+            config["INFERENCE_NUM_THREADS"] = threads
+        self.compiled = core.compile_model(model, "CPU", config)
 
     def road_mask(self, image: np.ndarray) -> np.ndarray:
         image = _check_image(image)
