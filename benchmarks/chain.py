@@ -27,8 +27,9 @@ import numpy as np
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 DRIVE = SHARED / "data" / "kitti_raw" / "2011_09_26" / "2011_09_26_drive_0060_sync"
 RTMONO = SHARED / "models" / "rtmonodepth-s" / "mono_640x192"
+ADAS = SHARED / "models" / "road-segmentation-adas-0001" / "road-segmentation-adas-0001.xml"
 ROADS = {
-    "road-segmentation-adas (OpenVINO)": f"adas:{SHARED / 'models/road-segmentation-adas-0001/road-segmentation-adas-0001.xml'}",
+    "road-segmentation-adas (OpenVINO)": f"adas:{ADAS}",
     "ESPNetv2": f"espnetv2:{SHARED / 'models/espnetv2/espnetv2_s_2.0_city_1024x512.pth'}",
     "ground detector (no network)": "ground",
 }  # fmt: skip
