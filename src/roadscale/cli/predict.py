@@ -9,27 +9,15 @@ import typer
 from tqdm import tqdm
 
 from ..camera import FRAMINGS
-from ..io.paths import check_output_file, file_sha256, files_sha256, road_spec_fingerprint
-from ..io.run_folder import RunFolder
-from ..road_sources import road_source_from_spec
+from ..io.paths import check_output_file
 from ..road_spec import parse_road_spec
-from ..runs.cameras import CameraChooser
-from ..runs.inputs import VideoSelection, check_inputs, discover_inputs, estimate_frames, iter_frames
-from ..runs.predict import OUTPUT_GRIDS, PREDICT_OUTPUTS, PredictOptions, run_predict, write_video
+from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
+from ..runs.job import PredictJob, run_job
+from ..runs.predict import OUTPUT_GRIDS, PredictOptions
 from ..validation import check_choice
 from .common import UserError, check_range, console, parse_intrinsics, reports_errors
 
 DEVICES = ("auto", "cpu", "cuda")
-
-
-def _device(name: str) -> str:
-    import torch
-
-    if name == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cuda" and not torch.cuda.is_available():
-        raise UserError("--device cuda: no CUDA device is available here")
-    return name
 
 
 @reports_errors
@@ -95,6 +83,12 @@ def predict(
     resume: bool = typer.Option(
         False, help="Continue an interrupted run (same options and models; changed inputs are redone)."
     ),
+    ray: str = typer.Option(
+        None,
+        help="Spread the inputs over Ray: 'local' (a Ray on this machine) or a cluster's ADDRESS; one "
+        "task per video or folder, each a resumable run in OUT/inputs/NAME, the merged table in OUT.",
+    ),
+    ray_workers: int = typer.Option(None, help="With --ray local: CPUs for Ray (default: all)."),
     temporal: str = typer.Option(
         "none",
         help="Add a sequence-level scale per frame (fused_* columns): 'online' (causal) or 'offline' "
@@ -112,6 +106,7 @@ def predict(
     check_range("--every", every, 1, 1_000_000)
     check_range("--pointcloud-every", pointcloud_every, 1, 1_000_000)
     check_range("--start", start, 0, None)
+    check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
     if end is not None and end <= start:
         raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
     check_choice("--device", device, DEVICES)
@@ -125,77 +120,54 @@ def predict(
     for option, path in (("--camera", camera), ("--calib", calib)):
         if path is not None and not path.is_file():
             raise UserError(f"{option} {path}: no such file")
-    from ..networks.downloads import depth_model_identity, resolve_depth_model
+    from ..networks.downloads import resolve_depth_model
 
-    depth_folder = resolve_depth_model(depth_model, "--depth-model", fetch=False)
-    release = depth_model_identity(depth_model)
+    resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a path or a known release
     files, drive_calib = discover_inputs(inputs, cam)
     sizes = check_inputs(files)
     if video_out is not None:
+        if ray is not None:
+            raise UserError("--video-out writes one video of one run: not with --ray")
         check_output_file(video_out, "--video-out", inputs=[f.path for f in files], suffixes=(".mp4",))
-    chooser = CameraChooser(
-        camera_file=camera,
-        K=parse_intrinsics(intrinsics) if intrinsics is not None else None,
-        kitti_calib=(calib or drive_calib, cam)
-        if (calib or drive_calib) and camera is None and intrinsics is None
+    kitti = calib or drive_calib
+    job = PredictJob(
+        depth_model=depth_model,
+        road_source=road_source,
+        arch=arch,
+        camera_file=str(camera) if camera is not None else None,
+        intrinsics=tuple(parse_intrinsics(intrinsics)[[0, 1, 0, 1], [0, 1, 2, 2]].tolist())
+        if intrinsics is not None
+        else None,
+        kitti_calib=(str(kitti), cam)
+        if kitti is not None and camera is None and intrinsics is None
         else None,
         overrides={"camera_height": camera_height, "pitch_deg": pitch, "roll_deg": roll},
+        framing=framing,
+        options=PredictOptions(
+            output_grid, pointcloud_every if pointcloud else 0, video_out is not None, batch_size, temporal
+        ),  # fmt: skip
+        selection=VideoSelection(every, start, end),
+        device=device,
+        backend=backend,
     )
-    cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}  # every camera checked up front
-    selection = VideoSelection(every, start, end)
-    options = PredictOptions(output_grid, pointcloud_every if pointcloud else 0, video_out is not None,
-                             batch_size, temporal)  # fmt: skip
-    settings = {
-        "depth_model": release or files_sha256(depth_folder / n for n in ("encoder.pth", "depth.pth")),
-        "arch": arch,
-        "road_source": road_spec_fingerprint(road_source),
-        "camera_file": file_sha256(camera) if camera is not None else None,
-        "camera_height": camera_height,
-        "pitch_deg": pitch,
-        "roll_deg": roll,
-        "framing": framing,
-        "video": {"every": every, "start": start, "end": end},
-        "device": device,
-        "backend": backend,
-        **options.settings(),
-    }  # cameras are in each frame's key; --temporal only adds columns, recomputed from the rows
-    run = RunFolder(out, "predict", settings, PREDICT_OUTPUTS, overwrite=overwrite, resume=resume)
-    run.check()  # before any model loads
-
-    dev = _device(device)
-    from ..networks import load_depth_model
-    from ..networks.backends import available_backends, check_backend, compile_depth_model
-    from ..pipeline import MetricDepthPipeline
-
-    runtime = check_backend(backend, dev)
-    # ESPNetv2's shape-dependent resizing defeats the ONNX exporter: OpenVINO runs it instead.
-    road_runtime = (
-        runtime if runtime != "onnx" else ("openvino" if "openvino" in available_backends() else "torch")
-    )
-
+    chooser = job.chooser()
+    for f in files:  # every camera checked before anything is written
+        chooser(f.path, sizes[f.path])
     say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
-    depth_folder = resolve_depth_model(depth_model, "--depth-model", fetch=True, say=say)
-    model = compile_depth_model(load_depth_model(depth_folder, arch=arch, device=dev), runtime)
-    road = road_source_from_spec(road_source, 1.65, dev, say=say, backend=road_runtime)
-    chosen = " (auto: the fastest installed on CPU)" if backend == "auto" and dev == "cpu" else ""
-    road_note = f"; road model on {road_runtime}" if road_source.partition(":")[0] == "espnetv2" else ""
-    say(f"backend: depth network on {runtime}{chosen}{road_note}")
-    pipelines: dict = {}
-
-    def pipeline_for(camera):
-        if camera not in pipelines:
-            pipelines[camera] = MetricDepthPipeline(model, road, camera, framing)
-        return pipelines[camera]
 
     def progress(total):
         return tqdm(total=total, desc="predict", unit="frame", disable=None)
 
-    items = iter_frames(files, lambda path, size: cameras[path], sizes, selection)
-    with run:
-        result = run_predict(items, run, pipeline_for, options, progress, estimate_frames(files, selection))
-        if video_out is not None:
-            video_fps = _video_fps(files, every)
-            write_video(run.path, result.rows, video_out, video_fps)
+    if ray is not None:
+        from ..runs.distributed import run_on_ray
+
+        if resume and overwrite:
+            raise UserError("give --overwrite or --resume, not both")
+        result = run_on_ray(job, files, out, ray, resume=resume, overwrite=overwrite, workers=ray_workers,
+                            say=say)  # fmt: skip
+    else:
+        result = run_job(job, files, out, resume=resume, overwrite=overwrite, video_out=video_out,
+                         progress=progress, say=say)  # fmt: skip
     rows = result.rows
     failed = [r for r in rows if not r["ok"]]
     console.print(
@@ -207,16 +179,6 @@ def predict(
         markup=False,
         highlight=False,
     )
-
-
-def _video_fps(files, every: int) -> float:
-    """The output video's frame rate: the first input video's, divided by --every (images: 10)."""
-    from ..io.video import probe_video
-
-    for f in files:
-        if f.kind == "video":
-            return probe_video(f.path).fps / every
-    return 10.0
 
 
 __all__ = ["predict"]

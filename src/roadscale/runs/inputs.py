@@ -153,9 +153,13 @@ def iter_frames(
     camera_for: Callable[[Path, tuple[int, int]], Camera],
     sizes: dict[Path, tuple],
     selection: VideoSelection = VideoSelection(),  # noqa: B008 (frozen)
+    names: list[str] | None = None,
 ) -> Iterator[FrameItem]:
-    """Every frame of the inputs, in order; images are read on ``load``, videos decoded as they go."""
-    names = input_names([f.path for f in files])
+    """Every frame of the inputs, in order; images are read on ``load``, videos decoded as they go.
+
+    ``names``: the inputs' output names (default ``input_names`` of their paths).
+    """
+    names = names or input_names([f.path for f in files])
     for file, name in zip(files, names, strict=True):
         camera = camera_for(file.path, sizes[file.path])
         base = f"{os.path.abspath(file.path)}|{file_sha256(file.path)}|{camera_identity(camera)}"

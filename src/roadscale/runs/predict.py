@@ -167,12 +167,18 @@ def write_tables(out: Path, rows: list[dict]) -> None:
 
 
 def _batches(items: Iterable[FrameItem], size: int) -> Iterator[list[FrameItem]]:
+    """Consecutive frames of one sequence (a folder's images, a video), at most ``size`` a batch.
+
+    A batch never spans two sequences, so a sequence's numbers do not depend on what came before
+    it: a run over several videos gives each the rows a run over it alone gives (and a
+    distributed run, one video a worker, the rows of a single process).
+    """
     batch: list[FrameItem] = []
     for item in items:
-        batch.append(item)
-        if len(batch) == size:
+        if batch and (len(batch) == size or item.group != batch[0].group):
             yield batch
             batch = []
+        batch.append(item)
     if batch:
         yield batch
 

@@ -1,0 +1,86 @@
+"""Many videos or drives over a Ray cluster: one task per input, each a resumable run of its own.
+
+``run_on_ray(job, files, out, address)`` sends every input (a video, or a folder of images) to
+a Ray worker, which runs ``runs.job.run_job`` into ``out/inputs/NAME/`` (its own locked, resumable
+run folder, manifest and log); the driver then writes the merged ``calibration.csv`` /
+``calibration.json`` of every frame, in input order, into ``out``. Rows are those of a
+single-process run over the same inputs (batches never span two inputs). A job on a GPU asks Ray
+for one GPU a task; on CPU a task asks for ``cpus_per_task``.
+
+A cluster: start Ray on each machine (``ray start --head`` on one, ``ray start
+--address=HEAD:6379`` on the others), install roadscale on every machine with the same
+weights at the same paths (or an official release name, fetched into each machine's cache),
+put the inputs and ``out`` on storage every machine sees, and run
+``roadscale predict INPUTS... --ray HEAD:6379 -o OUT``. ``--ray local`` starts a Ray on this
+machine for the run.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import InputError
+from ..io.paths import check_output_folder
+from ..io.run_folder import lock_folder
+from .inputs import InputFile, input_names
+from .job import PredictJob, run_job
+from .predict import PredictOutputs, write_tables
+
+__all__ = ["run_on_ray"]
+
+
+def _task(job: PredictJob, file: InputFile, folder: str, name: str, resume: bool, overwrite: bool):
+    result = run_job(job, [file], folder, resume=resume, overwrite=overwrite, names=[name])
+    return result.rows, result.computed
+
+
+def run_on_ray(
+    job: PredictJob,
+    files: list[InputFile],
+    out: str | Path,
+    address: str = "local",
+    *,
+    resume: bool = False,
+    overwrite: bool = False,
+    workers: int | None = None,
+    cpus_per_task: float = 1.0,
+    say=lambda text: None,
+) -> PredictOutputs:
+    """Run ``job`` with one Ray task per input (module docstring); the merged rows.
+
+    ``address``: "local" starts Ray on this machine (``workers`` CPUs, default all), anything
+    else is a running cluster's address (``ray.init(address=...)``).
+    """
+    try:
+        import ray
+    except ImportError:
+        raise InputError("--ray needs Ray: pip install 'roadscale[ray]'") from None
+    out = check_output_folder(out, "--out")
+    names = input_names([f.path for f in files])
+    gpus = 1 if job.device == "cuda" else 0
+    with lock_folder(out, "--out"):
+        started = not ray.is_initialized()
+        if started:
+            if address == "local":
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        try:
+            say(f"ray: {len(files)} inputs over {ray.cluster_resources().get('CPU', 0):g} CPUs")
+            remote = ray.remote(num_cpus=cpus_per_task, num_gpus=gpus)(_task)
+            futures = [remote.remote(job, file, str(out / "inputs" / name), name, resume, overwrite)
+                       for file, name in zip(files, names, strict=True)]  # fmt: skip
+            try:
+                results = ray.get(futures)
+            except ray.exceptions.RayTaskError as exc:
+                cause = exc.cause if isinstance(exc.cause, Exception) else None
+                if isinstance(cause, InputError):
+                    raise cause from None
+                raise
+        finally:
+            if started:
+                ray.shutdown()
+        rows = [row for task_rows, _ in results for row in task_rows]
+        computed = sum(c for _, c in results)
+        write_tables(out, rows)
+    return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed)
