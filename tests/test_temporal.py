@@ -88,3 +88,22 @@ def test_the_calibrator_gives_an_interval_around_its_scale():
     assert (again.scale_low, again.scale_high) == (cal.scale_low, cal.scale_high)  # no randomness
     none = RoadCalibrator(interval_level=0).calibrate(noisy, scene.road_mask, scene.K)
     assert math.isnan(none.scale_low) and none.scale == cal.scale
+
+
+def _online(scales, tracker):
+    return [tracker.update(s, s * 0.95, s * 1.05) for s in scales]
+
+
+def test_a_few_frames_far_off_do_not_move_the_sequence_but_a_long_run_does():
+    # Frames 20-27 fitted consistently 3x too large (the road beside a truck): gated, not a restart.
+    scales = np.full(80, 20.0)
+    scales[20:28] = 60.0
+    fused = _online(scales, ScaleTracker())
+    assert all(f.flag == GATED for f in fused[20:28])
+    assert all(f.scale == pytest.approx(20.0, rel=0.02) for f in fused)
+    smoothed = smooth_scales(scales, scales * 0.95, scales * 1.05)
+    assert all(f.scale == pytest.approx(20.0, rel=0.02) for f in smoothed)
+    # The same 3x change lasting: after long_run frames in a row the filter follows it.
+    fused = _online(np.r_[np.full(20, 20.0), np.full(40, 60.0)], ScaleTracker(long_run=30))
+    assert fused[48].flag == GATED and fused[49].flag == MEASURED
+    assert fused[-1].scale == pytest.approx(60.0, rel=1e-3)

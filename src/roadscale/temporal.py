@@ -12,9 +12,12 @@ points, more inliers and a flatter fit give a narrower interval, so more weight)
 floor for what the interval cannot see. A measurement further than ``gate`` standard
 deviations from the prediction is gated out (flag ``gated``), unless ``reset_after``
 of them come in a row and agree with each other (the scale did jump: the filter restarts
-there; outliers, such as bogus fits on the strips of road beside a truck, scatter and
-are kept out). Frames with no
-usable road are flagged ``filled`` and take the filtered scale.
+there; outliers scatter and are kept out). A run that agrees but lies more than ``max_jump``
+times away restarts the filter only after ``long_run`` frames in a row: the network's unit
+moves by percents from frame to frame, and a road scale two or three times off for a few
+frames is the road's depth corrupted (the strips of road beside a truck just ahead, fitted
+consistently wrong), not the unit. Frames with no usable road are flagged ``filled`` and
+take the filtered scale.
 
 ``ScaleTracker`` is causal (a stream: one ``update`` per frame); ``smooth_scales`` runs
 the same filter forwards and a Rauch-Tung-Striebel smoother backwards over a whole
@@ -79,6 +82,11 @@ class ScaleTracker:
             interval is for the frame's scale, so it adds this to the filter's variance (0.035:
             measured for 90% coverage on synthetic training drives 100-101, offline 0.035 and
             online 0.034; never on evaluation frames).
+        max_jump: a run of agreeing gated frames this many times away from the estimate, or less,
+            restarts the filter after ``reset_after`` frames (1.6: just past the 1.5x by which the
+            calibrator lets a frame's scale differ from its level-road scale).
+        long_run: a run further away than ``max_jump`` restarts the filter after this many frames
+            in a row (30: three seconds at 10 frames/s, longer than a truck stays just ahead).
     """
 
     def __init__(
@@ -89,12 +97,16 @@ class ScaleTracker:
         reset_after: int = 3,
         level: float = 0.9,
         jitter: float = 0.035,
+        max_jump: float = 1.6,
+        long_run: int = 30,
     ):
         self.drift = check_number("drift", drift, 0.0, 1.0)
+        self.max_jump = check_number("max_jump", max_jump, 1.0, None, low_open=True)
         self.jitter = check_number("jitter", jitter, 0.0, 1.0)
         self.floor = check_number("floor", floor, 0.0, 1.0, low_open=True)
         self.gate = check_number("gate", gate, 0.0, None, low_open=True)
         self.reset_after = check_number("reset_after", reset_after, 1, None, integer=True)
+        self.long_run = check_number("long_run", long_run, self.reset_after, None, integer=True)
         self.level = check_number("level", level, 0.0, 1.0, low_open=True)
         self._z = NormalDist().inv_cdf(0.5 + self.level / 2.0)
         self.reset()
@@ -104,6 +116,7 @@ class ScaleTracker:
         self.mean = math.nan  # posterior mean of the log-scale
         self.var = math.nan
         self._gated_run: list[tuple[float, float]] = []  # (log-scale, variance) of the gated frames
+        self._gated_count = 0  # gated frames in a row
 
     def _report(self, flag: str) -> FusedScale:
         if not math.isfinite(self.mean):
@@ -118,7 +131,10 @@ class ScaleTracker:
             return False
         values = [z for z, _ in self._gated_run]
         spread = max(values) - min(values)
-        return spread <= 2.0 * _Z90 * math.sqrt(max(r for _, r in self._gated_run))
+        if spread > 2.0 * _Z90 * math.sqrt(max(r for _, r in self._gated_run)):
+            return False
+        near = abs(float(np.mean(values)) - self.mean) <= math.log(self.max_jump)
+        return near or self._gated_count >= self.long_run
 
     def step(self, scale: float, low: float = math.nan, high: float = math.nan) -> tuple[FusedScale, dict]:
         """``update`` that also returns the filter's internals (prior, posterior) for a smoother."""
@@ -135,8 +151,10 @@ class ScaleTracker:
                 innovation = z - prior_mean
                 if abs(innovation) > self.gate * math.sqrt(prior_var + r):
                     self._gated_run = [*self._gated_run, (z, r)][-self.reset_after :]
+                    self._gated_count += 1
                     if self._jumped():  # the scale did jump: restart here
                         self.mean, self.var, flag, self._gated_run = z, r, MEASURED, []
+                        self._gated_count = 0
                         return self._report(flag), {"prior": (math.nan, math.nan), "post": (z, r)}
                     self.mean, self.var, flag = prior_mean, prior_var, GATED
                 else:
@@ -144,6 +162,7 @@ class ScaleTracker:
                     self.mean = prior_mean + gain * innovation
                     self.var = (1.0 - gain) * prior_var
                     self._gated_run = []
+                    self._gated_count = 0
                     flag = MEASURED
         elif math.isfinite(prior_mean):
             self.mean, self.var = prior_mean, prior_var
@@ -164,13 +183,15 @@ def smooth_scales(
     reset_after: int = 3,
     level: float = 0.9,
     jitter: float = 0.035,
+    max_jump: float = 1.6,
+    long_run: int = 30,
 ) -> list[FusedScale]:
     """Offline fusion of one sequence: the tracker forwards, then an RTS smoother backwards.
 
     Args:
         scales: (T,) per-frame scales in frame order, NaN where a frame has none.
         lows, highs: (T,) their intervals (NaN where unknown), or None.
-        drift, floor, gate, reset_after, level, jitter: as ``ScaleTracker``'s.
+        drift, floor, gate, reset_after, level, jitter, max_jump, long_run: as ``ScaleTracker``'s.
 
     Returns:
         T ``FusedScale``; every frame has a scale once any frame of the sequence has one.
@@ -178,7 +199,7 @@ def smooth_scales(
     scales = np.asarray(scales, dtype=np.float64)
     lows = np.full_like(scales, np.nan) if lows is None else np.asarray(lows, dtype=np.float64)
     highs = np.full_like(scales, np.nan) if highs is None else np.asarray(highs, dtype=np.float64)
-    tracker = ScaleTracker(drift, floor, gate, reset_after, level, jitter)
+    tracker = ScaleTracker(drift, floor, gate, reset_after, level, jitter, max_jump, long_run)
     flags, priors, posts = [], [], []
     for s, lo, hi in zip(scales, lows, highs, strict=True):
         fused, state = tracker.step(float(s), float(lo), float(hi))
