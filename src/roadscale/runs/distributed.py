@@ -19,12 +19,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, RoadscaleError
 from ..io.paths import check_output_folder
-from ..io.run_folder import lock_folder
+from ..io.run_folder import RunFolder, lock_folder
 from .inputs import InputFile, input_names
 from .job import PredictJob, run_job
-from .predict import PredictOutputs, write_tables
+from .predict import PREDICT_OUTPUTS, PredictOutputs, write_tables
 
 __all__ = ["run_on_ray"]
 
@@ -58,6 +58,10 @@ def run_on_ray(
     out = check_output_folder(out, "--out")
     names = input_names([f.path for f in files])
     gpus = 1 if job.device == "cuda" else 0
+    settings = job.settings()
+    for name in names:  # every input's folder is checked before Ray starts
+        RunFolder(out / "inputs" / name, "predict", settings, PREDICT_OUTPUTS, overwrite=overwrite,
+                  resume=resume, option="--out").check()  # fmt: skip
     with lock_folder(out, "--out"):
         started = not ray.is_initialized()
         if started:
@@ -74,7 +78,7 @@ def run_on_ray(
                 results = ray.get(futures)
             except ray.exceptions.RayTaskError as exc:
                 cause = exc.cause if isinstance(exc.cause, Exception) else None
-                if isinstance(cause, InputError):
+                if isinstance(cause, RoadscaleError):
                     raise cause from None
                 raise
         finally:
