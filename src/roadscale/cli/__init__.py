@@ -7,6 +7,7 @@ import sys
 import typer
 
 from .calibrate import calibrate
+from .calibrate_height import calibrate_height
 from .common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, error_line, set_debug
 from .demo import demo
 from .evaluate import evaluate, export_gt
@@ -40,6 +41,7 @@ def _root(
 
 app.command()(demo)
 app.command()(calibrate)
+app.command("calibrate-height")(calibrate_height)
 app.command()(evaluate)
 app.command()(predict)
 app.command()(synth)

@@ -1,0 +1,112 @@
+"""`roadscale calibrate-height`: the camera's height above the road from a drive and its speed."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import typer
+from tqdm import tqdm
+
+from ..io.paths import check_output_file
+from ..road_spec import parse_road_spec
+from .common import UserError, check_range, console, parse_intrinsics, reports_errors
+
+
+def _frame_times(files, fps: float | None) -> list[float] | None:
+    """KITTI frames' own timestamps (image_0X/timestamps.txt beside data/), else None."""
+    from ..odometry.speed import read_kitti_timestamps
+
+    stamps = files[0].path.parent.parent / "timestamps.txt"
+    if files[0].path.parent.name == "data" and stamps.is_file():
+        times = read_kitti_timestamps(stamps)
+        index = [int(f.path.stem) for f in files]
+        if max(index) >= len(times):
+            raise UserError(f"{stamps}: has {len(times)} timestamps, frame {max(index)} needs more")
+        return [float(times[i]) for i in index]
+    return None
+
+
+@reports_errors
+def calibrate_height(
+    input: str = typer.Argument(
+        ..., help="A KITTI drive folder, a folder of images or a video of one drive."
+    ),
+    speed: Path = typer.Option(
+        ..., help="Speed: a CSV with time (s) and speed (m/s), or a KITTI OXTS folder."
+    ),
+    depth_model: str = typer.Option(..., help="Checkpoint folder or official release name."),
+    road_source: str = typer.Option("ground", help="'ground' or a road model KIND[:PATH[@HxW]]."),
+    camera: Path = typer.Option(
+        None, help="Camera file (its height is what is measured; K, size, mounting used)."
+    ),
+    calib: Path = typer.Option(None, help="KITTI calibration file (default: beside a KITTI drive folder)."),
+    intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
+    fps: float = typer.Option(None, help="Frames per second of an image folder without timestamps."),
+    framing: str = typer.Option("crop", help="crop, pad or squash (as predict)."),
+    out: Path = typer.Option(None, "--out", "-o", help="Write the camera, with the measured height, here."),
+):
+    """Measure the camera's height: speed x time over the camera's motion in the depth's unit, times
+    the road plane's distance, the median over the drive with a 90% interval."""
+    check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
+    parse_road_spec(road_source, "--road-source", allow=("ground",))
+    if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
+        raise UserError("give one of --camera, --calib and --intrinsics")
+    if out is not None:
+        check_output_file(out, "--out", suffixes=(".yaml", ".yml"))
+    from ..networks.downloads import resolve_depth_model
+    from ..odometry import read_speed
+    from ..runs.cameras import CameraChooser
+    from ..runs.inputs import check_inputs, discover_inputs, iter_frames
+
+    resolve_depth_model(depth_model, "--depth-model", fetch=False)
+    track = read_speed(speed)
+    files, drive_calib = discover_inputs([input])
+    sizes = check_inputs(files)
+    kitti = calib or drive_calib
+    chooser = CameraChooser(
+        camera, parse_intrinsics(intrinsics) if intrinsics else None,
+        (kitti, 2) if kitti is not None and camera is None and intrinsics is None else None,
+    )  # fmt: skip
+    cams = {f.path: chooser(f.path, sizes[f.path]) for f in files}
+    if len(set(cams.values())) != 1:
+        raise UserError(f"{input}: the frames have more than one camera; give one drive of one camera")
+    cam = next(iter(cams.values()))
+    videos = [f for f in files if f.kind == "video"]
+    times = None if videos else _frame_times(files, fps)
+    if times is None and not videos and fps is None:
+        raise UserError(f"{input}: the frames have no timestamps; give --fps")
+    from ..networks import load_depth_model
+    from ..networks.backends import check_backend, compile_depth_model
+    from ..pipeline import MetricDepthPipeline
+    from ..road_sources import road_source_from_spec
+    from ..runs.height import estimate_camera_height
+
+    say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
+    model = compile_depth_model(load_depth_model(resolve_depth_model(depth_model, fetch=True, say=say)),
+                                check_backend("auto"))  # fmt: skip
+    pipeline = MetricDepthPipeline(model, road_source_from_spec(road_source, say=say), cam, framing)
+
+    def frames():
+        for k, item in enumerate(iter_frames(files, lambda path, size: cam, sizes)):
+            t = item.timestamp if item.timestamp is not None else (times[k] if times else k / fps)
+            yield item.name, t, item.load()
+
+    with tqdm(total=sum(1 for f in files if f.kind == "image") or None, desc="calibrate-height", unit="frame",
+              disable=None) as bar:  # fmt: skip
+        estimate, rows = estimate_camera_height(pipeline, frames(), track, progress=bar.update)
+    console.print(
+        f"camera height {estimate.camera_height:.3f} m (90% interval {estimate.low:.3f}-{estimate.high:.3f}) "
+        f"from {estimate.pairs_used} of {estimate.pairs} frame pairs",
+        markup=False,
+        highlight=False,
+    )
+    if out is not None:
+        from ..camera import write_camera_file
+
+        note = f"camera height measured by roadscale calibrate-height from {input} and {speed}"
+        write_camera_file(out, replace(cam, camera_height=round(estimate.camera_height, 4)), note)
+        console.print(f"wrote {out} (predict --camera reads it)", markup=False, highlight=False)
+
+
+__all__ = ["calibrate_height"]

@@ -1,0 +1,81 @@
+"""Camera height from speed: the motion in the depth's unit (PnP), the speed files, the command."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import KITTI_RAW, MODELS, requires_shared
+
+from roadscale.calibration.height import camera_height_from_motion
+from roadscale.camera import read_camera_file
+from roadscale.errors import InputError
+from roadscale.geometry import intrinsics_from_normalized
+from roadscale.geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED
+from roadscale.odometry import depth_pnp_translation, read_speed
+from roadscale.synth import SynthWorld
+
+DRIVE23 = KITTI_RAW / "2011_09_26" / "2011_09_26_drive_0023_sync"
+
+
+def test_the_height_is_speed_over_motion_times_the_plane_distance():
+    rng = np.random.default_rng(0)
+    unit = 0.05  # the network's unknown unit: depth units per metre
+    driven = rng.uniform(0.8, 1.2, 20)
+    estimate = camera_height_from_motion(driven, driven * unit, np.full(20, 1.5 * unit))
+    assert estimate.camera_height == pytest.approx(1.5)
+    assert estimate.low == pytest.approx(1.5) and estimate.high == pytest.approx(1.5)
+    standing = camera_height_from_motion(np.r_[driven, 0.0], np.r_[driven * unit, 0.01], np.full(21, 0.075))
+    assert standing.pairs_used == 20 and standing.pairs == 21  # a car standing still says nothing
+    with pytest.raises(InputError, match="must move"):
+        camera_height_from_motion([0.0, 0.0], [0.1, 0.1], [0.1, 0.1])
+
+
+def test_pnp_on_exact_depth_recovers_the_metres_driven():
+    world = SynthWorld(seed=331, speed=1.0)
+    K = intrinsics_from_normalized(MONODEPTH2_KITTI_K_NORMALIZED, (192, 640))
+    frames = [world.render(k, (192, 640), K, lidar=False) for k in range(8)]
+    distances = []
+    for a, b in zip(frames, frames[1:], strict=False):
+        motion = depth_pnp_translation(a.rgb, b.rgb, a.depth, K)
+        assert motion.ok, motion.reason
+        distances.append(motion.distance)
+    assert np.median(distances) == pytest.approx(1.0, rel=0.05)  # exact depth is in metres: 1 m a frame
+
+
+def test_speed_files(tmp_path):
+    csv = tmp_path / "speed.csv"
+    csv.write_text("time,speed\n0,10\n1,12\n")
+    track = read_speed(csv)
+    assert track.distance(0.0, 1.0) == pytest.approx(11.0)
+    assert track.distance(0.25, 0.75) == pytest.approx(5.5)
+    cases = [("t,v\n0,1\n1,1\n", "columns time"), ("time,speed\n0,1\n0,1\n", "increase"),
+             ("time,speed\n0,-1\n1,1\n", ">= 0"), ("time,speed\n0,x\n1,1\n", "numbers")]  # fmt: skip
+    for text, fragment in cases:
+        csv.write_text(text)
+        with pytest.raises(InputError, match=fragment):
+            read_speed(csv)
+    csv.write_text("time,speed\n0,10\n1,12\n")
+    with pytest.raises(InputError, match="covers"):
+        read_speed(csv).distance(0.0, 5.0)
+
+
+@requires_shared
+def test_calibrate_height_on_drive_0023_with_its_oxts_writes_a_camera_predict_reads(tmp_path):
+    out = tmp_path / "cam.yaml"
+    model = ["--depth-model", str(MODELS / "rtmonodepth-s" / "mono_640x192")]
+    command = [sys.executable, "-m", "roadscale", "calibrate-height", str(DRIVE23)]
+    proc = subprocess.run([*command, "--speed", str(DRIVE23 / "oxts"), *model, "-o", str(out)],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "from 6 of 6 frame pairs" in proc.stdout
+    camera = read_camera_file(out)
+    # The LiDAR's ground plane lies 1.66-1.68 m below the camera on drive 0060's scans; 7 frames
+    # and this network's depth give a few percent more (docs/evaluation.md).
+    assert 1.55 < camera.camera_height < 1.85
+    assert camera.size == (375, 1242)
+    bad = subprocess.run([*command, "--speed", str(tmp_path / "no.csv"), *model], capture_output=True,
+                         text=True, timeout=300)  # fmt: skip
+    assert bad.returncode == 2 and "no.csv" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
