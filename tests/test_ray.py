@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import SHARED
 
 from roadscale.camera import Camera, write_camera_file
 from roadscale.io.video import write_mp4
@@ -51,3 +52,26 @@ def test_two_videos_on_two_ray_workers_give_the_single_process_rows(tmp_path):
     assert again.returncode == 0, again.stderr
     assert "12 reused from the earlier run" in again.stdout
     assert (tmp_path / "ray" / "calibration.csv").read_text() == merged
+
+
+@pytest.mark.skipif(not (SHARED / "data").is_dir(), reason="needs the real KITTI frames in ../shared")
+def test_evaluate_over_ray_gives_the_single_process_tables(tmp_path):
+    split = tmp_path / "split.txt"
+    split.write_text("".join(f"2011_09_26/2011_09_26_drive_0023_sync {i:010d} l\n" for i in range(7)))
+    model = SHARED / "models" / "rtmonodepth-s" / "mono_640x192"
+    args = ["evaluate", "--split", split, "--kitti-root", SHARED / "data" / "kitti_raw", "--depth-model", model,
+            "--road-source", "ground", "--no-ablations"]  # fmt: skip
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+
+    def run(*extra):
+        command = [sys.executable, "-m", "roadscale", *map(str, args), *map(str, extra)]
+        return subprocess.run(command, capture_output=True, text=True, timeout=600, env=env)
+
+    single = run("-o", tmp_path / "single")
+    assert single.returncode == 0, single.stderr
+    distributed = run("-o", tmp_path / "ray", "--ray", "local", "--ray-workers", "2")
+    assert distributed.returncode == 0, distributed.stderr
+    assert "ray: 7 frames in" in distributed.stdout
+    tables = [json.loads((tmp_path / d / "results.json").read_text())["table1"] for d in ("single", "ray")]
+    assert tables[0] == tables[1]
+    assert len(list((tmp_path / "ray" / "cache").glob("*.npz"))) == 7

@@ -2,21 +2,22 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import typer
 from tqdm import tqdm
 
-from ..evaluation import EvalConfig, GroundTruthFile, MaskFolder, PredictionSource, export_ground_truth
+from ..evaluation import EvalConfig, export_ground_truth
 from ..evaluation.inputs import PRED_KINDS
-from ..evaluation.kitti_eval import ModelPredictions, check_prediction_array, evaluate_kitti, single_scale_of
+from ..evaluation.job import EvalJob, build_inputs
+from ..evaluation.kitti_eval import ModelPredictions, evaluate_kitti, single_scale_of
 from ..evaluation.report import write_report
 from ..evaluation.runner import FAILURE_POLICIES
 from ..io.paths import check_output_file, check_output_folder
 from ..io.run_folder import lock_folder
 from ..kitti import KittiFrames, read_split_file
 from ..kitti.dataset import GT_KINDS
-from ..road_sources import MaskFolderRoad, road_source_from_spec
 from ..road_spec import parse_road_spec
 from ..validation import check_choice
 from .common import (
@@ -79,6 +80,12 @@ def evaluate(
     ),
     ablations: bool = typer.Option(True, help="Run Tables 3 and 4 (the distance and width sweeps)."),
     seed: int = typer.Option(0, help="Seed of the robust plane fits."),
+    ray: str = typer.Option(
+        None,
+        help="Evaluate the frames over Ray first ('local' or a cluster's ADDRESS): workers fill the "
+        "cache, then this process builds the same tables from it.",
+    ),
+    ray_workers: int = typer.Option(None, help="With --ray local: CPUs for Ray (default: all)."),
 ):
     """Every scaling method on a split: Table 1, Tables 3-4, Figure 1, per-frame CSV, JSON, Markdown."""
     # Every option and path is checked before any frame, model or ground truth is read.
@@ -88,6 +95,7 @@ def evaluate(
     check_choice("--on-failure", on_failure, FAILURE_POLICIES)
     check_choice("--gt-kind", gt_kind, GT_KINDS)
     check_range("--seed", seed, 0, 2**63 - 1)
+    check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
     if pred_kind is not None:
         check_choice("--pred-kind", pred_kind, PRED_KINDS)
     if train_scale is not None:
@@ -107,29 +115,6 @@ def evaluate(
     if train_split is not None and (depth_model is None or train_scale is not None):
         raise UserError("--train-split needs --depth-model, and replaces --train-scale")
     check_output_folder(out, "--out")
-    frames = _frames(split, kitti_root, object_root, gt_kind)
-    if predictions is not None:
-        preds = PredictionSource(predictions, pred_kind, frames.entries)
-        check_prediction_array(preds, frames)
-    else:
-        preds = ModelPredictions(load_depth_model(depth_model), frames, str(depth_model))
-    if road_masks is not None:
-        road = MaskFolderRoad(MaskFolder(road_masks, frames.entries, road_class))
-    elif road_source is not None:
-        road = road_source_from_spec(road_source, camera_height)
-    else:
-        road = None
-        console.print("no road masks given: the road rows will be n/a", style="yellow", markup=False)
-    gt = GroundTruthFile(gt_file) if gt_file is not None else None
-    if train_split is not None:
-        train_frames = _frames(train_split, kitti_root, object_root, gt_kind)
-        train_scale = single_scale_of(
-            train_frames, ModelPredictions(preds.model, train_frames, ""), _progress("train scale")
-        )
-        console.print(
-            f"GT single scale of {train_split.name} ({len(train_frames)} frames): {train_scale:.3f}",
-            markup=False,
-        )
     config = EvalConfig(
         camera_height=camera_height,
         max_distance=max_distance,
@@ -139,7 +124,35 @@ def evaluate(
         on_failure=on_failure,
         **({} if ablations else {"distances": (), "laterals": ()}),
     )
+    job = EvalJob(
+        split=str(split), config=config, cache_dir=str(out / "cache"),
+        kitti_root=str(kitti_root) if kitti_root else None,
+        object_root=str(object_root) if object_root else None, gt_kind=gt_kind,
+        predictions=str(predictions) if predictions else None, pred_kind=pred_kind,
+        depth_model=str(depth_model) if depth_model else None,
+        road_masks=str(road_masks) if road_masks else None, road_class=road_class,
+        road_source=road_source, gt_file=str(gt_file) if gt_file else None,
+    )  # fmt: skip
+    frames, preds, road, gt = build_inputs(job)
+    if road is None:
+        console.print("no road masks given: the road rows will be n/a", style="yellow", markup=False)
+    if train_split is not None:
+        train_frames = _frames(train_split, kitti_root, object_root, gt_kind)
+        train_scale = single_scale_of(
+            train_frames, ModelPredictions(preds.model, train_frames, ""), _progress("train scale")
+        )
+        console.print(
+            f"GT single scale of {train_split.name} ({len(train_frames)} frames): {train_scale:.3f}",
+            markup=False,
+        )
+        config = replace(config, train_scale=train_scale)
+        job = replace(job, config=config)
     with lock_folder(out, "--out"):
+        if ray is not None:
+            from ..runs.distributed import evaluate_on_ray
+
+            say = lambda text: console.print(text, markup=False)  # noqa: E731
+            evaluate_on_ray(job, len(frames), ray, workers=ray_workers, say=say)
         result = evaluate_kitti(
             frames,
             preds,
@@ -175,10 +188,3 @@ def export_gt(
     frames = _frames(split, kitti_root, object_root, gt_kind)
     export_ground_truth(out, frames.entries, lambda i: frames.ground_truth(i)[0], _progress("export-gt"))
     console.print(f"wrote {len(frames)} ground-truth maps to {out}", markup=False)
-
-
-def load_depth_model(folder: Path):
-    # torch is imported only by the commands that run networks.
-    from ..networks import load_depth_model as load
-
-    return load(folder)

@@ -71,13 +71,15 @@ def evaluate_kitti(
     gt_file: GroundTruthFile | None = None,
     progress=None,
     rows: tuple[Row, ...] = PAPER_ROWS,
-) -> EvalResult:
+    only=None,
+) -> EvalResult | None:
     """Run the paper's evaluation over ``frames`` (see ``evaluate_frames``).
 
     Args:
         roads: the road source of the road rows (``rows.ROAD``), or a dict of road-source name
             -> source (the demo adds ``rows.ORACLE``); None: no road (the road rows fail).
         rows: the rows to compute, in one pass.
+        only: frame indices to compute and cache, returning None (``runner.evaluate_frames``).
     """
     if gt_file is not None and len(gt_file) != len(frames):
         raise InputError(f"{gt_file.path}: holds {len(gt_file)} frames but the split has {len(frames)} lines")
@@ -113,4 +115,5 @@ def evaluate_kitti(
             road_missing=missing,
         )  # fmt: skip
 
-    return evaluate_frames(names, load, config, cache_dir, key, progress, frame_key=frame_key, rows=rows)
+    return evaluate_frames(names, load, config, cache_dir, key, progress, frame_key=frame_key, rows=rows,
+                           only=only)  # fmt: skip

@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TypedDict
@@ -270,7 +270,8 @@ def evaluate_frames(
     progress: Callable[[Iterable], Iterable] | None = None,
     frame_key: Callable[[int], str] | None = None,
     rows: tuple[Row, ...] = PAPER_ROWS,
-) -> EvalResult:
+    only: Sequence[int] | None = None,
+) -> EvalResult | None:
     """Run every method on every frame and build Table 1 and the two ablations.
 
     Args:
@@ -285,6 +286,8 @@ def evaluate_frames(
         frame_key: ``frame_key(i)`` identifies frame i's own input files by content; a cached
             frame is reused only when it is unchanged.
         rows: the rows to compute (``rows.PAPER_ROWS``, ``rows.DEMO_ROWS``), all in one pass.
+        only: compute and cache just these frames and return None (a worker of a distributed
+            evaluation fills its share of the cache; a last pass over every frame builds the tables).
     """
     if len(set(names)) != len(names):
         raise InputError("frame names must be unique")
@@ -296,7 +299,8 @@ def evaluate_frames(
     ).hexdigest()[:20]
     cache = _FrameCache(Path(cache_dir) if cache_dir is not None else None)
     records, arrays = [], []
-    iterator = range(len(names)) if progress is None else progress(range(len(names)))
+    indices = range(len(names)) if only is None else list(only)
+    iterator = indices if progress is None else progress(indices)
     for i in iterator:
         frame_id = key if frame_key is None else f"{key}|{frame_key(i)}"
         cached = cache.load(names[i], frame_id)
@@ -305,9 +309,10 @@ def evaluate_frames(
             cache.store(names[i], record, gt, pred, frame_id)
         else:
             record, gt, pred = cached
-        records.append(record)
-        arrays.append((gt, pred))
-    return _build_result(names, records, arrays, config, rows)
+        if only is None:
+            records.append(record)
+            arrays.append((gt, pred))
+    return None if only is not None else _build_result(names, records, arrays, config, rows)
 
 
 def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, ...]) -> EvalResult:

@@ -26,7 +26,7 @@ from .inputs import InputFile, input_names
 from .job import PredictJob, run_job
 from .predict import PREDICT_OUTPUTS, PredictOutputs, write_tables
 
-__all__ = ["run_on_ray"]
+__all__ = ["run_on_ray", "evaluate_on_ray"]
 
 
 def _task(job: PredictJob, file: InputFile, folder: str, name: str, resume: bool, overwrite: bool):
@@ -88,3 +88,49 @@ def run_on_ray(
         computed = sum(c for _, c in results)
         write_tables(out, rows)
     return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed)
+
+
+def _fill(job, indices):
+    from ..evaluation.job import fill_cache
+
+    return fill_cache(job, indices)
+
+
+def evaluate_on_ray(
+    job, count: int, address: str = "local", *, workers: int | None = None, say=lambda t: None
+) -> int:
+    """Fill ``job``'s evaluation cache with one Ray task per share of the ``count`` frames.
+
+    The shares are contiguous runs of the split (a worker's frames share drives, so its reads
+    stay local); the command's ordinary pass over every frame then finds them all cached and
+    builds the tables, the same tables a single process makes (the cache is keyed by content).
+    Returns how many frames the workers evaluated.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise InputError("--ray needs Ray: pip install 'roadscale[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        if address == "local":
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    try:
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        shares = max(1, min(count, 4 * cpus))
+        bounds = [round(k * count / shares) for k in range(shares + 1)]
+        say(f"ray: {count} frames in {shares} shares over {cpus} CPUs")
+        remote = ray.remote(num_cpus=1)(_fill)
+        futures = [
+            remote.remote(job, list(range(a, b))) for a, b in zip(bounds, bounds[1:], strict=False) if b > a
+        ]
+        try:
+            return sum(ray.get(futures))
+        except ray.exceptions.RayTaskError as exc:
+            if isinstance(exc.cause, RoadscaleError):
+                raise exc.cause from None
+            raise
+    finally:
+        if started:
+            ray.shutdown()
