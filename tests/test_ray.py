@@ -60,8 +60,8 @@ def test_evaluate_over_ray_gives_the_single_process_tables(tmp_path):
     split.write_text("".join(f"2011_09_26/2011_09_26_drive_0023_sync {i:010d} l\n" for i in range(7)))
     model = SHARED / "models" / "rtmonodepth-s" / "mono_640x192"
     root = SHARED / "data" / "kitti_raw"
-    args = ["evaluate", "--split", split, "--kitti-root", root, "--depth-model", model, "--road-source", "ground",
-            "--no-ablations"]  # fmt: skip
+    args = ["evaluate", "--split", split, "--kitti-root", root, "--depth-model", model]
+    args += ["--road-source", "ground", "--no-ablations"]
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
 
     def run(*extra):
