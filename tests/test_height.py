@@ -79,3 +79,36 @@ def test_calibrate_height_on_drive_0023_with_its_oxts_writes_a_camera_predict_re
     bad = subprocess.run([*command, "--speed", str(tmp_path / "no.csv"), *model], capture_output=True,
                          text=True, timeout=300)  # fmt: skip
     assert bad.returncode == 2 and "no.csv" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_a_pose_network_s_translation_is_the_motion_when_given(tmp_path):
+    import torch
+
+    from roadscale.camera import Camera
+    from roadscale.networks import load_pose_model, new_pose_model, save_pose_model
+    from roadscale.odometry import SpeedTrack
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.pretrained import load_shipped_depth_model
+    from roadscale.road_sources import road_source_from_spec
+    from roadscale.runs.height import estimate_camera_height
+
+    pose = new_pose_model(18).eval()
+    last = pose.decoder.net[3]
+    with torch.no_grad():  # a pose network that always says: 0.1 depth units forward
+        last.weight.zero_()
+        last.bias.zero_()
+        last.bias[5] = 10.0  # 0.01 x 10 = 0.1 on z, the first frame's translation
+    save_pose_model(tmp_path / "pose", pose)
+    K = intrinsics_from_normalized(MONODEPTH2_KITTI_K_NORMALIZED, (192, 640))
+    camera = Camera.from_K(K, (192, 640))
+    world = SynthWorld(seed=332)
+    frames = [(f"{k}", 0.1 * k, world.render(k, (192, 640), K, lidar=False).rgb) for k in range(5)]
+    pipeline = MetricDepthPipeline(load_shipped_depth_model(), road_source_from_spec("ground"), camera)
+    speed = SpeedTrack(np.array([0.0, 1.0]), np.array([10.0, 10.0]))
+    estimate, rows = estimate_camera_height(
+        pipeline, frames, speed, pose_model=load_pose_model(tmp_path / "pose")
+    )
+    for row in rows:
+        assert row.translation == pytest.approx(0.1, rel=1e-5) and row.distance_m == pytest.approx(1.0)
+        assert row.camera_height == pytest.approx(1.0 / 0.1 * row.plane_offset)
+    assert estimate.camera_height == pytest.approx(np.median([r.camera_height for r in rows]))

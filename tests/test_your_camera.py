@@ -241,3 +241,9 @@ def test_bad_videos_and_cameras_get_one_line_and_nothing_written(tmp_path, drive
         proc = _run(*args, *extra, "-o", out, "--video-out", tmp_path / f"v{k}.mp4")
         _one_line_error(proc, fragment, out, written)
         assert not (tmp_path / f"v{k}.mp4").exists()
+
+
+def test_a_start_past_the_end_of_a_video_is_refused_before_anything_is_written(drive_video, tmp_path):
+    out = tmp_path / "out"
+    proc = _run(drive_video, "--depth-model", SHIPPED, "-o", out, "--start", "60")
+    _one_line_error(proc, "past the video's end", out)

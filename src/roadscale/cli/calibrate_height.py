@@ -44,6 +44,11 @@ def calibrate_height(
     intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
     fps: float = typer.Option(None, help="Frames per second of an image folder without timestamps."),
     framing: str = typer.Option("crop", help="crop, pad or squash (as predict)."),
+    pose_model: Path = typer.Option(
+        None,
+        help="A Monodepth2-style pose checkpoint trained with the depth network (pose_encoder.pth, "
+        "pose.pth): its translation instead of the motion measured by PnP on the depth.",
+    ),
     out: Path = typer.Option(None, "--out", "-o", help="Write the camera, with the measured height, here."),
 ):
     """Measure the camera's height: speed x time over the camera's motion in the depth's unit, times
@@ -60,6 +65,8 @@ def calibrate_height(
     from ..runs.inputs import check_inputs, discover_inputs, iter_frames
 
     resolve_depth_model(depth_model, "--depth-model", fetch=False)
+    if pose_model is not None and not pose_model.is_dir():
+        raise UserError(f"--pose-model {pose_model}: no such checkpoint folder")
     track = read_speed(speed)
     files, drive_calib = discover_inputs([input])
     sizes = check_inputs(files)
@@ -86,6 +93,11 @@ def calibrate_height(
     model = compile_depth_model(load_depth_model(resolve_depth_model(depth_model, fetch=True, say=say)),
                                 check_backend("auto"))  # fmt: skip
     pipeline = MetricDepthPipeline(model, road_source_from_spec(road_source, say=say), cam, framing)
+    pose = None
+    if pose_model is not None:
+        from ..networks import load_pose_model
+
+        pose = load_pose_model(pose_model)
 
     def frames():
         for k, item in enumerate(iter_frames(files, lambda path, size: cam, sizes)):
@@ -94,7 +106,9 @@ def calibrate_height(
 
     with tqdm(total=sum(1 for f in files if f.kind == "image") or None, desc="calibrate-height", unit="frame",
               disable=None) as bar:  # fmt: skip
-        estimate, rows = estimate_camera_height(pipeline, frames(), track, progress=bar.update)
+        estimate, rows = estimate_camera_height(
+            pipeline, frames(), track, progress=bar.update, pose_model=pose
+        )
     console.print(
         f"camera height {estimate.camera_height:.3f} m (90% interval {estimate.low:.3f}-{estimate.high:.3f}) "
         f"from {estimate.pairs_used} of {estimate.pairs} frame pairs",

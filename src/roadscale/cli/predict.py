@@ -125,6 +125,13 @@ def predict(
     resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a path or a known release
     files, drive_calib = discover_inputs(inputs, cam)
     sizes = check_inputs(files)
+    if start > 0:
+        from ..io.video import probe_video
+
+        for f in files:
+            duration = probe_video(f.path).duration_s if f.kind == "video" else None
+            if duration is not None and start >= duration:
+                raise UserError(f"{f.path}: --start {start:g} s is past the video's end ({duration:.2f} s)")
     if video_out is not None:
         if ray is not None:
             raise UserError("--video-out writes one video of one run: not with --ray")
