@@ -88,6 +88,19 @@ def _predict_args(frames, out, *extra):
     ]
 
 
+def _wait_until_stopped(pid: int, timeout=10.0) -> None:
+    """Until every thread of ``pid`` is stopped (state T in /proc), so its files stop changing."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        states = [(Path(task) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+                  for task in Path(f"/proc/{pid}/task").iterdir()]  # fmt: skip
+        if all(state == "T" for state in states):
+            time.sleep(0.05)
+            return
+        time.sleep(0.005)
+    raise AssertionError("the process did not stop")
+
+
 def _wait_for_lines(path: Path, count: int, proc, timeout=120.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -113,6 +126,7 @@ def test_a_second_process_is_refused_and_the_first_finishes(frames, reference, t
     try:
         _wait_for_lines(out / "frames.jsonl", 1, first)
         first.send_signal(signal.SIGSTOP)  # hold it, lock and all, while the second one tries
+        _wait_until_stopped(first.pid)  # the signal is asynchronous: a write may still finish first
         before = _tree(out)
         second = _run(*_predict_args(frames, out, "--resume"))
         _one_line_error(second, "another roadscale process")
