@@ -31,7 +31,6 @@ class StageTimer:
     def __init__(self, enabled: bool = False):
         self.enabled = enabled
         self.seconds: dict[str, float] = {}
-        self.calls: dict[str, int] = {}
 
     @contextmanager
     def __call__(self, stage: str):
@@ -43,7 +42,6 @@ class StageTimer:
             yield
         finally:
             self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - start
-            self.calls[stage] = self.calls.get(stage, 0) + 1
 
 
 @dataclass

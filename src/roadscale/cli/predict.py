@@ -173,8 +173,8 @@ def predict(
         result = run_on_ray(job, files, out, ray, resume=resume, overwrite=overwrite, workers=ray_workers,
                             say=say)  # fmt: skip
     else:
-        result = run_job(job, files, out, resume=resume, overwrite=overwrite, video_out=video_out,
-                         progress=progress, say=say)  # fmt: skip
+        result = run_job(job, files, out, resume=resume, overwrite=overwrite, sizes=sizes,
+                         video_out=video_out, progress=progress, say=say)  # fmt: skip
     rows = result.rows
     failed = [r for r in rows if not r["ok"]]
     console.print(

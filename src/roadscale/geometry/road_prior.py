@@ -41,6 +41,14 @@ def _check_height(camera_height: float) -> float:
     return h
 
 
+def _check_window(camera_height: float, max_distance: float, max_lateral: float) -> float:
+    """The checked camera height of a window whose distance and width must be > 0."""
+    h = _check_height(camera_height)
+    if not (max_distance > 0 and max_lateral > 0):
+        raise InputError(f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}")
+    return h
+
+
 def flat_road_xz(K: np.ndarray, shape: tuple[int, int], camera_height: float) -> np.ndarray:
     """Flat-road position of every pixel.
 
@@ -100,9 +108,7 @@ def flat_road_window(
     the road Y = h at Z = h / y and X = x h / y, so Z < D <=> y > h / D and
     |X| < L <=> |x| < L y / h (pixels at or above the horizon, y <= 0, fail both).
     """
-    h = _check_height(camera_height)
-    if not (max_distance > 0 and max_lateral > 0):
-        raise InputError(f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}")
+    h = _check_window(camera_height, max_distance, max_lateral)
     K = as_intrinsics(K)
     rows, cols = shape
     x, y = normalized_coordinates(K, np.arange(cols)[None, :], np.arange(rows)[:, None])
@@ -138,9 +144,7 @@ def flat_road_window_indices(
     if pitch_deg or roll_deg or K[0, 1] != 0.0:
         return np.flatnonzero(flat_road_window(K, shape, camera_height, max_distance, max_lateral,
                                                pitch_deg, roll_deg))  # fmt: skip
-    h = _check_height(camera_height)
-    if not (max_distance > 0 and max_lateral > 0):
-        raise InputError(f"max_distance and max_lateral must be > 0, got {max_distance}, {max_lateral}")
+    h = _check_window(camera_height, max_distance, max_lateral)
     rows, cols = shape
     x, y = normalized_coordinates(K, np.arange(cols), np.arange(rows))
     near = y > h / max_distance

@@ -8,7 +8,7 @@ Exports and conversions are cached by the weights' content in ``$ROADSCALE_CACHE
 ``$ROADSCALE_CACHE/openvino/`` (one costs 1-5 s; a cached one about 0.1 s).
 
 Measured on this project's 2-core CPU, RT-MonoDepth-S at 640x192, batch 1, outputs within
-5e-7 of torch: torch 66 ms, ONNX Runtime 53 ms, OpenVINO 39 ms (``benchmarks/chain.py``
+1.1e-6 of torch on a real frame: torch 66 ms, ONNX Runtime 53 ms, OpenVINO 39 ms (``benchmarks/chain.py``
 measures them side by side); the default on CPU is the fastest installed, in that order.
 """
 

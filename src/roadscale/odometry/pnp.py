@@ -47,7 +47,6 @@ def depth_pnp_translation(
     min_inliers: int = 40,
     features: int = 3000,
     seed: int = 0,
-    mask: np.ndarray | None = None,
 ) -> PairMotion:
     """Translation of the camera from frame t to t+1 in ``depth_t``'s unit.
 
@@ -58,8 +57,6 @@ def depth_pnp_translation(
         max_depth_ratio: keypoints deeper than this many times the median depth are not used
             (the sky, far noise: they fix rotation, not translation).
         min_inliers: fewer PnP inliers than this is a failure ("too_few_matches").
-        mask: (H, W) bool: only frame t's keypoints inside it are used (e.g. the road: the
-            translation is then in the unit of the road's depth, the unit the road plane has).
     """
     import cv2
 
@@ -70,7 +67,7 @@ def depth_pnp_translation(
         )
     cv2.setRNGSeed(seed)
     orb = cv2.ORB_create(nfeatures=features)
-    kp1, des1 = orb.detectAndCompute(_gray(image_t), None if mask is None else mask.astype(np.uint8) * 255)
+    kp1, des1 = orb.detectAndCompute(_gray(image_t), None)
     kp2, des2 = orb.detectAndCompute(_gray(image_next), None)
     if des1 is None or des2 is None or len(kp1) < min_inliers or len(kp2) < min_inliers:
         return PairMotion(None, float("nan"), 0, 0, False, "too_few_features")

@@ -17,6 +17,7 @@ machine for the run.
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 from ..errors import InputError, RoadscaleError
@@ -32,6 +33,35 @@ __all__ = ["run_on_ray", "evaluate_on_ray"]
 def _task(job: PredictJob, file: InputFile, folder: str, name: str, resume: bool, overwrite: bool):
     result = run_job(job, [file], folder, resume=resume, overwrite=overwrite, names=[name])
     return result.rows, result.computed
+
+
+@contextlib.contextmanager
+def _ray_session(address: str, workers: int | None):
+    """Ray for the block: a local one ("local", ``workers`` CPUs) or a cluster's; one already
+    running in this process is used as it is (and left running)."""
+    try:
+        import ray
+    except ImportError:
+        raise InputError("--ray needs Ray: pip install 'roadscale[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        where = {"num_cpus": workers} if address == "local" else {"address": address}
+        ray.init(**where, include_dashboard=False, log_to_driver=False)
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _gather(ray, futures: list) -> list:
+    """The tasks' results; a task's expected error (a ``RoadscaleError``) is raised as itself."""
+    try:
+        return ray.get(futures)
+    except ray.exceptions.RayTaskError as exc:
+        if isinstance(exc.cause, RoadscaleError):
+            raise exc.cause from None
+        raise
 
 
 def run_on_ray(
@@ -51,10 +81,6 @@ def run_on_ray(
     ``address``: "local" starts Ray on this machine (``workers`` CPUs, default all), anything
     else is a running cluster's address (``ray.init(address=...)``).
     """
-    try:
-        import ray
-    except ImportError:
-        raise InputError("--ray needs Ray: pip install 'roadscale[ray]'") from None
     out = check_output_folder(out, "--out")
     names = input_names([f.path for f in files])
     gpus = 1 if job.device == "cuda" else 0
@@ -62,28 +88,11 @@ def run_on_ray(
     for name in names:  # every input's folder is checked before Ray starts
         RunFolder(out / "inputs" / name, "predict", settings, PREDICT_OUTPUTS, overwrite=overwrite,
                   resume=resume, option="--out").check()  # fmt: skip
-    with lock_folder(out, "--out"):
-        started = not ray.is_initialized()
-        if started:
-            if address == "local":
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-            else:
-                ray.init(address=address, include_dashboard=False, log_to_driver=False)
-        try:
-            say(f"ray: {len(files)} inputs over {ray.cluster_resources().get('CPU', 0):g} CPUs")
-            remote = ray.remote(num_cpus=cpus_per_task, num_gpus=gpus)(_task)
-            futures = [remote.remote(job, file, str(out / "inputs" / name), name, resume, overwrite)
-                       for file, name in zip(files, names, strict=True)]  # fmt: skip
-            try:
-                results = ray.get(futures)
-            except ray.exceptions.RayTaskError as exc:
-                cause = exc.cause if isinstance(exc.cause, Exception) else None
-                if isinstance(cause, RoadscaleError):
-                    raise cause from None
-                raise
-        finally:
-            if started:
-                ray.shutdown()
+    with _ray_session(address, workers) as ray, lock_folder(out, "--out"):
+        say(f"ray: {len(files)} inputs over {ray.cluster_resources().get('CPU', 0):g} CPUs")
+        remote = ray.remote(num_cpus=cpus_per_task, num_gpus=gpus)(_task)
+        results = _gather(ray, [remote.remote(job, file, str(out / "inputs" / name), name, resume, overwrite)
+                                for file, name in zip(files, names, strict=True)])  # fmt: skip
         rows = [row for task_rows, _ in results for row in task_rows]
         computed = sum(c for _, c in results)
         write_tables(out, rows)
@@ -106,17 +115,7 @@ def evaluate_on_ray(
     builds the tables, the same tables a single process makes (the cache is keyed by content).
     Returns how many frames the workers evaluated.
     """
-    try:
-        import ray
-    except ImportError:
-        raise InputError("--ray needs Ray: pip install 'roadscale[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        if address == "local":
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    try:
+    with _ray_session(address, workers) as ray:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         shares = max(1, min(count, 4 * cpus))
         bounds = [round(k * count / shares) for k in range(shares + 1)]
@@ -125,12 +124,4 @@ def evaluate_on_ray(
         futures = [
             remote.remote(job, list(range(a, b))) for a, b in zip(bounds, bounds[1:], strict=False) if b > a
         ]
-        try:
-            return sum(ray.get(futures))
-        except ray.exceptions.RayTaskError as exc:
-            if isinstance(exc.cause, RoadscaleError):
-                raise exc.cause from None
-            raise
-    finally:
-        if started:
-            ray.shutdown()
+        return sum(_gather(ray, futures))

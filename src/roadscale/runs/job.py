@@ -104,6 +104,7 @@ def run_job(
     resume: bool = False,
     overwrite: bool = False,
     names: list[str] | None = None,
+    sizes: dict | None = None,
     video_out: Path | None = None,
     progress: Callable | None = None,
     say: Callable[[str], None] = lambda text: None,
@@ -111,9 +112,9 @@ def run_job(
     """Run ``job`` on ``files`` into the run folder ``out``; the rows, and how many frames were computed.
 
     ``names``: the inputs' output names (default: from their paths; a distributed run passes the
-    names the whole input list gives).
+    names the whole input list gives). ``sizes``: ``check_inputs(files)`` when the caller has it.
     """
-    sizes = check_inputs(files)
+    sizes = sizes if sizes is not None else check_inputs(files)
     chooser = job.chooser()
     cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}  # every camera checked up front
     run = RunFolder(out, "predict", job.settings(), PREDICT_OUTPUTS, overwrite=overwrite, resume=resume)
