@@ -1,4 +1,5 @@
-"""Camera height from speed: the motion in the depth's unit (PnP), the speed files, the command."""
+"""Camera height from speed: the road's homography, the motion in the depth's unit (PnP), the speed
+files, the command."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from roadscale.camera import read_camera_file
 from roadscale.errors import InputError
 from roadscale.geometry import intrinsics_from_normalized
 from roadscale.geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED
-from roadscale.odometry import depth_pnp_translation, read_speed
+from roadscale.odometry import SpeedTrack, depth_pnp_translation, read_speed, road_plane_motion
 from roadscale.synth import SynthWorld
 
 DRIVE23 = KITTI_RAW / "2011_09_26" / "2011_09_26_drive_0023_sync"
@@ -45,6 +46,58 @@ def test_pnp_on_exact_depth_recovers_the_metres_driven():
     assert np.median(distances) == pytest.approx(1.0, rel=0.05)  # exact depth is in metres: 1 m a frame
 
 
+DASHCAM = np.array([[700.0, 0.0, 639.5], [0.0, 700.0, 359.5], [0.0, 0.0, 1.0]])  # 1280x720
+
+
+def test_the_road_homography_gives_the_translation_over_the_camera_height():
+    world = SynthWorld(seed=333, speed=1.0, camera_height=1.45)
+    frames = [world.render(k, (720, 1280), DASHCAM, lidar=False) for k in range(5)]
+    for a, b in zip(frames, frames[1:], strict=False):
+        road = (a.labels == 0) & (np.arange(720)[:, None] > 400)  # Cityscapes "road", the near part
+        heights = []
+        for guess in (1.0 / 1.2, 1.0 / 2.0):  # the nominal height only seeds the tracks
+            motion = road_plane_motion(a.rgb, b.rgb, road, DASHCAM, guess_ratio=guess)
+            assert motion.ok, motion.reason
+            assert motion.normal[1] > 0.99 and motion.inliers >= 30
+            heights.append(1.0 / motion.ratio)  # 1 m driven a frame
+        truth = a.camera.camera_height
+        assert heights[0] == pytest.approx(truth, rel=0.03)
+        assert heights[1] == pytest.approx(heights[0], rel=0.015)
+    flat = np.full((720, 1280, 3), 90, np.uint8)  # no texture: nothing to track, said so
+    motion = road_plane_motion(flat, flat, road, DASHCAM, guess_ratio=0.6)
+    assert not motion.ok and motion.reason == "too_few_tracks" and np.isnan(motion.ratio)
+
+
+def test_camera_height_from_speed_on_a_synthetic_drive_is_within_two_percent(tmp_path):
+    """The whole estimate on a drive of known height, the user's camera at the default 1.65 m."""
+    from dataclasses import replace
+
+    from roadscale.camera import Camera
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.pretrained import load_shipped_depth_model
+    from roadscale.road_sources import road_source_from_spec
+    from roadscale.runs.height import estimate_camera_height
+
+    world = SynthWorld(seed=334, speed=0.9, camera_height=1.85)
+    frames = [world.render(k, (720, 1280), DASHCAM, lidar=False) for k in range(10)]
+    truth = float(np.median([f.camera.camera_height for f in frames]))
+    camera = replace(Camera.from_K(DASHCAM, (720, 1280)), camera_height=1.65)
+    pipeline = MetricDepthPipeline(load_shipped_depth_model(), road_source_from_spec("ground"), camera)
+    speed = SpeedTrack(np.array([0.0, 2.0]), np.array([9.0, 9.0]))  # 0.9 m a frame at 10 frames/s
+    drive = [(f"{k}", 0.1 * k, f.rgb) for k, f in enumerate(frames)]
+    estimate, rows = estimate_camera_height(pipeline, drive, speed)
+    assert estimate.pairs_used == 9, [r.reason for r in rows]
+    assert estimate.camera_height == pytest.approx(truth, rel=0.02)
+    assert estimate.low <= estimate.camera_height <= estimate.high
+    assert all(r.plane_offset == 1.0 and r.distance_m == pytest.approx(0.9) for r in rows)
+    # The depth-unit way (PnP on the predicted depth, times the road plane's distance in that unit)
+    # still runs on request; with this network's depth it lands far off (docs/evaluation.md).
+    pnp, pnp_rows = estimate_camera_height(pipeline, drive, speed, motion="pnp")
+    assert pnp.pairs_used >= 7 and all(r.plane_offset != 1.0 for r in pnp_rows if not r.reason)
+    with pytest.raises(ValueError, match="motion"):
+        estimate_camera_height(pipeline, [], speed, motion="flow")
+
+
 def test_speed_files(tmp_path):
     csv = tmp_path / "speed.csv"
     csv.write_text("time,speed\n0,10\n1,12\n")
@@ -72,9 +125,9 @@ def test_calibrate_height_on_drive_0023_with_its_oxts_writes_a_camera_predict_re
     assert proc.returncode == 0, proc.stderr
     assert "from 6 of 6 frame pairs" in proc.stdout
     camera = read_camera_file(out)
-    # The LiDAR's ground plane lies 1.66-1.68 m below the camera on drive 0060's scans; 7 frames
-    # and this network's depth give a few percent more (docs/evaluation.md).
-    assert 1.55 < camera.camera_height < 1.85
+    # The LiDAR's ground plane lies 1.62-1.68 m below the camera on drive 0060's scans (KITTI
+    # publishes 1.65 m); the road's homography over 7 frames gives about 2% less (docs/evaluation.md).
+    assert 1.60 < camera.camera_height < 1.70
     assert camera.size == (375, 1242)
     bad = subprocess.run([*command, "--speed", str(tmp_path / "no.csv"), *model], capture_output=True,
                          text=True, timeout=300)  # fmt: skip

@@ -44,15 +44,26 @@ def calibrate_height(
     intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
     fps: float = typer.Option(None, help="Frames per second of an image folder without timestamps."),
     framing: str = typer.Option("crop", help="crop, pad or squash (as predict)."),
+    motion: str = typer.Option(
+        "homography",
+        help="homography: the road's image motion gives the translation over the camera height "
+        "(the depth network only finds the road); pnp: PnP on the predicted depth.",
+    ),
     pose_model: Path = typer.Option(
         None,
         help="A Monodepth2-style pose checkpoint trained with the depth network (pose_encoder.pth, "
-        "pose.pth): its translation instead of the motion measured by PnP on the depth.",
+        "pose.pth): its translation instead of the measured motion.",
     ),
     out: Path = typer.Option(None, "--out", "-o", help="Write the camera, with the measured height, here."),
 ):
-    """Measure the camera's height: speed x time over the camera's motion in the depth's unit, times
-    the road plane's distance, the median over the drive with a 90% interval."""
+    """Measure the camera's height: speed x time over the camera's translation in units of its
+    height (the road's homography between frames), the median over the drive with a 90% interval."""
+    from ..runs.height import MOTIONS
+
+    if motion not in MOTIONS:
+        raise UserError(f"--motion must be one of {', '.join(MOTIONS)}, got {motion!r}")
+    if motion != "homography" and pose_model is not None:
+        raise UserError("give --motion pnp or --pose-model, not both")
     check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
     parse_road_spec(road_source, "--road-source", allow=("ground",))
     if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
@@ -107,7 +118,7 @@ def calibrate_height(
     with tqdm(total=sum(1 for f in files if f.kind == "image") or None, desc="calibrate-height", unit="frame",
               disable=None) as bar:  # fmt: skip
         estimate, rows = estimate_camera_height(
-            pipeline, frames(), track, progress=bar.update, pose_model=pose
+            pipeline, frames(), track, progress=bar.update, pose_model=pose, motion=motion
         )
     console.print(
         f"camera height {estimate.camera_height:.3f} m (90% interval {estimate.low:.3f}-{estimate.high:.3f}) "

@@ -1,11 +1,16 @@
 """``roadscale calibrate-height`` as a library: a drive's frames and speed -> the camera's height.
 
-Each frame goes through the ordinary pipeline (its road plane in the depth's unit); consecutive
-frames give the camera's motion in that unit: measured by PnP on the predicted depth
-(``odometry.depth_pnp_translation``, on the framed images at their own resolution with the depth
-resized through the disparity), or predicted by a Monodepth2-style pose network trained with the
-depth network (``pose_model``: its translation shares the depth's unit); the speed file gives the
-metres driven between the frames' times (``calibration.height``).
+Each frame goes through the ordinary pipeline (its road mask, its road plane in the depth's
+unit); the speed file gives the metres driven between the frames' times (``calibration.height``).
+Three ways to the camera's motion over its height (``motion``):
+
+- ``"homography"`` (default): the road's own image motion between the framed images at their
+  resolution (``odometry.road_plane_motion``) gives the translation in units of the camera height
+  directly; the depth network only finds the road (its mask), so its depth's shape cannot bias h;
+- ``"pnp"``: the translation in the depth's unit by PnP on the predicted depth
+  (``odometry.depth_pnp_translation``), over frame t's road-plane distance in that unit;
+- ``pose_model``: a Monodepth2-style pose network trained with the depth network (its translation
+  shares the depth's unit), over the same plane distance.
 """
 
 from __future__ import annotations
@@ -16,10 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..calibration.height import HeightEstimate, camera_height_from_motion
+from ..geometry.road_prior import flat_road_window
 from ..networks.layers import disp_to_depth
-from ..odometry import SpeedTrack, depth_pnp_translation
+from ..odometry import SpeedTrack, depth_pnp_translation, road_plane_motion
 
-__all__ = ["PairRow", "estimate_camera_height", "pose_translation"]
+__all__ = ["PairRow", "estimate_camera_height", "pose_translation", "MOTIONS"]
+
+#: The ways ``estimate_camera_height`` measures the motion (a pose model replaces them).
+MOTIONS = ("homography", "pnp")
 
 
 def pose_translation(pose_model, image_t: np.ndarray, image_next: np.ndarray) -> float:
@@ -40,7 +49,11 @@ def pose_translation(pose_model, image_t: np.ndarray, image_next: np.ndarray) ->
 
 @dataclass(frozen=True)
 class PairRow:
-    """One frame pair: times (s), metres driven, motion and road distance in depth units, height (m)."""
+    """One frame pair: times (s), metres driven, the motion over the road distance, height (m).
+
+    ``translation`` and ``plane_offset`` are in the depth's unit (PnP, pose network); with the
+    homography ``translation`` is |t| / d itself and ``plane_offset`` 1.
+    """
 
     frame: str
     t0: float
@@ -59,6 +72,7 @@ def estimate_camera_height(
     level: float = 0.9,
     progress: Callable | None = None,
     pose_model=None,
+    motion: str = "homography",
 ) -> tuple[HeightEstimate, list[PairRow]]:
     """The camera height of one camera's drive.
 
@@ -67,37 +81,66 @@ def estimate_camera_height(
         frames: (name, time in seconds on the speed file's clock, (H, W, 3) uint8 RGB), in order.
         speed: the vehicle's speed (``odometry.read_speed``).
         pose_model: a ``networks.PoseModel`` of the depth network (``load_pose_model``), or None
-            to measure the motion by PnP.
+            to measure the motion (``motion``).
+        motion: "homography" or "pnp" (module docstring).
     """
     import cv2
 
+    if motion not in MOTIONS:
+        raise ValueError(f"motion must be one of {MOTIONS}, got {motion!r}")
     view = pipeline.view
-    K_window = pipeline.camera.undistorted().cropped(view.top, view.left, view.height, view.width).K
+    camera = pipeline.camera.undistorted()
+    K_window = camera.cropped(view.top, view.left, view.height, view.width).K
+    prior = _lane_prior(camera, view)
     previous = None
     rows: list[PairRow] = []
     for name, time, rgb in frames:
-        window = pipeline.prepare(rgb)
+        image = pipeline.undistort(rgb) if pipeline.undistort is not None else rgb
+        window = view.window(image)
         result = pipeline.run([rgb])[0]
         scaled = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
         depth = 1.0 / cv2.resize(scaled, (view.width, view.height), interpolation=cv2.INTER_LINEAR)
         depth[~np.isfinite(depth)] = 0
         plane = result.calibration.plane
         offset = float(plane.offset) if result.calibration.ok and plane is not None else float("nan")
+        road = (view.to_image(result.road_mask.astype(np.float32), fill=1.0) > 0.5) & prior
         if previous is not None:
-            p_name, p_time, p_window, p_depth, p_offset, p_small = previous
-            if pose_model is None:
-                motion = depth_pnp_translation(p_window, window, p_depth, K_window)
-                moved, reason = motion.distance, ("" if motion.ok else motion.reason)
-            else:
-                moved, reason = pose_translation(pose_model, p_small, result.image), ""
+            p_name, p_time, p_image, p_window, p_depth, p_offset, p_small, p_road = previous
             driven = speed.distance(p_time, time)
+            if pose_model is not None:
+                moved, reason = pose_translation(pose_model, p_small, result.image), ""
+            elif motion == "pnp":
+                pnp = depth_pnp_translation(p_window, window, p_depth, K_window)
+                moved, reason = pnp.distance, ("" if pnp.ok else pnp.reason)
+            else:
+                road_motion = road_plane_motion(
+                    p_image, image, p_road, camera.K, guess_ratio=driven / camera.camera_height,
+                    pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg,
+                )  # fmt: skip
+                moved, reason = road_motion.ratio, ("" if road_motion.ok else road_motion.reason)
+                p_offset = 1.0  # |t| / d is already over the camera height
             if not np.isfinite(p_offset):
                 reason = reason or "no_road"
             height = driven / moved * p_offset if not reason and moved > 0 else float("nan")
             rows.append(PairRow(p_name, p_time, time, driven, moved, p_offset, height, reason))
-        previous = (name, time, window, depth, offset, result.image)
+        previous = (name, time, image, window, depth, offset, result.image, road)
         if progress is not None:
             progress(1)
     estimate = camera_height_from_motion([r.distance_m for r in rows], [r.translation for r in rows],
                                          [r.plane_offset for r in rows], level=level)  # fmt: skip
     return estimate, rows
+
+
+def _lane_prior(camera, view) -> np.ndarray:
+    """(H, W) bool: where the road whose motion is fitted may lie in the (undistorted) image.
+
+    The paper's window (|X| < 3 m, Z < 30 m on a level road at the nominal height and mounting):
+    a road mask that spills onto pavements, kerbs and parking bays adds pixels off the plane, and
+    far road hardly moves. Inside the network's window the road source's mask is intersected with
+    it (``to_image(..., fill=1)``); outside the network's window (below it, in a tall image cropped
+    to the network's aspect), where the near road moves the most and no road source looks, the
+    window alone is taken as road: an image that shows the car's own bonnet should be cropped
+    above it first.
+    """
+    return flat_road_window(camera.K, camera.size, camera.camera_height,
+                            pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg)  # fmt: skip
