@@ -231,3 +231,15 @@ def test_a_loaded_pose_model_is_in_eval_mode(tmp_path):
         train_out = load_pose_model(tmp_path).train().forward(pair)[1]
     torch.testing.assert_close(eval_out, reference)
     assert not torch.allclose(eval_out, train_out)
+
+
+def test_first_argmax_is_numpy_s_argmax_with_ties():
+    from roadscale.networks.segmentation.road import first_argmax
+
+    rng = np.random.default_rng(0)
+    scores = rng.standard_normal((4, 64, 96)).astype(np.float32)
+    scores[1, ::3] = scores[0, ::3]  # ties: the first class wins, as in argmax
+    scores[3, ::5] = scores[2, ::5]
+    scores[:, ::7, ::7] = 1.0
+    labels = first_argmax(scores)
+    assert labels.dtype == np.uint8 and np.array_equal(labels, scores.argmax(0))

@@ -135,6 +135,21 @@ class ESPNetRoad:
         return resize_nearest(labels, image.shape[:2]) == CITYSCAPES_ROAD
 
 
+def first_argmax(scores: np.ndarray) -> np.ndarray:
+    """(C, H, W) finite scores -> (H, W) uint8 ``scores.argmax(0)`` (the first of equal maxima).
+
+    One pass per class over contiguous planes: 4x faster than NumPy's argmax over the strided
+    class axis for a few classes.
+    """
+    best = scores[0].copy()
+    labels = np.zeros(best.shape, dtype=np.uint8)
+    for k in range(1, scores.shape[0]):
+        higher = scores[k] > best  # strictly: an equal later class does not win, as in argmax
+        labels[higher] = k
+        np.maximum(best, scores[k], out=best)
+    return labels
+
+
 class AdasRoad:
     """Intel's road-segmentation-adas-0001 (OpenVINO IR): background, road, curb, marking.
 
@@ -177,8 +192,7 @@ class AdasRoad:
         resized = np.asarray(Image.fromarray(image).resize((w, h), Image.BILINEAR))
         x = resized[..., ::-1].transpose(2, 0, 1)[None].astype(np.float32)
         scores = self.compiled([x])[self.compiled.outputs[0]][0]
-        labels = scores.argmax(0).astype(np.uint8)
-        return np.isin(resize_nearest(labels, image.shape[:2]), self.ROAD_CLASSES)
+        return resize_nearest(np.isin(first_argmax(scores), self.ROAD_CLASSES), image.shape[:2])
 
 
 class SegFormerRoad:
