@@ -1,12 +1,13 @@
 """The interval floor: the log-scale error the road points cannot see, measured on calibration drives.
 
-    python scripts/interval_floor.py OUT [OUT ...] [--level 0.9]
+    python scripts/interval_floor.py OUT [OUT ...] [--level 0.9] [--made-with-floor 0.05]
 
-Each OUT is a `roadscale evaluate` output folder made with `interval_floor` 0 (the default
-before this was measured). Prints the floor f for which `level` of the calibrated frames'
-GT-median scales fall in scale * exp(-+ z sqrt(se^2 + f^2)), se the jackknife's standard
-error recovered from each frame's interval. Run it on drives that are not evaluation drives
-(the shipped default was measured on synthetic training drives 100 and 101).
+Each OUT is a `roadscale evaluate` output folder, made with the floor ``--made-with-floor``
+(the default 0.05; 0 for outputs made before it existed). Prints the floor f for which
+`level` of the calibrated frames' GT-median scales fall in scale * exp(-+ z sqrt(se^2 + f^2)),
+se the jackknife's standard error recovered from each frame's interval. Run it on frames that
+are not evaluation frames (the synthetic default was measured on training drives 100 and 101;
+the real one on `splits/interval_calibration.txt`, drive 0023 and the two object frames).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("outs", nargs="+", type=Path)
     parser.add_argument("--level", type=float, default=0.9)
+    parser.add_argument("--made-with-floor", type=float, default=0.05)
     args = parser.parse_args()
     z = NormalDist().inv_cdf(0.5 + args.level / 2)
     err, se = [], []
@@ -33,7 +35,8 @@ def main() -> None:
             s, lo, hi, gt = (float(r[k]) for k in ("road_scale", "road_scale_low", "road_scale_high",
                                                     "gt_median_scale"))  # fmt: skip
             err.append(abs(np.log(s / gt)))
-            se.append(np.log(hi / lo) / (2 * z))
+            half = np.log(hi / lo) / (2 * z)
+            se.append(np.sqrt(max(half**2 - args.made_with_floor**2, 0.0)))
     err, se = np.array(err), np.array(se)
 
     def coverage(floor):

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from conftest import MODELS, requires_shared
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -211,3 +212,24 @@ def test_methods_without_their_inputs_say_so(tilted):
     assert GTMedianScale().estimate(frame).reason == Reason.NO_GROUND_TRUTH
     assert RoadCalibrator().estimate(frame).reason == Reason.NO_ROAD_MASK
     assert FixedRoadPlane().estimate(frame).reason == Reason.NO_ROAD_MASK
+
+
+def test_the_interval_floor_is_the_depth_network_s_own(tmp_path):
+    from roadscale.calibration.floors import DEFAULT_FLOOR, DEFAULT_JITTER, interval_floor_for
+    from roadscale.pretrained import shipped_model_folder
+
+    shipped = interval_floor_for(shipped_model_folder())
+    assert (shipped.floor, shipped.jitter) == (DEFAULT_FLOOR, DEFAULT_JITTER) and "shipped" in shipped.network
+    (tmp_path / "encoder.pth").write_bytes(b"another network")
+    (tmp_path / "depth.pth").write_bytes(b"another network")
+    for unknown in (tmp_path, None, tmp_path / "missing"):
+        measured = interval_floor_for(unknown)
+        assert measured.floor == DEFAULT_FLOOR and measured.network == ""
+
+
+@requires_shared
+def test_the_real_kitti_network_has_the_floor_measured_on_real_frames():
+    from roadscale.calibration.floors import interval_floor_for
+
+    real = interval_floor_for(MODELS / "rtmonodepth-s" / "mono_640x192")
+    assert real.floor == 0.086 and real.jitter == 0.086 and "interval_calibration" in real.measured_on

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .calibration import Calibration, RoadCalibrator
+from .calibration.floors import DEFAULT_FLOOR
 from .camera import Camera, FramedView, Framing, Undistorter
 from .errors import InputError
 from .networks.layers import disp_to_depth
@@ -99,9 +100,12 @@ class MetricDepthPipeline:
             distortion).
         framing: "crop" (default), "squash" or "pad", or a ``Framing``.
         calibrator: defaults to ``RoadCalibrator`` with the camera's height and mounting.
+        interval_floor: the default calibrator's interval floor (``calibration.floors``: the depth
+            network's measured one, ``interval_floor_for``).
     """
 
-    def __init__(self, depth_model, road_source, camera: Camera, framing="crop", calibrator=None):
+    def __init__(self, depth_model, road_source, camera: Camera, framing="crop", calibrator=None,
+                 interval_floor: float = DEFAULT_FLOOR):  # fmt: skip
         if not isinstance(camera, Camera):
             raise InputError(f"camera must be a roadscale.Camera, got {type(camera).__name__}")
         self.depth_model = depth_model
@@ -120,6 +124,7 @@ class MetricDepthPipeline:
             camera_height=camera.camera_height,
             expected_pitch_deg=camera.pitch_deg,
             expected_roll_deg=camera.roll_deg,
+            interval_floor=interval_floor,
         )
 
     @property

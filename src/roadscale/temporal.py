@@ -230,12 +230,15 @@ def smooth_scales(
     return out
 
 
-def fuse_groups(calibrations: list[dict], groups: list[str], mode: str = "offline") -> list[FusedScale]:
+def fuse_groups(
+    calibrations: list[dict], groups: list[str], mode: str = "offline", jitter: float = 0.035
+) -> list[FusedScale]:
     """Fuse per-frame calibrations (dicts with ok, scale, scale_low, scale_high) group by group.
 
     Frames of one group (a drive, a folder) are fused in the order given; ``mode`` "offline"
     (``smooth_scales``) or "online" (a fresh ``ScaleTracker`` per group). Frames that are not
-    ok count as having no scale.
+    ok count as having no scale. ``jitter``: as ``ScaleTracker``'s (the depth network's,
+    ``calibration.floors``).
     """
     if mode not in ("offline", "online"):
         raise ValueError(f"mode must be 'offline' or 'online', got {mode!r}")
@@ -249,9 +252,9 @@ def fuse_groups(calibrations: list[dict], groups: list[str], mode: str = "offlin
         index = [i for i, g in enumerate(groups) if g == group]
         columns = [[value(calibrations[i], k) for i in index] for k in ("scale", "scale_low", "scale_high")]
         if mode == "offline":
-            fused = smooth_scales(*columns)
+            fused = smooth_scales(*columns, jitter=jitter)
         else:
-            tracker = ScaleTracker()
+            tracker = ScaleTracker(jitter=jitter)
             fused = [tracker.update(*values) for values in zip(*columns, strict=True)]
         for i, f in zip(index, fused, strict=True):
             out[i] = f

@@ -86,6 +86,11 @@ def evaluate(
         "cache, then this process builds the same tables from it.",
     ),
     ray_workers: int = typer.Option(None, help="With --ray local: CPUs for Ray (default: all)."),
+    interval_floor: float = typer.Option(
+        None,
+        help="The scale intervals' floor, a log-scale standard deviation (default: --depth-model's "
+        "measured one, else 0.05; measure it with scripts/interval_floor.py on frames you do not evaluate).",
+    ),
 ):
     """Every scaling method on a split: Table 1, Tables 3-4, Figure 1, per-frame CSV, JSON, Markdown."""
     # Every option and path is checked before any frame, model or ground truth is read.
@@ -96,6 +101,7 @@ def evaluate(
     check_choice("--gt-kind", gt_kind, GT_KINDS)
     check_range("--seed", seed, 0, 2**63 - 1)
     check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
+    check_range("--interval-floor", interval_floor, 0, 1, allow_none=True)
     if pred_kind is not None:
         check_choice("--pred-kind", pred_kind, PRED_KINDS)
     if train_scale is not None:
@@ -115,6 +121,11 @@ def evaluate(
     if train_split is not None and (depth_model is None or train_scale is not None):
         raise UserError("--train-split needs --depth-model, and replaces --train-scale")
     check_output_folder(out, "--out")
+    from ..calibration.floors import interval_floor_for
+
+    measured = interval_floor_for(depth_model)
+    jitter = measured.jitter if interval_floor is None else interval_floor
+    interval_floor = measured.floor if interval_floor is None else interval_floor
     config = EvalConfig(
         camera_height=camera_height,
         max_distance=max_distance,
@@ -122,6 +133,8 @@ def evaluate(
         seed=seed,
         train_scale=train_scale,
         on_failure=on_failure,
+        interval_floor=interval_floor,
+        fused_jitter=jitter,
         **({} if ablations else {"distances": (), "laterals": ()}),
     )
     job = EvalJob(

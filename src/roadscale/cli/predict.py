@@ -89,6 +89,11 @@ def predict(
         "task per video or folder, each a resumable run in OUT/inputs/NAME, the merged table in OUT.",
     ),
     ray_workers: int = typer.Option(None, help="With --ray local: CPUs for Ray (default: all)."),
+    interval_floor: float = typer.Option(
+        None,
+        help="The scale intervals' floor, a log-scale standard deviation (default: the depth network's "
+        "measured one, else 0.05; measure yours with scripts/interval_floor.py).",
+    ),
     temporal: str = typer.Option(
         "none",
         help="Add a sequence-level scale per frame (fused_* columns): 'online' (causal) or 'offline' "
@@ -107,6 +112,7 @@ def predict(
     check_range("--pointcloud-every", pointcloud_every, 1, 1_000_000)
     check_range("--start", start, 0, None)
     check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
+    check_range("--interval-floor", interval_floor, 0, 1, allow_none=True)
     if end is not None and end <= start:
         raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
     check_choice("--device", device, DEVICES)
@@ -156,6 +162,7 @@ def predict(
         selection=VideoSelection(every, start, end),
         device=device,
         backend=backend,
+        interval_floor=interval_floor,
     )
     chooser = job.chooser()
     for f in files:  # every camera checked before anything is written

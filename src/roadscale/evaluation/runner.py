@@ -55,6 +55,8 @@ class EvalConfig:
     laterals: tuple[float, ...] = tuple(paper.ABLATION_LATERAL)
     train_scale: float | None = None
     on_failure: str = "none"
+    interval_floor: float = 0.05
+    fused_jitter: float = 0.035
     min_depth: float = 1e-3
     max_depth: float = 80.0
     crop: str | None = "garg"
@@ -71,6 +73,7 @@ class EvalConfig:
             method=self.fit_method,
             min_points=self.min_points,
             seed=self.seed,
+            interval_floor=self.interval_floor,
         )
 
     def scaling_key(self) -> str:
@@ -332,7 +335,8 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
     fused: dict[str, list] = {}
     for row in rows:
         if row.fuse is not None:
-            fused[row.key] = fuse_groups([r[row.fuse] for r in records], sequences, row.fuse_mode)
+            fused[row.key] = fuse_groups([r[row.fuse] for r in records], sequences, row.fuse_mode,
+                                         jitter=config.fused_jitter)  # fmt: skip
             row_scales[row.key] = [f.scale for f in fused[row.key]]
         elif row.set_scale is not None:
             if row.set_scale == "train" and not config.train_scale:

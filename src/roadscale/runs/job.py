@@ -9,7 +9,7 @@ command line validates the options, builds a job and calls ``run_job`` (or ``run
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..io.paths import file_sha256, files_sha256, road_spec_fingerprint
@@ -31,6 +31,8 @@ class PredictJob:
         camera_file, intrinsics, kitti_calib: the run's camera (one of them, or none when every
             input has its own camera file); ``intrinsics`` as fx, fy, cx, cy.
         overrides: camera_height / pitch_deg / roll_deg from the command line (None: the file's).
+        interval_floor: the scale intervals' floor (None: the depth network's measured one,
+            ``calibration.floors``).
     """
 
     depth_model: str
@@ -45,6 +47,7 @@ class PredictJob:
     selection: VideoSelection = VideoSelection()
     device: str = "auto"
     backend: str = "auto"
+    interval_floor: float | None = None
 
     def chooser(self) -> CameraChooser:
         import numpy as np
@@ -80,6 +83,7 @@ class PredictJob:
             },
             "device": self.device,
             "backend": self.backend,
+            "interval_floor": self.interval_floor,
             **self.options.settings(),
         }  # cameras are in each frame's key; --temporal only adds columns, recomputed from the rows
 
@@ -120,6 +124,7 @@ def run_job(
     run = RunFolder(out, "predict", job.settings(), PREDICT_OUTPUTS, overwrite=overwrite, resume=resume)
     run.check()  # before any model loads
 
+    from ..calibration.floors import interval_floor_for
     from ..networks import load_depth_model
     from ..networks.backends import available_backends, check_backend, compile_depth_model
     from ..networks.downloads import resolve_depth_model
@@ -138,17 +143,29 @@ def run_job(
     chosen = " (auto: the fastest installed on CPU)" if job.backend == "auto" and device == "cpu" else ""
     road_note = f"; road model on {road_runtime}" if job.road_source.partition(":")[0] == "espnetv2" else ""
     say(f"backend: depth network on {runtime}{chosen}{road_note}")
+    measured = interval_floor_for(folder)
+    # A floor given by the user serves as the sequence jitter too (the safe, wider choice).
+    floor = measured.floor if job.interval_floor is None else job.interval_floor
+    jitter = measured.jitter if job.interval_floor is None else job.interval_floor
+    if job.interval_floor is None:
+        where = (
+            f"measured for {measured.network} on {measured.measured_on}"
+            if measured.network
+            else "the default (not measured for this network: see --interval-floor)"
+        )
+        say(f"scale intervals: floor {floor:g}, {where}")
     pipelines: dict = {}
 
     def pipeline_for(camera):
         if camera not in pipelines:
-            pipelines[camera] = MetricDepthPipeline(model, road, camera, job.framing)
+            pipelines[camera] = MetricDepthPipeline(model, road, camera, job.framing, interval_floor=floor)
         return pipelines[camera]
 
     items = iter_frames(files, lambda path, size: cameras[path], sizes, job.selection, names=names)
     with run:
         total = estimate_frames(files, job.selection)
-        result = run_predict(items, run, pipeline_for, job.options, progress, total)
+        options = replace(job.options, fused_jitter=jitter)
+        result = run_predict(items, run, pipeline_for, options, progress, total)
         if video_out is not None:
             write_video(run.path, result.rows, video_out, _video_fps(files, job.selection.every))
     return result

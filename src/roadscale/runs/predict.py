@@ -66,6 +66,7 @@ class PredictOptions:
         panels: write the ``--video-out`` frame of each frame (``panels/NAME.jpg``).
         batch_size: frames per network call (consecutive frames of one camera).
         temporal: "none", or "online"/"offline" to add each frame's sequence-level scale.
+        fused_jitter: the sequence-level intervals' jitter (``temporal.ScaleTracker``).
     """
 
     output_grid: str = "input"
@@ -73,6 +74,7 @@ class PredictOptions:
     panels: bool = False
     batch_size: int = 4
     temporal: str = "none"
+    fused_jitter: float = 0.035
 
     def settings(self) -> dict:
         """The options that change a frame's files (a resumed run must match them)."""
@@ -139,7 +141,7 @@ def _jpeg(rgb: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def add_fused_scales(rows: list[dict], groups: list[str], mode: str) -> list[dict]:
+def add_fused_scales(rows: list[dict], groups: list[str], mode: str, jitter: float = 0.035) -> list[dict]:
     """The rows with the sequence-level scale of each frame (``FUSED_FIELDS``).
 
     ``groups``: each row's sequence (a folder's images, a video's frames); ``mode`` "online"
@@ -148,7 +150,7 @@ def add_fused_scales(rows: list[dict], groups: list[str], mode: str) -> list[dic
     from ..temporal import fuse_groups
 
     out = [dict(r) for r in rows]
-    for row, f in zip(out, fuse_groups(rows, groups, mode), strict=True):
+    for row, f in zip(out, fuse_groups(rows, groups, mode, jitter), strict=True):
         values = zip(FUSED_FIELDS[:3], (f.scale, f.scale_low, f.scale_high), strict=True)
         row.update({k: (v if np.isfinite(v) else None) for k, v in values}, fused_flag=f.flag)
     return out
@@ -327,7 +329,7 @@ def run_predict(
         raise InputError("no frames to process")
     run.compact(keys)  # the log of a finished run is the same whatever interrupted it
     if options.temporal != "none":
-        rows = add_fused_scales(rows, groups, options.temporal)
+        rows = add_fused_scales(rows, groups, options.temporal, options.fused_jitter)
     write_tables(run.path, rows)
     return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed)
 

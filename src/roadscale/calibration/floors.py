@@ -1,0 +1,65 @@
+"""The interval floor of the depth networks it was measured for.
+
+A frame's 90% interval (``calibration.confidence``) adds, in quadrature to the jackknife's
+spread over the road points, a floor for what the road points cannot show: how far the road's
+scale lies from the whole frame's, which depends on how the network's unit varies with distance,
+so on the network and the images it sees. It is measured with ``scripts/interval_floor.py``
+on frames with LiDAR that are not evaluation frames, and looked up here by the checkpoint's
+content (``io.paths.files_sha256`` of ``encoder.pth`` and ``depth.pth``). Another network gets
+``DEFAULT_FLOOR`` (measured on synthetic drives: likely too small for real video); measure yours
+on a few LiDAR frames and pass ``--interval-floor``.
+
+The sequence-level scale's interval (``temporal``) adds a jitter for how far one frame's scale
+strays from the smooth one; it is the part of the floor that does not average out over frames.
+Where a network's drives were too short to measure it, it is taken as the whole floor (the
+error fully correlated from frame to frame: the wider, safe choice).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["MeasuredFloor", "DEFAULT_FLOOR", "DEFAULT_JITTER", "MEASURED_FLOORS", "interval_floor_for"]
+
+#: The floor and the sequence jitter of a network not measured (the shipped network's).
+DEFAULT_FLOOR = 0.05
+DEFAULT_JITTER = 0.035
+
+
+@dataclass(frozen=True)
+class MeasuredFloor:
+    """A network's interval floor and sequence jitter (log-scale standard deviations), and whence.
+
+    ``network`` is empty for a network nobody measured (the defaults).
+    """
+
+    floor: float
+    jitter: float
+    network: str = ""
+    measured_on: str = ""
+
+
+MEASURED_FLOORS = {
+    "fabc7d066ef4967edef1c94b203f95b510e3f846360b4bd73b5f2f951a9c622f": MeasuredFloor(
+        DEFAULT_FLOOR, DEFAULT_JITTER, "roadscale's shipped synthetic RT-MonoDepth-S 64x192",
+        "synthetic training drives 100-101, ground detector (floor 0.049, jitter 0.034-0.035 for 90%)",
+    ),
+    "11a091038fd9a56c08e88aadb4c50970ddc1cc489c895824ec59a295b1372d6f": MeasuredFloor(
+        0.086, 0.086, "RT-MonoDepth-S mono_640x192 (the official KITTI release)",
+        "16 real KITTI frames of splits/interval_calibration.txt (drive 0023 left and right images, "
+        "object frames 000000-000001), ground detector and ESPNetv2 pooled (0.0859 for 90%); jitter "
+        "taken as the floor (7-frame drives cannot measure it)",
+    ),
+}  # fmt: skip
+
+
+def interval_floor_for(checkpoint: str | os.PathLike | None) -> MeasuredFloor:
+    """The floor and jitter of a depth checkpoint folder (the defaults, ``network`` empty, if unknown)."""
+    from ..io.paths import files_sha256
+
+    if checkpoint is None or not Path(checkpoint).is_dir():
+        return MeasuredFloor(DEFAULT_FLOOR, DEFAULT_JITTER)
+    key = files_sha256(Path(checkpoint) / name for name in ("encoder.pth", "depth.pth"))
+    return MEASURED_FLOORS.get(key, MeasuredFloor(DEFAULT_FLOOR, DEFAULT_JITTER))
