@@ -8,7 +8,9 @@ On the 40 frames of drive 0060 in ../shared (1242x375 PNG files), in one process
   metric depth at the input's resolution, vis, road mask, the table), for each road model and
   backend, with the seconds of each stage (the reader, network, road and calibration stages
   overlap the writer's, so they add up to more than the wall time);
-- start-up: a fresh process importing roadscale, loading and compiling the networks (warm caches).
+- start-up: a fresh process importing roadscale, loading and compiling the networks (warm caches);
+- the leanest chain with a road network: adas at the depth network's 192x640 and the outputs on
+  the network's grid (``--output-grid network``), OpenVINO.
 
     python benchmarks/chain.py [--frames 40]
 """
@@ -67,7 +69,7 @@ def bare_network_ms(images: list[np.ndarray]) -> float:
     return 1e3 * (time.perf_counter() - start) / len(images)
 
 
-def chain(paths: list[Path], road_spec: str, backend: str) -> tuple[float, dict[str, float]]:
+def chain(paths: list[Path], road_spec: str, backend: str, output_grid: str = "input") -> tuple[float, dict]:
     from roadscale.camera import read_camera_file
     from roadscale.io.run_folder import RunFolder
     from roadscale.networks import load_depth_model
@@ -96,7 +98,8 @@ def chain(paths: list[Path], road_spec: str, backend: str) -> tuple[float, dict[
             timer.seconds.clear()
         start = time.perf_counter()
         with run:
-            run_predict(items, run, lambda cam: pipeline, PredictOptions(batch_size=BATCH), timer=timer)
+            options = PredictOptions(output_grid=output_grid, batch_size=BATCH)
+            run_predict(items, run, lambda cam: pipeline, options, timer=timer)
         wall = time.perf_counter() - start
     n = len(files)
     return 1e3 * wall / n, {stage: 1e3 * s / n for stage, s in timer.seconds.items()}
@@ -142,6 +145,14 @@ def main() -> None:
                 f"| {name} | {backend} | {per_frame:.1f} | {1e3 / per_frame:.1f} | {per_frame / bare:.2f}x | "
                 f"{stage_text} | {whole:.1f} / {inner:.1f} |"
             )
+    lean = f"adas:{ADAS}@192x640"
+    per_frame, stages = chain(paths, lean, "openvino", output_grid="network")
+    whole, inner = startup_s(lean, "openvino")
+    stage_text = ", ".join(f"{k} {v:.1f}" for k, v in stages.items())
+    print(
+        f"| road-segmentation-adas @ 192x640, --output-grid network | openvino | {per_frame:.1f} | "
+        f"{1e3 / per_frame:.1f} | {per_frame / bare:.2f}x | {stage_text} | {whole:.1f} / {inner:.1f} |"
+    )
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ class PlaneMotion:
         rotation_deg: the camera's rotation between the frames (degrees).
         tracks, inliers: road tracks that passed the forward-backward check, and the RANSAC inliers.
         ok, reason: failure reason, one of ``too_few_tracks``, ``too_few_inliers``, ``no_road_plane``.
+        homography: (3, 3) the road's homography in pixels (frame t -> t+1), or None.
     """
 
     translation_over_height: np.ndarray | None
@@ -47,6 +48,7 @@ class PlaneMotion:
     inliers: int
     ok: bool
     reason: str = ""
+    homography: np.ndarray | None = None
 
 
 def plane_homography(K: np.ndarray, R: np.ndarray, t_over_d: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -126,7 +128,7 @@ def road_plane_motion(
         return failed("no_road_plane", len(p), count)
     t = translations[best].ravel()
     rotation = np.degrees(np.linalg.norm(cv2.Rodrigues(rotations[best])[0]))
-    return PlaneMotion(t, float(np.linalg.norm(t)), normal, float(rotation), len(p), count, True)
+    return PlaneMotion(t, float(np.linalg.norm(t)), normal, float(rotation), len(p), count, True, "", H)
 
 
 def _track(gray_t: np.ndarray, gray_next: np.ndarray, points: np.ndarray, H_seed: np.ndarray):
