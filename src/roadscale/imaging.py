@@ -1,4 +1,5 @@
-"""Resizing of 2-D maps: bilinear as cv2 does for values, nearest/any-pooling for masks."""
+"""Resizing of 2-D maps (bilinear as cv2 does for values, nearest/any-pooling for masks), and the
+grey image feature trackers take."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["resize_bilinear", "resize_nearest", "resize_mask"]
+__all__ = ["resize_bilinear", "resize_nearest", "resize_mask", "rgb_to_gray"]
 
 
 def _linear_taps(n_in: int, n_out: int):
@@ -59,3 +60,10 @@ def resize_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         out[r, c] = True
         return out
     return resize_nearest(mask, shape)
+
+
+def rgb_to_gray(image: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 RGB -> (H, W) uint8 luma (OpenCV's weights)."""
+    import cv2
+
+    return cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)

@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry import as_intrinsics
 from ..geometry.road_prior import road_axes
+from ..imaging import rgb_to_gray
 
 __all__ = ["PlaneMotion", "road_plane_motion", "plane_homography"]
 
@@ -55,12 +56,6 @@ def plane_homography(K: np.ndarray, R: np.ndarray, t_over_d: np.ndarray, normal:
     """(3, 3) ``K (R + (t/d) n^T) K^-1``: the image motion of the plane ``n . X = d``."""
     K = as_intrinsics(K)
     return K @ (np.asarray(R, float) + np.outer(t_over_d, normal)) @ np.linalg.inv(K)
-
-
-def _gray(image: np.ndarray) -> np.ndarray:
-    import cv2
-
-    return cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
 
 
 def road_plane_motion(
@@ -103,7 +98,7 @@ def road_plane_motion(
     mask8 = np.ascontiguousarray(road_mask, dtype=np.uint8)
     if int(mask8.sum()) < 50 * min_inliers:
         return failed("too_few_tracks")
-    gray_t, gray_next = _gray(image_t), _gray(image_next)
+    gray_t, gray_next = rgb_to_gray(image_t), rgb_to_gray(image_next)
     points = cv2.goodFeaturesToTrack(gray_t, 3000, 0.0005, 4, mask=mask8 * 255, blockSize=5)
     if points is None or len(points) < min_inliers:
         return failed("too_few_tracks", 0 if points is None else len(points))

@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry import as_intrinsics
 from ..geometry.backproject import normalized_coordinates
+from ..imaging import rgb_to_gray
 
 __all__ = ["PairMotion", "depth_pnp_translation"]
 
@@ -30,12 +31,6 @@ class PairMotion:
     matches: int
     ok: bool
     reason: str = ""
-
-
-def _gray(image: np.ndarray) -> np.ndarray:
-    import cv2
-
-    return cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
 
 
 def depth_pnp_translation(
@@ -67,8 +62,8 @@ def depth_pnp_translation(
         )
     cv2.setRNGSeed(seed)
     orb = cv2.ORB_create(nfeatures=features)
-    kp1, des1 = orb.detectAndCompute(_gray(image_t), None)
-    kp2, des2 = orb.detectAndCompute(_gray(image_next), None)
+    kp1, des1 = orb.detectAndCompute(rgb_to_gray(image_t), None)
+    kp2, des2 = orb.detectAndCompute(rgb_to_gray(image_next), None)
     if des1 is None or des2 is None or len(kp1) < min_inliers or len(kp2) < min_inliers:
         return PairMotion(None, float("nan"), 0, 0, False, "too_few_features")
     pairs = cv2.BFMatcher(cv2.NORM_HAMMING).knnMatch(des1, des2, k=2)
