@@ -98,6 +98,33 @@ def test_camera_height_from_speed_on_a_synthetic_drive_is_within_two_percent(tmp
         estimate_camera_height(pipeline, [], speed, motion="flow")
 
 
+def test_calibrate_height_on_a_video_with_a_speed_csv_writes_the_measured_camera(tmp_path):
+    """A dashcam owner's way: an MP4, a speed CSV from the video's start, a camera file without height."""
+    from roadscale.io.video import write_mp4
+    from roadscale.pretrained import shipped_model_folder
+
+    K = np.array([[518.0, 0.0, 319.5], [0.0, 518.0, 239.5], [0.0, 0.0, 1.0]])  # 640x480
+    world = SynthWorld(seed=335, speed=1.0, camera_height=1.25)
+    frames = [world.render(k, (480, 640), K, lidar=False) for k in range(12)]
+    truth = float(np.median([f.camera.camera_height for f in frames]))
+    write_mp4(tmp_path / "drive.mp4", (f.rgb for f in frames), 10.0)
+    (tmp_path / "speed.csv").write_text("time,speed\n0,10\n2,10\n")
+    (tmp_path / "cam.yaml").write_text("width: 640\nheight: 480\nfx: 518.0\nfy: 518.0\ncx: 319.5\ncy: 239.5\n"
+                                       "pitch_deg: 0.0\n")  # fmt: skip
+    out = tmp_path / "measured.yaml"
+    proc = subprocess.run(
+        [sys.executable, "-m", "roadscale", "calibrate-height", str(tmp_path / "drive.mp4"), "--speed",
+         str(tmp_path / "speed.csv"), "--camera", str(tmp_path / "cam.yaml"), "--depth-model",
+         str(shipped_model_folder()), "-o", str(out)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "frame pairs" in proc.stdout
+    measured = read_camera_file(out)
+    assert measured.camera_height == pytest.approx(truth, rel=0.03)  # the default guess was 1.65 m
+    assert (measured.width, measured.height, measured.fx) == (640, 480, 518.0)
+
+
 def test_speed_files(tmp_path):
     csv = tmp_path / "speed.csv"
     csv.write_text("time,speed\n0,10\n1,12\n")
