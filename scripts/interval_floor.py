@@ -1,13 +1,17 @@
 """The interval floor: the log-scale error the road points cannot see, measured on calibration drives.
 
     python scripts/interval_floor.py OUT [OUT ...] [--level 0.9] [--made-with-floor 0.05]
+    python scripts/interval_floor.py OUT [OUT ...] --sequence [--made-with-jitter 0.035]
 
 Each OUT is a `roadscale evaluate` output folder, made with the floor ``--made-with-floor``
 (the default 0.05; 0 for outputs made before it existed). Prints the floor f for which
 `level` of the calibrated frames' GT-median scales fall in scale * exp(-+ z sqrt(se^2 + f^2)),
-se the jackknife's standard error recovered from each frame's interval. Run it on frames that
-are not evaluation frames (the synthetic default was measured on training drives 100 and 101;
-the real one on `splits/interval_calibration.txt`, drive 0023 and the two object frames).
+se the jackknife's standard error recovered from each frame's interval. With ``--sequence``,
+the same for the sequence-level scales (the offline and the online rows): the jitter j added to
+the filter's variance, recovered from the intervals made with ``--made-with-jitter``. Run it on
+frames that are not evaluation frames (the synthetic defaults were measured on the shipped
+network's training drives; the real floor on `splits/interval_calibration.txt`, drive 0023 and
+the two object frames).
 """
 
 from __future__ import annotations
@@ -20,35 +24,54 @@ from statistics import NormalDist
 import numpy as np
 
 
+def _errors_and_spreads(outs: list[Path], prefix: str, z: float, made_with: float):
+    """|log(scale / GT-median)| and the spread left once ``made_with`` is taken out, per frame."""
+    err, spread = [], []
+    for out in outs:
+        for r in csv.DictReader(open(out / "per_frame.csv")):
+            values = [r.get(f"{prefix}{k}", "") for k in ("", "_low", "_high")]
+            if not all(values) or (prefix == "road_scale" and r["road_ok"] != "True"):
+                continue
+            s, lo, hi = (float(v) for v in values)
+            err.append(abs(np.log(s / float(r["gt_median_scale"]))))
+            half = np.log(hi / lo) / (2 * z)
+            spread.append(np.sqrt(max(half**2 - made_with**2, 0.0)))
+    return np.array(err), np.array(spread)
+
+
+def _solve(err: np.ndarray, spread: np.ndarray, z: float, level: float) -> tuple[float, float]:
+    """The smallest added standard deviation that gives ``level`` coverage, and that coverage."""
+
+    def coverage(extra):
+        return float(np.mean(err <= z * np.sqrt(spread**2 + extra**2)))
+
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if coverage(mid) < level else (lo, mid)
+    return hi, coverage(hi)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("outs", nargs="+", type=Path)
     parser.add_argument("--level", type=float, default=0.9)
     parser.add_argument("--made-with-floor", type=float, default=0.05)
+    parser.add_argument("--sequence", action="store_true", help="the sequence rows' jitter instead")
+    parser.add_argument("--made-with-jitter", type=float, default=0.035)
     args = parser.parse_args()
     z = NormalDist().inv_cdf(0.5 + args.level / 2)
-    err, se = [], []
-    for out in args.outs:
-        for r in csv.DictReader(open(out / "per_frame.csv")):
-            if r["road_ok"] != "True" or not r["road_scale_low"]:
-                continue
-            s, lo, hi, gt = (float(r[k]) for k in ("road_scale", "road_scale_low", "road_scale_high",
-                                                    "gt_median_scale"))  # fmt: skip
-            err.append(abs(np.log(s / gt)))
-            half = np.log(hi / lo) / (2 * z)
-            se.append(np.sqrt(max(half**2 - args.made_with_floor**2, 0.0)))
-    err, se = np.array(err), np.array(se)
-
-    def coverage(floor):
-        return float(np.mean(err <= z * np.sqrt(se**2 + floor**2)))
-
-    lo, hi = 0.0, 1.0
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if coverage(mid) < args.level else (lo, mid)
+    if args.sequence:
+        for name, prefix in (("offline", "road_sequence_scale"), ("online", "road_online_scale")):
+            err, spread = _errors_and_spreads(args.outs, prefix, z, args.made_with_jitter)
+            jitter, covered = _solve(err, spread, z, args.level)
+            print(f"{name}: {len(err)} frames; jitter for {args.level:.0%}: {jitter:.4f} (coverage {covered:.3f})")
+        return
+    err, se = _errors_and_spreads(args.outs, "road_scale", z, args.made_with_floor)
+    floor, covered = _solve(err, se, z, args.level)
     print(
-        f"{len(err)} frames; coverage with no floor {coverage(0.0):.3f}; "
-        f"floor for {args.level:.0%}: {hi:.4f} (coverage {coverage(hi):.3f}); "
+        f"{len(err)} frames; coverage with no floor {float(np.mean(err <= z * se)):.3f}; "
+        f"floor for {args.level:.0%}: {floor:.4f} (coverage {covered:.3f}); "
         f"median |log(scale / GT-median scale)| {np.median(err):.4f}, median jackknife se {np.median(se):.4f}"
     )
 
