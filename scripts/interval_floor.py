@@ -65,7 +65,8 @@ def main() -> None:
         for name, prefix in (("offline", "road_sequence_scale"), ("online", "road_online_scale")):
             err, spread = _errors_and_spreads(args.outs, prefix, z, args.made_with_jitter)
             jitter, covered = _solve(err, spread, z, args.level)
-            print(f"{name}: {len(err)} frames; jitter for {args.level:.0%}: {jitter:.4f} (coverage {covered:.3f})")
+            print(f"{name}: {len(err)} frames; jitter for {args.level:.0%}: {jitter:.4f} "
+                  f"(coverage {covered:.3f})")  # fmt: skip
         return
     err, se = _errors_and_spreads(args.outs, "road_scale", z, args.made_with_floor)
     floor, covered = _solve(err, se, z, args.level)
