@@ -125,6 +125,9 @@ def evaluate(
 
     measured = interval_floor_for(depth_model)
     jitter = measured.jitter if interval_floor is None else interval_floor
+    if interval_floor is None:
+        where = f"measured for {measured.network}" if measured.network else "the default (not measured)"
+        console.print(f"scale intervals: floor {measured.floor:g}, {where}", markup=False, highlight=False)
     interval_floor = measured.floor if interval_floor is None else interval_floor
     config = EvalConfig(
         camera_height=camera_height,
