@@ -131,14 +131,16 @@ class MetricDepthPipeline:
     def image_size(self) -> tuple[int, int]:
         return self.camera.size
 
-    def prepare(self, image: np.ndarray) -> np.ndarray:
-        """The network's view of an (H, W, 3) uint8 image: undistorted, framed (not yet resized)."""
+    def undistorted(self, image: np.ndarray) -> np.ndarray:
+        """An (H, W, 3) uint8 image of the camera's size with its lens distortion undone."""
         if image.shape[:2] != self.camera.size:
             raise InputError(f"image is {image.shape[1]}x{image.shape[0]}, the pipeline's camera "
                              f"({self.camera.name}) is {self.camera.width}x{self.camera.height}")  # fmt: skip
-        if self.undistort is not None:
-            image = self.undistort(image)
-        return self.view.window(image)
+        return self.undistort(image) if self.undistort is not None else image
+
+    def prepare(self, image: np.ndarray) -> np.ndarray:
+        """The network's view of an (H, W, 3) uint8 image: undistorted, framed (not yet resized)."""
+        return self.view.window(self.undistorted(image))
 
     def run(self, images: list[np.ndarray]) -> list[FrameResult]:
         """Process a batch of (H, W, 3) uint8 images of the camera's size (one network call)."""
@@ -146,9 +148,12 @@ class MetricDepthPipeline:
 
     def prepare_batch(self, images: list[np.ndarray]) -> PreparedBatch:
         """The CPU work before the network (undistort, frame, resize once): a reader thread may do it."""
+        return self.prepare_windows([self.prepare(image) for image in images])
+
+    def prepare_windows(self, windows: list[np.ndarray]) -> PreparedBatch:
+        """``prepare_batch`` of windows already framed (``prepare``'s outputs)."""
         from .networks.models import images_to_tensor
 
-        windows = [self.prepare(image) for image in images]
         grid = (self.depth_model.height, self.depth_model.width)
         batch = PreparedBatch(windows, images_to_tensor(np.stack(windows), grid))
         if callable(getattr(self.road_source, "image_mask", None)):

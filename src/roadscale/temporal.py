@@ -32,6 +32,7 @@ from statistics import NormalDist
 
 import numpy as np
 
+from .calibration.floors import DEFAULT_JITTER
 from .validation import check_number
 
 __all__ = ["FusedScale", "ScaleTracker", "smooth_scales", "fuse_groups", "MEASURED", "FILLED", "GATED"]
@@ -96,7 +97,7 @@ class ScaleTracker:
         gate: float = 3.0,
         reset_after: int = 3,
         level: float = 0.9,
-        jitter: float = 0.035,
+        jitter: float = DEFAULT_JITTER,
         max_jump: float = 1.6,
         long_run: int = 30,
     ):
@@ -182,7 +183,7 @@ def smooth_scales(
     gate: float = 3.0,
     reset_after: int = 3,
     level: float = 0.9,
-    jitter: float = 0.035,
+    jitter: float = DEFAULT_JITTER,
     max_jump: float = 1.6,
     long_run: int = 30,
 ) -> list[FusedScale]:
@@ -231,7 +232,7 @@ def smooth_scales(
 
 
 def fuse_groups(
-    calibrations: list[dict], groups: list[str], mode: str = "offline", jitter: float = 0.035
+    calibrations: list[dict], groups: list[str], mode: str = "offline", jitter: float = DEFAULT_JITTER
 ) -> list[FusedScale]:
     """Fuse per-frame calibrations (dicts with ok, scale, scale_low, scale_high) group by group.
 

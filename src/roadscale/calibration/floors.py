@@ -21,7 +21,10 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["MeasuredFloor", "DEFAULT_FLOOR", "DEFAULT_JITTER", "MEASURED_FLOORS", "interval_floor_for"]
+__all__ = [
+    "MeasuredFloor", "DEFAULT_FLOOR", "DEFAULT_JITTER", "MEASURED_FLOORS", "interval_floor_for",
+    "resolve_interval",
+]  # fmt: skip
 
 #: The floor and the sequence jitter of a network not measured (the shipped network's).
 DEFAULT_FLOOR = 0.05
@@ -63,3 +66,17 @@ def interval_floor_for(checkpoint: str | os.PathLike | None) -> MeasuredFloor:
         return MeasuredFloor(DEFAULT_FLOOR, DEFAULT_JITTER)
     key = files_sha256(Path(checkpoint) / name for name in ("encoder.pth", "depth.pth"))
     return MEASURED_FLOORS.get(key, MeasuredFloor(DEFAULT_FLOOR, DEFAULT_JITTER))
+
+
+def resolve_interval(checkpoint, floor: float | None = None) -> tuple[float, float, str]:
+    """(floor, sequence jitter, what the log says) of a run: the checkpoint's measured values, or
+    ``floor`` when the user gives one (it serves as the jitter too: the safe, wider choice)."""
+    if floor is not None:
+        return floor, floor, f"scale intervals: floor {floor:g}, as given"
+    measured = interval_floor_for(checkpoint)
+    where = (
+        f"measured for {measured.network} on {measured.measured_on}"
+        if measured.network
+        else "the default (not measured for this network: see --interval-floor)"
+    )
+    return measured.floor, measured.jitter, f"scale intervals: floor {measured.floor:g}, {where}"

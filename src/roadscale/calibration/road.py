@@ -15,6 +15,7 @@ from ..geometry.road_prior import RoadWindow, level_road_scale
 from ..plane import DegenerateFitError, fit_plane
 from ..validation import check_choice, check_fields
 from .confidence import block_ids, scale_interval
+from .floors import DEFAULT_FLOOR
 from .frame import Frame
 from .result import Calibration, Reason
 
@@ -99,7 +100,7 @@ class RoadCalibrator:
     seed: int = 0
     max_fit_points: int = 4096
     interval_level: float = 0.9
-    interval_floor: float = 0.05
+    interval_floor: float = DEFAULT_FLOOR
     _window: RoadWindow = field(init=False, repr=False, compare=False)
 
     name = "road"

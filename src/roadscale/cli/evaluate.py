@@ -121,14 +121,10 @@ def evaluate(
     if train_split is not None and (depth_model is None or train_scale is not None):
         raise UserError("--train-split needs --depth-model, and replaces --train-scale")
     check_output_folder(out, "--out")
-    from ..calibration.floors import interval_floor_for
+    from ..calibration.floors import resolve_interval
 
-    measured = interval_floor_for(depth_model)
-    jitter = measured.jitter if interval_floor is None else interval_floor
-    if interval_floor is None:
-        where = f"measured for {measured.network}" if measured.network else "the default (not measured)"
-        console.print(f"scale intervals: floor {measured.floor:g}, {where}", markup=False, highlight=False)
-    interval_floor = measured.floor if interval_floor is None else interval_floor
+    interval_floor, jitter, note = resolve_interval(depth_model, interval_floor)
+    console.print(note, markup=False, highlight=False)
     config = EvalConfig(
         camera_height=camera_height,
         max_distance=max_distance,

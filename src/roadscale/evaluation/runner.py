@@ -19,6 +19,7 @@ from typing import TypedDict
 import numpy as np
 
 from ..calibration import Calibration, Reason, RoadCalibrator
+from ..calibration.floors import DEFAULT_FLOOR, DEFAULT_JITTER
 from ..calibration.frame import Frame
 from ..errors import InputError
 from ..io import atomic_open, write_json
@@ -55,8 +56,8 @@ class EvalConfig:
     laterals: tuple[float, ...] = tuple(paper.ABLATION_LATERAL)
     train_scale: float | None = None
     on_failure: str = "none"
-    interval_floor: float = 0.05
-    fused_jitter: float = 0.035
+    interval_floor: float = DEFAULT_FLOOR
+    fused_jitter: float = DEFAULT_JITTER
     min_depth: float = 1e-3
     max_depth: float = 80.0
     crop: str | None = "garg"

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..calibration.height import HeightEstimate, camera_height_from_motion
-from ..geometry.road_prior import flat_road_window
+from ..geometry.road_prior import RoadWindow
 from ..networks.layers import disp_to_depth
 from ..odometry import SpeedTrack, depth_pnp_translation, road_plane_motion
 
@@ -91,16 +91,26 @@ def estimate_camera_height(
     view = pipeline.view
     camera = pipeline.camera.undistorted()
     K_window = camera.cropped(view.top, view.left, view.height, view.width).K
-    prior = _lane_prior(camera, view)
+    # The road whose motion is fitted may lie in the paper's window (|X| < 3 m, Z < 30 m at the
+    # nominal height and mounting): a road mask that spills onto pavements, kerbs and parking bays
+    # adds pixels off the plane, and far road hardly moves. Inside the network's window the road
+    # source's mask is intersected with it; outside (below it, in a tall image cropped to the
+    # network's aspect), where the near road moves the most and no road source looks, the window
+    # alone is taken as road: an image that shows the car's own bonnet should be cropped above it.
+    lane = RoadWindow(camera.camera_height, pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg)
+    prior = lane.mask(camera.K, camera.size)
+    use_depth = pose_model is None and motion == "pnp"
     previous = None
     rows: list[PairRow] = []
     for name, time, rgb in frames:
-        image = pipeline.undistort(rgb) if pipeline.undistort is not None else rgb
+        image = pipeline.undistorted(rgb)
         window = view.window(image)
-        result = pipeline.run([rgb])[0]
-        scaled = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
-        depth = 1.0 / cv2.resize(scaled, (view.width, view.height), interpolation=cv2.INTER_LINEAR)
-        depth[~np.isfinite(depth)] = 0
+        result = pipeline.run_prepared(pipeline.prepare_windows([window]))[0]
+        depth = None
+        if use_depth:  # PnP back-projects frame t's keypoints at the window's resolution
+            scaled = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
+            depth = 1.0 / cv2.resize(scaled, (view.width, view.height), interpolation=cv2.INTER_LINEAR)
+            depth[~np.isfinite(depth)] = 0
         plane = result.calibration.plane
         offset = float(plane.offset) if result.calibration.ok and plane is not None else float("nan")
         road = (view.to_image(result.road_mask.astype(np.float32), fill=1.0) > 0.5) & prior
@@ -129,18 +139,3 @@ def estimate_camera_height(
     estimate = camera_height_from_motion([r.distance_m for r in rows], [r.translation for r in rows],
                                          [r.plane_offset for r in rows], level=level)  # fmt: skip
     return estimate, rows
-
-
-def _lane_prior(camera, view) -> np.ndarray:
-    """(H, W) bool: where the road whose motion is fitted may lie in the (undistorted) image.
-
-    The paper's window (|X| < 3 m, Z < 30 m on a level road at the nominal height and mounting):
-    a road mask that spills onto pavements, kerbs and parking bays adds pixels off the plane, and
-    far road hardly moves. Inside the network's window the road source's mask is intersected with
-    it (``to_image(..., fill=1)``); outside the network's window (below it, in a tall image cropped
-    to the network's aspect), where the near road moves the most and no road source looks, the
-    window alone is taken as road: an image that shows the car's own bonnet should be cropped
-    above it first.
-    """
-    return flat_road_window(camera.K, camera.size, camera.camera_height,
-                            pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg)  # fmt: skip

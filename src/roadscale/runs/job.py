@@ -124,7 +124,7 @@ def run_job(
     run = RunFolder(out, "predict", job.settings(), PREDICT_OUTPUTS, overwrite=overwrite, resume=resume)
     run.check()  # before any model loads
 
-    from ..calibration.floors import interval_floor_for
+    from ..calibration.floors import resolve_interval
     from ..networks import load_depth_model
     from ..networks.backends import available_backends, check_backend, compile_depth_model
     from ..networks.downloads import resolve_depth_model
@@ -143,17 +143,8 @@ def run_job(
     chosen = " (auto: the fastest installed on CPU)" if job.backend == "auto" and device == "cpu" else ""
     road_note = f"; road model on {road_runtime}" if job.road_source.partition(":")[0] == "espnetv2" else ""
     say(f"backend: depth network on {runtime}{chosen}{road_note}")
-    measured = interval_floor_for(folder)
-    # A floor given by the user serves as the sequence jitter too (the safe, wider choice).
-    floor = measured.floor if job.interval_floor is None else job.interval_floor
-    jitter = measured.jitter if job.interval_floor is None else job.interval_floor
-    if job.interval_floor is None:
-        where = (
-            f"measured for {measured.network} on {measured.measured_on}"
-            if measured.network
-            else "the default (not measured for this network: see --interval-floor)"
-        )
-        say(f"scale intervals: floor {floor:g}, {where}")
+    floor, jitter, note = resolve_interval(folder, job.interval_floor)
+    say(note)
     pipelines: dict = {}
 
     def pipeline_for(camera):

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..calibration.floors import DEFAULT_JITTER
 from ..camera import Camera
 from ..errors import InputError
 from ..io import colorize, save_npy, write_bytes, write_depth_png16, write_json, write_png, write_text
@@ -74,7 +75,7 @@ class PredictOptions:
     panels: bool = False
     batch_size: int = 4
     temporal: str = "none"
-    fused_jitter: float = 0.035
+    fused_jitter: float = DEFAULT_JITTER
 
     def settings(self) -> dict:
         """The options that change a frame's files (a resumed run must match them)."""
@@ -141,7 +142,9 @@ def _jpeg(rgb: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def add_fused_scales(rows: list[dict], groups: list[str], mode: str, jitter: float = 0.035) -> list[dict]:
+def add_fused_scales(
+    rows: list[dict], groups: list[str], mode: str, jitter: float = DEFAULT_JITTER
+) -> list[dict]:
     """The rows with the sequence-level scale of each frame (``FUSED_FIELDS``).
 
     ``groups``: each row's sequence (a folder's images, a video's frames); ``mode`` "online"

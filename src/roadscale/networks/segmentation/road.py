@@ -138,8 +138,8 @@ class ESPNetRoad:
 def first_argmax(scores: np.ndarray) -> np.ndarray:
     """(C, H, W) finite scores -> (H, W) uint8 ``scores.argmax(0)`` (the first of equal maxima).
 
-    One pass per class over contiguous planes: 4x faster than NumPy's argmax over the strided
-    class axis for a few classes.
+    One pass per class over contiguous planes: twice as fast as NumPy's argmax over the strided
+    class axis for a few classes (3 against 6 ms for adas's 4 x 256 x 896).
     """
     best = scores[0].copy()
     labels = np.zeros(best.shape, dtype=np.uint8)
