@@ -1,6 +1,6 @@
 """Four cameras in the synthetic world: crop against squash, and why one scale does not transfer.
 
-Each camera renders two held-out drives of its own (seeds 320-327: the shipped network trained on
+Each camera renders four held-out drives of its own (seeds 320-335: the shipped network trained on
 seeds 100-107 at Monodepth2's KITTI K), and the shipped network predicts every frame framed
 two ways (``--framing crop`` and ``squash``). Road: the segmentation-free ground detector
 with the camera's height and mounting pitch (no LiDAR). Ground truth: the synthetic 64-beam
@@ -12,7 +12,7 @@ ours (the road scale), our scale / the GT-median scale per frame (median and IQR
 "one KITTI scale": the median GT-median scale of the KITTI-like camera (crop) applied to
 every frame of that camera.
 
-    python benchmarks/cameras.py [--frames 20] [--drives 2] [--root /tmp/roadscale-cameras]
+    python benchmarks/cameras.py [--frames 20] [--drives 4] [--root /tmp/roadscale-cameras]
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ def evaluate(frames: KittiFrames, camera: Camera, model, framing: str, window) -
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20, help="frames per drive")
-    parser.add_argument("--drives", type=int, default=2, help="held-out drives per camera")
+    parser.add_argument("--drives", type=int, default=4, help="held-out drives per camera")
     parser.add_argument("--root", type=Path, default=None, help="keep the rendered drives here")
     args = parser.parse_args()
     root_dir = args.root or Path(tempfile.mkdtemp(prefix="roadscale-cameras-"))
@@ -110,7 +110,7 @@ def main() -> None:
                                  for r in rows]))  # fmt: skip
             transfer = float(np.median([kitti_scale / r["gt_scale"] for r in rows]))
             print(
-                f"| {name} | {framing} | {gt_med:.3f} | {ours:.3f} | {ours / gt_med_ok:.3f}x | "
+                f"| {name} | {framing} | {gt_med:.4f} | {ours:.4f} | {ours / gt_med_ok:.3f}x | "
                 f"{q2:.3f} ({q1:.3f}-{q3:.3f}) | {len(ok)}/{len(rows)} | {one:.3f} | {transfer:.3f} |"
             )
 

@@ -1,17 +1,23 @@
 """The interval floor: the log-scale error the road points cannot see, measured on calibration drives.
 
-    python scripts/interval_floor.py OUT [OUT ...] [--level 0.9] [--made-with-floor 0.05]
-    python scripts/interval_floor.py OUT [OUT ...] --sequence [--made-with-jitter 0.035]
+    python scripts/interval_floor.py OUT [OUT ...] [--level 0.9] [--made-with-floor F]
+    python scripts/interval_floor.py OUT [OUT ...] --sequence [--made-with-jitter J]
 
 Each OUT is a `roadscale evaluate` output folder, made with the floor ``--made-with-floor``
-(the default 0.05; 0 for outputs made before it existed). Prints the floor f for which
+(default: the package's DEFAULT_FLOOR, what `evaluate` uses for a network not measured; 0 for
+outputs made before it existed; results.json's ``config`` says which). Prints the floor f for which
 `level` of the calibrated frames' GT-median scales fall in scale * exp(-+ z sqrt(se^2 + f^2)),
 se the jackknife's standard error recovered from each frame's interval. With ``--sequence``,
 the same for the sequence-level scales (the offline and the online rows): the jitter j added to
 the filter's variance, recovered from the intervals made with ``--made-with-jitter``. Run it on
-frames that are not evaluation frames (the synthetic defaults were measured on the shipped
-network's training drives; the real floor on `splits/interval_calibration.txt`, drive 0023 and
-the two object frames).
+frames that are neither training nor evaluation frames (the synthetic defaults were measured on
+the shipped network's calibration drives 210-219; the real floor on
+`splits/interval_calibration.txt`, drive 0023 and the two object frames).
+
+    roadscale synth --out cal --seeds 210-219 --frames 100
+    roadscale evaluate --split cal/splits/synth_0210.txt --kitti-root cal \
+        --depth-model src/roadscale/pretrained/synth_rtmonodepth_s_64x192 --road-source ground -o ev_210
+    (... each drive ...) python scripts/interval_floor.py ev_21? [--sequence]
 """
 
 from __future__ import annotations
@@ -22,6 +28,8 @@ from pathlib import Path
 from statistics import NormalDist
 
 import numpy as np
+
+from roadscale.calibration.floors import DEFAULT_FLOOR, DEFAULT_JITTER
 
 
 def _errors_and_spreads(outs: list[Path], prefix: str, z: float, made_with: float):
@@ -56,9 +64,9 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("outs", nargs="+", type=Path)
     parser.add_argument("--level", type=float, default=0.9)
-    parser.add_argument("--made-with-floor", type=float, default=0.05)
+    parser.add_argument("--made-with-floor", type=float, default=DEFAULT_FLOOR)
     parser.add_argument("--sequence", action="store_true", help="the sequence rows' jitter instead")
-    parser.add_argument("--made-with-jitter", type=float, default=0.035)
+    parser.add_argument("--made-with-jitter", type=float, default=DEFAULT_JITTER)
     args = parser.parse_args()
     z = NormalDist().inv_cdf(0.5 + args.level / 2)
     if args.sequence:

@@ -92,6 +92,9 @@ def ws(tmp_path_factory):
     image = rng.integers(0, 255, (120, 360, 3), dtype=np.uint8)
     put("images/a.png", lambda p: Image.fromarray(image).save(p))
     put("images/b.png", lambda p: Image.fromarray(image[:, ::-1]).save(p))
+    # A PNG cut off half-way: its header reads, its pixels do not (found only when the frame is decoded).
+    put("cut.png", lambda p: p.write_bytes((root / "images" / "a.png").read_bytes()[:20000]))
+    (root / "dangling.png").symlink_to(root / "nowhere.png")
     (root / "empty_dir").mkdir()
     f["empty_dir"] = root / "empty_dir"
     put("a_file", lambda p: p.write_text("I am a file"))
@@ -285,6 +288,10 @@ CLI_CASES = [
      "bomb.png"),
     ("pred-tiny-image", ["predict", "@tiny_png", "--depth-model", "@model", *CAM, "-o", "@new_out"], 2,
      "tiny.png"),
+    ("pred-cut-off-image", ["predict", "@cut_png", "--depth-model", "@model", *CAM, "-o", "@new_out"], 2,
+     "cut.png: not a readable image"),
+    ("pred-dangling-link", ["predict", "@dangling.png", "--depth-model", "@model", *CAM, "-o", "@new_out"], 2,
+     "a link to"),
     ("pred-one-bad-of-two", ["predict", "@images_a_png", "@text_png", "--depth-model", "@model", *CAM, "-o",
                              "@new_out"], 2, "text.png"),
     # predict: the depth model
@@ -620,6 +627,8 @@ API_CASES = [
     ("api-1d", _calibrate(depth=np.ones(10), mask=np.ones(10, bool)), InputError, "(H, W)"),
     ("api-K-nan", _calibrate(K=np.full((3, 3), np.nan)), InputError, "K"),
     ("api-K-shape", _calibrate(K=np.eye(2)), InputError, "K"),
+    ("api-K-normalised", _calibrate(K=np.array([[0.58, 0, 0.5], [0, 1.92, 0.5], [0, 0, 1]])), InputError,
+     "normalised K"),
     ("api-mask-float", _calibrate(mask=np.full((192, 640), 0.5)), InputError, "road_mask"),
     ("api-ground-stencil", _ctor("roadscale.ground.GroundDetector", stencil=0), InputError, "stencil"),
     ("api-ground-angle", _ctor("roadscale.ground.GroundDetector", max_angle_deg=-1), InputError,

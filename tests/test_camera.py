@@ -62,6 +62,24 @@ def test_ros_camera_info_both_layouts(tmp_path):
     assert a == b and a.size == (1216, 1936) and a.fx == 2170.0 and a.distortion[0] == -0.05
 
 
+def test_a_nested_camera_matrix_and_the_height_beside_it(tmp_path):
+    # nuScenes' calibrated_sensor keeps K as a 3x3 list (camera_intrinsic) and no image size.
+    path = tmp_path / "nuscenes.json"
+    K = [[1266.4, 0.0, 816.3], [0.0, 1266.4, 491.5], [0.0, 0.0, 1.0]]
+    path.write_text(json.dumps({"camera_intrinsic": K}))
+    with pytest.raises(InputError, match="missing width, height"):
+        read_camera_file(path)
+    path.write_text(json.dumps({"camera_intrinsic": K, "width": 1600, "height": 900, "camera_height": 1.51}))
+    camera = read_camera_file(path)
+    assert (camera.fx, camera.cx, camera.cy, camera.size, camera.camera_height) == (
+        1266.4, 816.3, 491.5, (900, 1600), 1.51)  # fmt: skip
+    # A height written into a ROS camera_info file is the camera's, not dropped for the default.
+    ros = tmp_path / "ros.yaml"
+    ros.write_text("image_width: 1600\nimage_height: 900\ncamera_matrix:\n  data: "
+                   f"{sum(K, [])}\ncamera_height: 1.42\npitch_deg: 1.5\n")  # fmt: skip
+    assert (read_camera_file(ros).camera_height, read_camera_file(ros).pitch_deg) == (1.42, 1.5)
+
+
 @requires_shared
 def test_kitti_calibration_files():
     raw = read_camera_file(KITTI_RAW / "2011_09_26" / "calib_cam_to_cam.txt")
@@ -91,6 +109,32 @@ def test_kitti_calibration_files():
         ),
         ("width: [1600\n", "not valid YAML"),
         ("- 1\n- 2\n", "mapping of fields"),
+        (
+            "width: 1600\nheight: 900\nwidth: 1280\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\n",
+            "width is given twice \\(line 3\\)",
+        ),
+        ("width: 1600\nheight: 900\nfx: 1e6\nfy: 1e6\ncx: 800\ncy: 450\n", "field of view under 1.2 deg"),
+        ("width: -1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\n", "width must be >= 1"),
+        (  # k1 and p1 swapped, say
+            "width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\ndistortion: [0, 0, 2.5, 0, 0]\n",
+            "folds the image over itself",
+        ),
+        (  # coefficients for a much smaller focal length
+            "width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\ndistortion: [40, 0, 0, 0, 0]\n",
+            "outside the lens's image",
+        ),
+        (
+            "width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\ndistortion: [0.1, 0, 0, 0, 0]\n"
+            "fisheye: true\n",
+            "fisheye camera has 4 distortion coefficients",
+        ),
+        ("width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\nfisheye: 1\n", "true or false"),
+        (
+            "image_width: 1600\nimage_height: 900\n"
+            "camera_matrix:\n  data: [1266, 0, 800, 0, 1266, 450, 0, 0, 1]\n"
+            "distortion_model: mei\ndistortion_coefficients:\n  data: [0.1, 0, 0, 0]\n",
+            "distortion_model 'mei' is not supported",
+        ),
     ],
 )
 def test_bad_camera_files_name_the_file_and_the_problem(tmp_path, text, fragment):
@@ -99,6 +143,88 @@ def test_bad_camera_files_name_the_file_and_the_problem(tmp_path, text, fragment
     with pytest.raises(InputError, match=fragment) as info:
         read_camera_file(path)
     assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "fragment"),
+    [
+        (
+            "broken.xml",
+            '<?xml version="1.0"?>\n<opencv_storage>\n<camera_matrix type_id="opencv-matrix">',
+            "OpenCV cannot parse",
+        ),
+        (
+            "scalar.yaml",
+            "%YAML:1.0\n---\nimage_width: 1600\nimage_height: 900\ncamera_matrix: 5\n",
+            "camera_matrix",
+        ),
+    ],
+)
+def test_broken_opencv_files_are_input_errors(tmp_path, name, text, fragment):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(InputError, match=fragment) as info:
+        read_camera_file(path)
+    assert str(path) in str(info.value)
+
+
+def test_yaml_numbers_without_a_dot_are_numbers(tmp_path):
+    # YAML 1.1 (PyYAML) reads 1.266e3 as a float but 1266e0 as a string.
+    path = tmp_path / "cam.yaml"
+    path.write_text("width: 1600\nheight: 900\nfx: 1266e0\nfy: 1.266e+3\ncx: 800\ncy: 450\n")
+    camera = read_camera_file(path)
+    assert camera.fx == camera.fy == 1266.0
+
+
+def test_a_fisheye_camera_from_each_format(tmp_path):
+    import cv2
+
+    D = [0.05, -0.01, 0.003, -0.001]
+    ours = tmp_path / "ours.yaml"
+    write_camera_file(ours, _cam(distortion=tuple(D), fisheye=True))
+    ros = tmp_path / "ros.yaml"
+    ros.write_text(
+        "image_width: 1600\nimage_height: 900\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+        "  data: [1266.0, 0.0, 816.3, 0.0, 1266.0, 491.5, 0.0, 0.0, 1.0]\n"
+        f"distortion_model: equidistant\ndistortion_coefficients:\n  rows: 1\n  cols: 4\n  data: {D}\n"
+    )
+    opencv = tmp_path / "opencv.yaml"
+    fs = cv2.FileStorage(str(opencv), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", 1600)
+    fs.write("image_height", 900)
+    fs.write("camera_matrix", _cam().K)
+    fs.write("distortion_model", "fisheye")
+    fs.write("distortion_coefficients", np.array([D]))
+    fs.release()
+    cameras = [read_camera_file(p, defaults={"camera_height": 1.5}) for p in (ours, ros, opencv)]
+    assert all(c == cameras[0] for c in cameras) and cameras[0].fisheye and cameras[0].distortion == tuple(D)
+    plain = tmp_path / "plain.yaml"
+    write_camera_file(plain, _cam(distortion=tuple(D)))
+    assert not read_camera_file(plain).fisheye  # four coefficients alone are OpenCV's standard model
+
+
+def test_undistortion_undoes_fisheye_distortion():
+    import cv2
+
+    camera = _cam(
+        cx=799.5, cy=449.5, fx=900.0, fy=900.0, distortion=(0.08, -0.02, 0.004, -0.001), fisheye=True
+    )
+    v, u = np.mgrid[0:900, 0:1600]
+    ideal = ((((u // 50) + (v // 50)) % 2) * 255).astype(np.uint8)
+    ideal_rgb = np.repeat(ideal[..., None], 3, axis=2)
+    points = np.stack([u.ravel(), v.ravel()], -1).astype(np.float64)
+    D = np.array(camera.distortion)
+    ideal_xy = cv2.fisheye.undistortPoints(points[:, None], camera.K, D, P=camera.K)[:, 0]
+    maps = [ideal_xy[:, i].reshape(900, 1600).astype(np.float32) for i in (0, 1)]
+    distorted = cv2.remap(ideal_rgb, *maps, cv2.INTER_LINEAR)
+    restored = Undistorter(camera)(distorted)
+    inner = (slice(150, 750), slice(300, 1300))
+    before = np.mean(distorted[inner] != ideal_rgb[inner])
+    after = np.mean(np.abs(restored[inner].astype(int) - ideal_rgb[inner]) > 64)
+    assert before > 0.15 and after < 0.05
+    # The standard model with the same numbers is another lens: it does not restore the image.
+    wrong = Undistorter(_cam(cx=799.5, cy=449.5, fx=900.0, fy=900.0, distortion=camera.distortion))(distorted)
+    assert np.mean(np.abs(wrong[inner].astype(int) - ideal_rgb[inner]) > 64) > 0.15
 
 
 def test_an_image_of_another_size_is_refused_unless_it_is_a_scaled_copy():

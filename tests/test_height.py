@@ -123,6 +123,26 @@ def test_calibrate_height_on_a_video_with_a_speed_csv_writes_the_measured_camera
     measured = read_camera_file(out)
     assert measured.camera_height == pytest.approx(truth, rel=0.03)  # the default guess was 1.65 m
     assert (measured.width, measured.height, measured.fx) == (640, 480, 518.0)
+    # Bad speed files: one line each, before the network runs, and no camera file written.
+    out.unlink()
+    for name, text, fragment in [
+        (
+            "short.csv",
+            "time,speed\n0,10\n0.5,10\n",
+            "short.csv covers 0.000-0.500 s, the frames 0.000-1.200 s",
+        ),
+        ("standing.csv", "time,speed\n0,0\n2,0\n", "the car must move"),
+    ]:
+        (tmp_path / name).write_text(text)
+        proc = subprocess.run(
+            [sys.executable, "-m", "roadscale", "calibrate-height", str(tmp_path / "drive.mp4"), "--speed",
+             str(tmp_path / name), "--camera", str(tmp_path / "cam.yaml"), "--depth-model",
+             str(shipped_model_folder()), "-o", str(out)],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and fragment in lines[-1] and "Traceback" not in proc.stderr, proc.stderr
+        assert not out.exists()
 
 
 def test_speed_files(tmp_path):
@@ -131,10 +151,16 @@ def test_speed_files(tmp_path):
     track = read_speed(csv)
     assert track.distance(0.0, 1.0) == pytest.approx(11.0)
     assert track.distance(0.25, 0.75) == pytest.approx(5.5)
-    cases = [("t,v\n0,1\n1,1\n", "columns time"), ("time,speed\n0,1\n0,1\n", "increase"),
-             ("time,speed\n0,-1\n1,1\n", ">= 0"), ("time,speed\n0,x\n1,1\n", "numbers")]  # fmt: skip
+    csv.write_text("\ufefftime,speed_kmh\n0,36\n1,43.2\n")  # a spreadsheet's byte-order mark, km/h
+    assert read_speed(csv).distance(0.0, 1.0) == pytest.approx(11.0)
+    csv.write_text("time,speed_mph\n0,10\n1,10\n")
+    assert read_speed(csv).distance(0.0, 1.0) == pytest.approx(4.4704)
+    cases = [("t,v\n0,1\n1,1\n", "a time column"), ("time,speed\n0,1\n0,1\n", "increase"),
+             ("time,speed\n0,-1\n1,1\n", ">= 0"), ("time,speed\n0,x\n1,1\n", "line 2: time and speed"),
+             ("time,speed\n0,1\n1\n", "line 3"), ("time,speed\n0,100\n1,120\n", "speed_kmh"),
+             (b"\x89PNG\r\n\x1a\n\xff\xfe", "not a CSV")]  # fmt: skip
     for text, fragment in cases:
-        csv.write_text(text)
+        csv.write_bytes(text if isinstance(text, bytes) else text.encode())
         with pytest.raises(InputError, match=fragment):
             read_speed(csv)
     csv.write_text("time,speed\n0,10\n1,12\n")

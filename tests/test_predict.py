@@ -121,3 +121,22 @@ def test_a_frame_without_road_is_a_row_not_a_crash(tmp_path, tiny_model):
     row = json.loads((tmp_path / "o" / "calibration.json").read_text())[0]
     assert row["ok"] is False and row["reason"]
     assert not (tmp_path / "o" / "depth" / "sky.npy").exists()
+
+
+def test_a_folder_of_bmp_tiff_and_webp_frames_is_a_sequence(tmp_path, tiny_model):
+    # Dashcam exports and frame grabbers write these too; each format holds the same pixels.
+    rgb = np.random.default_rng(0).integers(0, 255, (120, 360, 3), dtype=np.uint8)
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for k, suffix in enumerate((".bmp", ".tif", ".webp")):
+        Image.fromarray(rgb).save(
+            folder / f"f{k}{suffix}", **({"lossless": True} if suffix == ".webp" else {})
+        )
+    (folder / "notes.txt").write_text("not a frame")
+    proc = _run(
+        folder, "--depth-model", tiny_model, "--intrinsics", "200,200,180,60", "--out", tmp_path / "o"
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads((tmp_path / "o" / "calibration.json").read_text())
+    assert [r["frame"] for r in rows] == ["f0", "f1", "f2"]
+    assert len({(r["ok"], r.get("scale")) for r in rows}) == 1  # the same pixels give the same row

@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import av
@@ -19,6 +20,7 @@ from conftest import KITTI_RAW, MODELS, requires_shared
 from PIL import Image
 
 from roadscale.camera import Camera, read_camera_file, write_camera_file
+from roadscale.io import read_rgb
 from roadscale.io.video import write_mp4
 from roadscale.pretrained import shipped_model_folder
 from roadscale.synth import SynthWorld
@@ -48,6 +50,7 @@ def _one_line_error(proc, fragment, out: Path, written: bool = False):
         return
     # Found mid-video: the batches before it are finished and logged (resumable), no table, no temp file.
     logged = [json.loads(line)["name"] for line in (out / "frames.jsonl").read_text().splitlines()]
+    assert len(logged) == 3
     assert all((out / "vis" / f"{name}.png").is_file() for name in logged)
     assert not (out / "calibration.csv").exists() and not list(out.rglob(".*.tmp"))
 
@@ -154,6 +157,49 @@ def test_every_camera_file_format_gives_the_same_result_on_real_frames(tmp_path)
 
 
 @requires_shared
+@requires_shared
+def test_a_fisheye_camera_is_undistorted_before_the_network_on_real_frames(tmp_path):
+    """Real KITTI frames as an equidistant fisheye with K's focal length would see them, and the
+    fisheye camera file: the scales match the rectified frames' (what undistortion is for)."""
+    import cv2
+
+    kitti = read_camera_file(KITTI_RAW / "2011_09_26" / "calib_cam_to_cam.txt")
+    fisheye = replace(kitti, distortion=(0.0, 0.0, 0.0, 0.0), fisheye=True)  # the equidistant lens
+    v, u = np.mgrid[0 : kitti.height, 0 : kitti.width]
+    pixels = np.stack([u.ravel(), v.ravel()], -1).astype(np.float64)[:, None]
+    seen = cv2.fisheye.undistortPoints(pixels, kitti.K, np.zeros(4), P=kitti.K)[:, 0]
+    maps = [seen[:, i].reshape(kitti.size).astype(np.float32) for i in (0, 1)]
+    for folder, camera in (("pinhole", kitti), ("fisheye", fisheye)):
+        (tmp_path / folder).mkdir()
+        write_camera_file(tmp_path / folder / "camera.yaml", camera)
+    for i in (0, 3):
+        name = f"000000000{i}.png"
+        rgb = read_rgb(DRIVE23 / "image_02" / "data" / name)
+        Image.fromarray(rgb).save(tmp_path / "pinhole" / name)
+        Image.fromarray(cv2.remap(rgb, *maps, cv2.INTER_LINEAR)).save(tmp_path / "fisheye" / name)
+    for folder in ("pinhole", "fisheye"):
+        proc = _run(tmp_path / folder, "--depth-model", RTMONO, "-o", tmp_path / f"out_{folder}")
+        assert proc.returncode == 0, proc.stderr
+    pinhole, undistorted = (_rows(tmp_path / f"out_{f}") for f in ("pinhole", "fisheye"))
+    for a, b in zip(pinhole, undistorted, strict=True):
+        assert abs(float(b["scale"]) / float(a["scale"]) - 1) < 0.03, (a["scale"], b["scale"])
+    # The fisheye frames taken for a pinhole: the road near the car barely moves (the scales agree
+    # to 2%) but every pixel's depth is in the wrong place. Undistorted, it is in the right one.
+    plain = tmp_path / "fisheye" / "camera.yaml"
+    write_camera_file(plain, kitti)
+    proc = _run(tmp_path / "fisheye", "--depth-model", RTMONO, "-o", tmp_path / "out_plain")
+    assert proc.returncode == 0, proc.stderr
+
+    def depth_error(run: str, name: str) -> float:
+        truth, depth = (np.load(tmp_path / f"out_{r}" / "depth" / f"{name}.npy") for r in ("pinhole", run))
+        both = np.isfinite(truth) & np.isfinite(depth)
+        return float(np.median(np.abs(depth[both] / truth[both] - 1)))
+
+    for row in pinhole:
+        undone, ignored = depth_error("fisheye", row["frame"]), depth_error("plain", row["frame"])
+        assert undone < 0.04 and ignored > 3 * undone, (undone, ignored)
+
+
 def test_an_official_release_is_fetched_checked_cached_and_used(tmp_path):
     from roadscale.networks.downloads import resolve_depth_model
     from roadscale.networks.weights import DEPTH_RELEASES, KnownWeights
@@ -223,7 +269,8 @@ def test_bad_videos_and_cameras_get_one_line_and_nothing_written(tmp_path, drive
     cases = [
         ([garbage, *cam], "garbage.mp4: not a readable video", False),
         ([empty, *cam], "empty.mp4: the video has no frames", False),
-        ([changing], "changing.ts: frame 3 is 96x64 but the video started 64x48", True),
+        # one frame a batch: frames 0-2 are finished before frame 3 is read
+        ([changing, "--batch-size", "1"], "changing.ts: frame 3 is 96x64 but the video started 64x48", True),
     ]
     missing = tmp_path / "missing.yaml"
     missing.write_text("width: 480\nheight: 270\nfx: 300\ncx: 240\ncy: 135\n")

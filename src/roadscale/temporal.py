@@ -80,9 +80,10 @@ class ScaleTracker:
         reset_after: this many gated frames in a row that agree restart the filter there.
         level: the coverage of the intervals it reports (and assumes the frames' ones have).
         jitter: how far one frame's own scale strays from the smooth one (log std); the reported
-            interval is for the frame's scale, so it adds this to the filter's variance (0.035:
-            measured for 90% coverage on synthetic training drives 100-101, offline 0.035 and
-            online 0.034; never on evaluation frames).
+            interval is for the frame's scale, so it adds this to the filter's variance
+            (``calibration.floors.DEFAULT_JITTER``, 0.047: measured for 90% coverage on synthetic
+            calibration drives 210-219, offline 0.047 and online 0.043; never on training or
+            evaluation frames).
         max_jump: a run of agreeing gated frames this many times away from the estimate, or less,
             restarts the filter after ``reset_after`` frames (1.6: just past the 1.5x by which the
             calibrator lets a frame's scale differ from its level-road scale).

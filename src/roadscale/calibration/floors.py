@@ -27,8 +27,8 @@ __all__ = [
 ]  # fmt: skip
 
 #: The floor and the sequence jitter of a network not measured (the shipped network's).
-DEFAULT_FLOOR = 0.05
-DEFAULT_JITTER = 0.035
+DEFAULT_FLOOR = 0.056
+DEFAULT_JITTER = 0.047
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,8 @@ class MeasuredFloor:
 MEASURED_FLOORS = {
     "fabc7d066ef4967edef1c94b203f95b510e3f846360b4bd73b5f2f951a9c622f": MeasuredFloor(
         DEFAULT_FLOOR, DEFAULT_JITTER, "roadscale's shipped synthetic RT-MonoDepth-S 64x192",
-        "synthetic training drives 100-101, ground detector (floor 0.049, jitter 0.034-0.035 for 90%)",
+        "synthetic calibration drives 210-219 (neither trained on nor evaluated; 1,000 frames), ground "
+        "detector (floor 0.056, jitter 0.043 online / 0.047 offline for 90%)",
     ),
     "11a091038fd9a56c08e88aadb4c50970ddc1cc489c895824ec59a295b1372d6f": MeasuredFloor(
         0.086, 0.086, "RT-MonoDepth-S mono_640x192 (the official KITTI release)",

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry.backproject import backproject, backproject_pixels
-from ..geometry.intrinsics import as_intrinsics
+from ..geometry.intrinsics import MIN_FOCAL_FRACTION, as_intrinsics
 from ..geometry.orientation import normal_from_pitch_roll, pitch_roll_from_normal
 from ..geometry.road_prior import RoadWindow, level_road_scale
 from ..plane import DegenerateFitError, fit_plane
@@ -81,8 +81,9 @@ class RoadCalibrator:
             jackknife over blocks of road pixels (``roadscale.calibration.confidence``); 0: none.
         interval_floor: log-scale standard deviation added to the jackknife's in quadrature: the
             error of the road's scale against the frame's that the road points cannot show
-            (0.05: measured as 0.049 on synthetic training drives 100-101 with the shipped
-            network for 90% coverage, ``scripts/interval_floor.py``; never on evaluation frames).
+            (``calibration.floors.DEFAULT_FLOOR``, 0.056: measured on synthetic calibration drives
+            210-219 with the shipped network for 90% coverage, ``scripts/interval_floor.py``;
+            never on training or evaluation frames).
     """
 
     camera_height: float = 1.65
@@ -237,4 +238,13 @@ def check_frame_arrays(depth, road_mask, K):
             raise InputError(f"road_mask must be boolean (or 0/1 integers), got {road_mask.dtype}")
         road_mask = road_mask != 0
     K = as_intrinsics(K)
+    h, w = depth.shape
+    if K[0, 0] < MIN_FOCAL_FRACTION * w or K[1, 1] < MIN_FOCAL_FRACTION * h:
+        # Monodepth2 keeps K normalised by the image size (fx about 0.58): a field of view over
+        # 174 deg in pixels, where every plane looks steep and the calibration only ever fails.
+        raise InputError(
+            f"K's focal lengths (fx={K[0, 0]:g}, fy={K[1, 1]:g}) cannot be pixels of the {w}x{h} depth "
+            "map: a normalised K (Monodepth2's) needs its first row times the width and its second "
+            "times the height"
+        )
     return depth, road_mask, K

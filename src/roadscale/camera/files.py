@@ -12,12 +12,16 @@ roadscale's camera file (``--camera cam.yaml``; README, "Your own camera")::
     pitch_deg: 0.0         # mounting pitch, > 0 looks down (optional)
     roll_deg: 0.0          # > 0: right side lower (optional)
     distortion: [-0.05, 0.01, 0.0, 0.0, 0.0]   # OpenCV k1, k2, p1, p2[, k3...] (optional)
+    fisheye: false         # true: distortion is OpenCV's fisheye model k1..k4 (optional)
 
 ``read_camera_file`` also reads, by content: OpenCV ``cv::FileStorage`` YAML/XML
 (``camera_matrix``, ``distortion_coefficients``, ``image_width``, ``image_height``:
-what ``calibrateCamera`` samples write), ROS ``camera_info`` YAML (the
-``camera_calibration_parsers`` layout, and the message layout with ``K``/``D`` or
-``k``/``d``), and KITTI ``calib_cam_to_cam.txt`` / ``calib/XXXXXX.txt``.
+what ``calibrateCamera`` samples write; ``distortion_model: fisheye`` or ``equidistant``
+for ``cv::fisheye``), ROS ``camera_info`` YAML (the ``camera_calibration_parsers`` layout,
+and the message layout with ``K``/``D`` or ``k``/``d``; ``plumb_bob``,
+``rational_polynomial`` or ``equidistant``), K as a 3x3 list (nuScenes' ``camera_intrinsic``,
+with ``width``/``height`` added), and KITTI ``calib_cam_to_cam.txt`` /
+``calib/XXXXXX.txt``. A key given twice is refused (YAML would keep the last silently).
 """
 
 from __future__ import annotations
@@ -36,6 +40,9 @@ __all__ = ["read_camera_file", "write_camera_file", "CAMERA_FILE_EXTS"]
 
 CAMERA_FILE_EXTS = (".yaml", ".yml", ".xml", ".json", ".txt")
 _OPTIONAL = ("camera_height", "pitch_deg", "roll_deg")
+_STANDARD_MODELS = ("plumb_bob", "rational_polynomial", "opencv", "radtan", "pinhole")
+_FISHEYE_MODELS = ("equidistant", "fisheye", "kannala_brandt")
+_K_KEYS = ("K", "k", "camera_intrinsic", "intrinsic_matrix")
 _MAX_BYTES = 1 << 20
 
 
@@ -120,14 +127,16 @@ def _read_yaml(path: Path, text: str) -> dict:
     import yaml
 
     try:
-        data = yaml.safe_load(text)
+        data = _load_yaml(text)
+    except _DuplicateKey as exc:
+        raise InputError(f"{path}: {exc}") from None
     except yaml.YAMLError as exc:
         where = getattr(exc, "problem_mark", None)
         line = f" (line {where.line + 1})" if where is not None else ""
         raise InputError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: a camera file is a mapping of fields (width, height, fx, fy, cx, cy)")
-    if "camera_matrix" in data or "K" in data or "k" in data:
+    if any(key in data for key in ("camera_matrix", *_K_KEYS)):
         return _from_ros(path, data)
     required = ("width", "height", "fx", "fy", "cx", "cy")
     missing = [k for k in required if k not in data]
@@ -136,70 +145,148 @@ def _read_yaml(path: Path, text: str) -> dict:
             f"{path}: missing {', '.join(missing)} (a camera file needs width, height, fx, fy, cx, cy; "
             "README, 'Your own camera')"
         )
-    unknown = sorted(set(data) - set(required) - set(_OPTIONAL) - {"distortion"})
+    unknown = sorted(set(data) - set(required) - set(_OPTIONAL) - {"distortion", "fisheye"})
     if unknown:
         raise InputError(f"{path}: unknown field(s) {', '.join(map(str, unknown))}")
     fields = {k: _number(path, k, data[k]) for k in (*required, *(k for k in _OPTIONAL if k in data))}
     fields["distortion"] = _numbers(path, "distortion", data.get("distortion") or [])
+    fisheye = data.get("fisheye", False)
+    if not isinstance(fisheye, bool):
+        raise InputError(f"{path}: fisheye must be true or false, got {fisheye!r}")
+    fields["fisheye"] = fisheye
     return fields
 
 
 def _from_ros(path: Path, data: dict) -> dict:
-    """ROS camera_info: camera_calibration_parsers' layout, or the message's (K/D or k/d)."""
+    """A camera matrix layout: ROS camera_info (camera_calibration_parsers' ``camera_matrix.data``,
+    or the message's K/D, k/d), or K as a 3x3 list of lists (nuScenes' ``camera_intrinsic``);
+    the image size as width/height or image_width/image_height; camera_height, pitch_deg and
+    roll_deg kept when given."""
     if "camera_matrix" in data:
         K = _matrix_data(path, "camera_matrix", data["camera_matrix"])
         dist = data.get("distortion_coefficients")
         D = _matrix_data(path, "distortion_coefficients", dist) if dist is not None else []
-        size_keys = ("image_width", "image_height")
     else:
-        key_k, key_d = ("K", "D") if "K" in data else ("k", "d")
-        K = _numbers(path, key_k, data[key_k])
-        D = _numbers(path, key_d, data.get(key_d) or [])
-        size_keys = ("width", "height")
+        key_k = next(key for key in _K_KEYS if key in data)
+        K = _numbers(path, key_k, _flat(data[key_k]))
+        key_d = next((key for key in ("D", "d", "distortion") if key in data), None)
+        D = _numbers(path, key_d, data[key_d] or []) if key_d else []
+    size_keys = next(
+        (keys for keys in (("image_width", "image_height"), ("width", "height")) if keys[0] in data),
+        ("image_width", "image_height") if "camera_matrix" in data else ("width", "height"),
+    )
     missing = [k for k in size_keys if k not in data]
     if missing:
         raise InputError(f"{path}: missing {', '.join(missing)} (the image size the camera matrix is for)")
-    model = str(data.get("distortion_model", "plumb_bob"))
-    if D and model not in ("plumb_bob", "rational_polynomial"):
-        raise InputError(
-            f"{path}: distortion_model {model!r} is not supported (plumb_bob or rational_polynomial); "
-            "undistort the images first and give a pinhole camera"
-        )
-    return _from_matrix(path, K, D, data[size_keys[0]], data[size_keys[1]])
+    fisheye = _is_fisheye(path, data.get("distortion_model"), D)
+    fields = _from_matrix(path, K, D, data[size_keys[0]], data[size_keys[1]]) | {"fisheye": fisheye}
+    return fields | {k: _number(path, k, data[k]) for k in _OPTIONAL if k in data}
+
+
+def _flat(matrix):
+    """A 3x3 list of lists as its 9 numbers, row-major (anything else as it is)."""
+    if isinstance(matrix, list | tuple) and matrix and all(isinstance(row, list | tuple) for row in matrix):
+        return [value for row in matrix for value in row]
+    return matrix
 
 
 def _read_opencv(path: Path) -> dict:
     import cv2
 
-    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_AUTO)
+    try:
+        storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_AUTO)
+    except (cv2.error, SystemError) as exc:
+        problem = _first_line(exc)
+        raise InputError(f"{path}: OpenCV cannot parse this FileStorage YAML/XML ({problem})") from None
     if not storage.isOpened():
         raise InputError(f"{path}: OpenCV cannot read this file as a FileStorage YAML/XML")
     try:
-        root = storage.root()
-        names = set(root.keys())
-
-        def first(*keys):
-            for key in keys:
-                if key in names and not storage.getNode(key).empty():
-                    return storage.getNode(key)
-            return None
-
-        K_node = first("camera_matrix", "cameraMatrix", "K", "intrinsics")
-        if K_node is None:
-            raise InputError(f"{path}: no camera_matrix (OpenCV calibration files name it camera_matrix)")
-        K = K_node.mat()
-        if K is None:
-            raise InputError(f"{path}: camera_matrix is not a matrix")
-        D_node = first("distortion_coefficients", "dist_coeffs", "distCoeffs", "D")
-        D = D_node.mat() if D_node is not None else None
-        w_node, h_node = first("image_width", "width"), first("image_height", "height")
-        if w_node is None or h_node is None:
-            raise InputError(f"{path}: missing image_width / image_height (the size camera_matrix is for)")
-        width, height = w_node.real(), h_node.real()
+        return _read_storage(path, storage)
+    except (cv2.error, SystemError) as exc:
+        raise InputError(f"{path}: a field of an unexpected kind ({_first_line(exc)})") from None
     finally:
         storage.release()
-    D_values = [] if D is None else np.asarray(D, dtype=np.float64).ravel().tolist()
-    return _from_matrix(path, np.asarray(K, dtype=np.float64).ravel().tolist(), D_values, width, height)
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    return lines[-1][:160] if lines else type(exc).__name__
+
+
+def _read_storage(path: Path, storage) -> dict:
+    root = storage.root()
+    names = set(root.keys())
+
+    def first(*keys):
+        for key in keys:
+            if key in names and not storage.getNode(key).empty():
+                return storage.getNode(key)
+        return None
+
+    K_node = first("camera_matrix", "cameraMatrix", "K", "intrinsics")
+    if K_node is None:
+        raise InputError(f"{path}: no camera_matrix (OpenCV calibration files name it camera_matrix)")
+    K = _node_numbers(path, "camera_matrix", K_node)
+    D_node = first("distortion_coefficients", "dist_coeffs", "distCoeffs", "D")
+    D = _node_numbers(path, "distortion_coefficients", D_node) if D_node is not None else None
+    w_node, h_node = first("image_width", "width"), first("image_height", "height")
+    if w_node is None or h_node is None:
+        raise InputError(f"{path}: missing image_width / image_height (the size camera_matrix is for)")
+    width, height = w_node.real(), h_node.real()
+    model_node = first("distortion_model", "camera_model")
+    model = model_node.string() if model_node is not None and model_node.isString() else None
+    D_values = [] if D is None else D
+    fields = _from_matrix(path, K, D_values, width, height)
+    return fields | {"fisheye": _is_fisheye(path, model, D_values)}
+
+
+def _node_numbers(path: Path, key: str, node) -> list:
+    """The numbers of an ``!!opencv-matrix`` (or a plain sequence) node, row-major."""
+    if node.isSeq():
+        return [node.at(i).real() for i in range(node.size())]
+    matrix = node.mat() if node.isMap() else None
+    if matrix is None:
+        raise InputError(f"{path}: {key} is not a matrix (an !!opencv-matrix with rows, cols, dt and data)")
+    return np.asarray(matrix, dtype=np.float64).ravel().tolist()
+
+
+class _DuplicateKey(Exception):
+    pass
+
+
+def _load_yaml(text: str):
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    def mapping(loader, node):
+        seen = set()
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node)
+            if not isinstance(key, str | int | float | bool | None):
+                break  # a list or mapping as a key: construct_mapping's own error says so
+            if key in seen:
+                raise _DuplicateKey(f"{key} is given twice (line {key_node.start_mark.line + 1})")
+            seen.add(key)
+        return loader.construct_mapping(node)
+
+    Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
+    return yaml.load(text, Loader=Loader)  # noqa: S506 (a SafeLoader)
+
+
+def _is_fisheye(path: Path, model, D: list) -> bool:
+    if model is None:
+        return False
+    name = str(model).strip().lower()
+    if name in _FISHEYE_MODELS:
+        return True
+    if name in _STANDARD_MODELS or not D:
+        return False
+    raise InputError(
+        f"{path}: distortion_model {model!r} is not supported ({', '.join(_STANDARD_MODELS[:2])} or "
+        f"{_FISHEYE_MODELS[0]}); undistort the images first and give a pinhole camera"
+    )
 
 
 # ---- checks ----------------------------------------------------------------------------------
@@ -227,9 +314,18 @@ def _matrix_data(path: Path, key: str, node) -> list:
 
 
 def _number(path: Path, key: str, value):
+    if isinstance(value, str):
+        value = _yaml_float(value)  # YAML 1.1 reads 1e3 (no dot) as a string
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise InputError(f"{path}: {key} must be a finite number, got {value!r}")
     return value
+
+
+def _yaml_float(text: str):
+    try:
+        return float(text) if any(c.isdigit() for c in text) and "_" not in text else text
+    except ValueError:
+        return text
 
 
 def _numbers(path: Path, key: str, values) -> list:
@@ -241,7 +337,9 @@ def _numbers(path: Path, key: str, values) -> list:
 def _check_principal_point(path: Path, fields: dict) -> None:
     # Inside the image for a camera file: outside means width/height and cx/cy disagree.
     w, h, cx, cy = (fields[k] for k in ("width", "height", "cx", "cy"))
-    if isinstance(w, int | float) and isinstance(h, int | float) and not (0 <= cx <= w and 0 <= cy <= h):
+    if not (isinstance(w, int | float) and isinstance(h, int | float) and w > 0 and h > 0):
+        return  # Camera says what is wrong with the size
+    if not (0 <= cx <= w and 0 <= cy <= h):
         raise InputError(
             f"{path}: the principal point ({cx:g}, {cy:g}) is outside the {w:g}x{h:g} image: "
             "are width/height and cx/cy of the same image?"

@@ -15,15 +15,15 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import as_intrinsics, rescale_intrinsics
+from ..geometry.intrinsics import MIN_FOCAL_FRACTION
 from ..validation import check_number
 
-__all__ = ["Camera", "DISTORTION_LENGTHS", "MIN_FOCAL_FRACTION"]
+__all__ = ["Camera", "DISTORTION_LENGTHS", "MIN_FOCAL_FRACTION", "distorted_pixels"]
 
 #: OpenCV's distortion vectors: (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tx, ty]]]]).
 DISTORTION_LENGTHS = (4, 5, 8, 12, 14)
-#: A focal length under this fraction of the image side means a field of view over 174 deg:
-#: a focal given in millimetres or in normalised units, not in pixels.
-MIN_FOCAL_FRACTION = 0.05
+#: Over this many image sides, the field of view is under 1.2 deg: a telescope, not a road camera.
+MAX_FOCAL_FRACTION = 50.0
 MAX_SIDE = 100_000
 
 
@@ -40,6 +40,8 @@ class Camera:
             pitch > 0 looks down, roll > 0 right side lower); 0 for a level camera.
         distortion: OpenCV distortion coefficients (k1, k2, p1, p2[, k3, ...]) of the
             original lens, or () for a pinhole (rectified) image.
+        fisheye: the distortion is OpenCV's fisheye (equidistant, Kannala-Brandt) model,
+            exactly (k1, k2, k3, k4), as ``cv2.fisheye.calibrate`` and ROS ``equidistant`` give it.
         name: where the camera came from (a file name), for messages.
     """
 
@@ -53,6 +55,7 @@ class Camera:
     pitch_deg: float = 0.0
     roll_deg: float = 0.0
     distortion: tuple[float, ...] = ()
+    fisheye: bool = False
     name: str = field(default="camera", compare=False)
 
     def __post_init__(self):
@@ -76,6 +79,12 @@ class Camera:
         number("roll_deg", -45.0, 45.0)
         for key, side in (("fx", self.width), ("fy", self.height)):
             focal = getattr(self, key)
+            if focal > MAX_FOCAL_FRACTION * side:
+                raise InputError(
+                    f"{where}{key}={focal:g} pixels for a {self.width}x{self.height} image is a field of "
+                    "view under 1.2 deg, no road camera's: is the focal length for a larger image, or in "
+                    "other units?"
+                )
             if focal < MIN_FOCAL_FRACTION * side:
                 raise InputError(
                     f"{where}{key}={focal:g} cannot be in pixels for a {self.width}x{self.height} image "
@@ -94,6 +103,13 @@ class Camera:
                 f"{self.width}x{self.height} image: are width/height and cx/cy of the same image?"
             )
         coefficients = tuple(float(c) for c in self.distortion)
+        if not isinstance(self.fisheye, bool):
+            raise InputError(f"{where}fisheye must be true or false, got {self.fisheye!r}")
+        if self.fisheye and len(coefficients) != 4:
+            raise InputError(
+                f"{where}a fisheye camera has 4 distortion coefficients (k1, k2, k3, k4), "
+                f"got {len(coefficients)}"
+            )
         if coefficients and len(coefficients) not in DISTORTION_LENGTHS:
             raise InputError(
                 f"{where}distortion must have {', '.join(map(str, DISTORTION_LENGTHS))} OpenCV coefficients "
@@ -101,9 +117,12 @@ class Camera:
             )
         if not all(math.isfinite(c) for c in coefficients):
             raise InputError(f"{where}distortion coefficients must be finite, got {list(coefficients)}")
-        if coefficients and not any(coefficients):
-            coefficients = ()  # all zeros: a pinhole
+        if coefficients and not any(coefficients) and not self.fisheye:
+            coefficients = ()  # all zeros: a pinhole (a fisheye's are the equidistant lens)
         object.__setattr__(self, "distortion", coefficients)
+        object.__setattr__(self, "fisheye", bool(coefficients) and self.fisheye)
+        if coefficients:
+            _check_distortion(self, where)
 
     # ---- construction -------------------------------------------------------------------------
 
@@ -167,7 +186,7 @@ class Camera:
 
     def undistorted(self) -> Camera:
         """The same camera after its image's distortion is undone (same K, a pinhole)."""
-        return replace(self, distortion=())
+        return replace(self, distortion=(), fisheye=False)
 
     def for_image(self, size: tuple[int, int], source: str = "image") -> Camera:
         """This camera for an image of ``size`` (H, W): itself, or resized if the image is a scaled copy.
@@ -193,4 +212,63 @@ class Camera:
         }  # fmt: skip
         if self.distortion:
             out["distortion"] = list(self.distortion)
+        if self.fisheye:
+            out["fisheye"] = True
         return out
+
+
+def distorted_pixels(camera: Camera, pixels: np.ndarray) -> np.ndarray:
+    """Where the lens puts what a pinhole with the camera's K sees at ``pixels``.
+
+    Args:
+        pixels: (N, 2) float64 (u, v) of the undistorted image, pixels.
+
+    Returns:
+        (N, 2) float64 (u, v) of the same rays in the camera's original (distorted) image.
+    """
+    import cv2
+
+    K = camera.K
+    D = np.asarray(camera.distortion, dtype=np.float64)
+    rays = np.column_stack([(pixels[:, 0] - camera.cx) / camera.fx, (pixels[:, 1] - camera.cy) / camera.fy])
+    if camera.fisheye:
+        out = cv2.fisheye.distortPoints(rays.reshape(-1, 1, 2), K, D)
+    else:
+        points = np.column_stack([rays, np.ones(len(rays))])
+        out, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), K, D)
+    return out.reshape(-1, 2)
+
+
+def _check_distortion(camera: Camera, where: str) -> None:
+    # Coefficients in another order, for another image size or from another model fold the image
+    # over itself or map most of it outside the lens's image: the undistorted frames would be
+    # garbage, so say so before any frame is read.
+    n = 41
+    us, vs = np.linspace(0, camera.width - 1, n), np.linspace(0, camera.height - 1, n)
+    grid = np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 2)
+    with np.errstate(all="ignore"):
+        mapped = distorted_pixels(camera, grid).reshape(n, n, 2)
+    # A real wide-angle calibration's polynomial may turn over in the corners, beyond the
+    # calibrated field: only a fold in the central 60% of each side is an error.
+    inner = mapped[8:33, 8:33]
+    model = "fisheye " if camera.fisheye else ""
+    problem = None
+    if not np.isfinite(mapped).all():
+        problem = "maps part of the image to infinity"
+    elif (np.diff(inner[..., 0], axis=1) <= 0).any() or (np.diff(inner[..., 1], axis=0) <= 0).any():
+        problem = "folds the image over itself"
+    else:
+        inside = (
+            (mapped[..., 0] >= -0.5) & (mapped[..., 0] <= camera.width - 0.5)
+            & (mapped[..., 1] >= -0.5) & (mapped[..., 1] <= camera.height - 0.5)
+        )  # fmt: skip
+        if inside.mean() < 0.5:
+            outside = 100 * (1 - inside.mean())
+            problem = f"leaves {outside:.0f}% of the undistorted image outside the lens's image"
+    if problem:
+        order = "k1, k2, k3, k4" if camera.fisheye else "k1, k2, p1, p2, k3"
+        raise InputError(
+            f"{where}the {model}distortion {list(camera.distortion)} {problem}: check that the "
+            f"coefficients are in OpenCV's order ({order}), "
+            f"of this lens model and for {camera.width}x{camera.height} images"
+        )

@@ -1,7 +1,9 @@
-"""Undo lens distortion before the network (OpenCV's ``initUndistortRectifyMap`` + ``remap``).
+"""Undo lens distortion before the network (OpenCV's ``initUndistortRectifyMap`` + ``remap``;
+``cv2.fisheye.initUndistortRectifyMap`` for a fisheye lens).
 
 The undistorted image keeps the camera's K (a pinhole with the same focal length and
-principal point), so every later stage sees ``camera.undistorted()``. The maps are
+principal point), so every later stage sees ``camera.undistorted()``; a fisheye's view
+beyond that pinhole's field of view is cut off. The maps are
 computed once per camera; each frame is one bilinear remap.
 """
 
@@ -25,9 +27,13 @@ class Undistorter:
             raise InputError(f"{camera.name}: the camera has no distortion to undo")
         self.camera = camera
         D = np.asarray(camera.distortion, dtype=np.float64)
-        self._maps = cv2.initUndistortRectifyMap(
-            camera.K, D, None, camera.K, (camera.width, camera.height), cv2.CV_16SC2
-        )
+        size = (camera.width, camera.height)
+        if camera.fisheye:
+            self._maps = cv2.fisheye.initUndistortRectifyMap(
+                camera.K, D, np.eye(3), camera.K, size, cv2.CV_16SC2
+            )
+        else:
+            self._maps = cv2.initUndistortRectifyMap(camera.K, D, None, camera.K, size, cv2.CV_16SC2)
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
         import cv2

@@ -27,13 +27,30 @@ def _frame_times(files, fps: float | None) -> list[float] | None:
     return None
 
 
+def _check_speed_covers(track, files, videos, times, fps) -> None:
+    """Before any model loads: the speed file must cover the frames' times."""
+    from ..io.video import probe_video
+
+    if videos:
+        duration = probe_video(videos[0].path).duration_s
+        span = (0.0, duration) if duration else None
+    elif times:
+        span = (min(times), max(times))
+    else:
+        span = (0.0, (len(files) - 1) / fps) if fps else None
+    if span is not None:
+        # A video's last frame starts one frame before its end: 0.5 s of slack at the end for it.
+        track.check_covers(*span, end_slack=0.5 if videos else 0.0)
+
+
 @reports_errors
 def calibrate_height(
     input: str = typer.Argument(
         ..., help="A KITTI drive folder, a folder of images or a video of one drive."
     ),
     speed: Path = typer.Option(
-        ..., help="Speed: a CSV with time (s) and speed (m/s), or a KITTI OXTS folder."
+        ...,
+        help="Speed: a CSV with time (s) and speed (m/s; or speed_kmh, speed_mph), or a KITTI OXTS folder.",
     ),
     depth_model: str = typer.Option(..., help="Checkpoint folder or official release name."),
     road_source: str = typer.Option("ground", help="'ground' or a road model KIND[:PATH[@HxW]]."),
@@ -92,6 +109,7 @@ def calibrate_height(
     cam = next(iter(cams.values()))
     videos = [f for f in files if f.kind == "video"]
     times = None if videos else _frame_times(files, fps)
+    _check_speed_covers(track, files, videos, times, fps)
     if times is None and not videos and fps is None:
         raise UserError(f"{input}: the frames have no timestamps; give --fps")
     from ..networks import load_depth_model

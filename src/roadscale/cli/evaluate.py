@@ -89,7 +89,7 @@ def evaluate(
     interval_floor: float = typer.Option(
         None,
         help="The scale intervals' floor, a log-scale standard deviation (default: --depth-model's "
-        "measured one, else 0.05; measure it with scripts/interval_floor.py on frames you do not evaluate).",
+        "measured one, else 0.056; measure it with scripts/interval_floor.py on frames you do not evaluate).",
     ),
 ):
     """Every scaling method on a split: Table 1, Tables 3-4, Figure 1, per-frame CSV, JSON, Markdown."""

@@ -92,7 +92,7 @@ def predict(
     interval_floor: float = typer.Option(
         None,
         help="The scale intervals' floor, a log-scale standard deviation (default: the depth network's "
-        "measured one, else 0.05; measure yours with scripts/interval_floor.py).",
+        "measured one, else 0.056; measure yours with scripts/interval_floor.py).",
     ),
     temporal: str = typer.Option(
         "none",

@@ -16,7 +16,12 @@ __all__ = [
     "intrinsics_from_normalized",
     "intrinsics_to_normalized",
     "MONODEPTH2_KITTI_K_NORMALIZED",
+    "MIN_FOCAL_FRACTION",
 ]
+
+#: A focal length under this fraction of the image side means a field of view over 174 deg:
+#: a focal given in millimetres or in normalised units (Monodepth2's), not in pixels.
+MIN_FOCAL_FRACTION = 0.05
 
 #: The normalised intrinsics Monodepth2 trains KITTI with (multiply row 0 by W, row 1 by H).
 MONODEPTH2_KITTI_K_NORMALIZED = np.array(

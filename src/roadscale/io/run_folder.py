@@ -7,7 +7,9 @@ needs on top: a ``manifest.json`` of everything that changes a number (so
 ``--resume`` refuses a run made with other options or models), a
 ``frames.jsonl`` log of finished frames keyed by their input (a cut-off last
 line is dropped and that frame redone), and ``--overwrite`` that removes the
-previous run's outputs before anything new is written.
+previous run's outputs before anything new is written. A run that fails before
+it logs a frame leaves nothing behind: what it wrote is removed, and the folder too
+when the run created it.
 """
 
 from __future__ import annotations
@@ -120,6 +122,7 @@ class RunFolder:
         self._lock = None
         self._log = None
         self._finished: dict[str, dict] = {}
+        self._created = False
 
     def check(self) -> None:
         """What can be checked without touching the folder (before any model loads)."""
@@ -133,6 +136,7 @@ class RunFolder:
 
     def __enter__(self) -> RunFolder:
         self.check()
+        self._created = not self.path.exists()
         self._lock = lock_folder(self.path, self.option)
         self._lock.__enter__()
         try:
@@ -146,7 +150,23 @@ class RunFolder:
     def __exit__(self, *exc) -> None:
         if self._log is not None:
             self._log.close()
-        self._lock.__exit__(*exc)
+        try:
+            if exc[0] is not None and not self._finished:
+                self._remove_own_files()
+        finally:
+            self._lock.__exit__(*exc)
+
+    def _remove_own_files(self) -> None:
+        """After a failure before any frame was logged: the folder as it was before the run."""
+        for name in (*self.outputs, LOG_NAME, MANIFEST_NAME):
+            target = self.path / name
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target, ignore_errors=True)
+            elif target.exists() or target.is_symlink():
+                target.unlink(missing_ok=True)
+        if self._created:
+            with contextlib.suppress(OSError):  # not empty: something else was written there
+                self.path.rmdir()
 
     def _prepare(self) -> None:
         manifest_path = self.path / MANIFEST_NAME

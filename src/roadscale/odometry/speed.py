@@ -15,6 +15,10 @@ from ..errors import InputError
 __all__ = ["SpeedTrack", "read_speed", "read_kitti_timestamps", "EDGE_S"]
 
 EDGE_S = 0.1
+#: A speed CSV's speed column and its metres-per-second factor.
+SPEED_COLUMNS = {"speed": 1.0, "speed_kmh": 1 / 3.6, "speed_mph": 0.44704}
+#: 90 m/s is 324 km/h: above it, the file is in other units.
+MAX_SPEED = 90.0
 
 
 @dataclass(frozen=True)
@@ -23,6 +27,17 @@ class SpeedTrack:
 
     times: np.ndarray
     speeds: np.ndarray
+    source: str = "the speed file"
+
+    def check_covers(self, t0: float, t1: float, end_slack: float = 0.0) -> None:
+        """InputError unless the samples cover t0-t1 seconds (``EDGE_S`` either side, and
+        ``end_slack`` more at the end)."""
+        first, last = float(self.times[0]), float(self.times[-1])
+        if not (first - EDGE_S <= t0 <= t1 <= last + EDGE_S + end_slack):
+            raise InputError(
+                f"{self.source} covers {first:.3f}-{last:.3f} s, the frames {t0:.3f}-{t1:.3f} s: its times "
+                "are seconds from the video's first frame (or KITTI timestamps for a KITTI drive)"
+            )
 
     def distance(self, t0: float, t1: float) -> float:
         """Metres driven from time t0 to t1: the speed interpolated linearly, integrated (trapezoids).
@@ -30,11 +45,7 @@ class SpeedTrack:
         Up to ``EDGE_S`` beyond the first or last sample the speed is held (a camera's first frame
         may come a few milliseconds before the GPS's first record, as on KITTI).
         """
-        if not (self.times[0] - EDGE_S <= t0 <= t1 <= self.times[-1] + EDGE_S):
-            raise InputError(
-                f"the speed file covers {self.times[0]:.3f}-{self.times[-1]:.3f} s, "
-                f"not {t0:.3f}-{t1:.3f} s of the frames"
-            )
+        self.check_covers(t0, t1)
         inside = (self.times > t0) & (self.times < t1)
         ts = np.r_[t0, self.times[inside], t1]
         vs = np.interp(ts, self.times, self.speeds)
@@ -62,6 +73,8 @@ def read_kitti_timestamps(path: str | os.PathLike) -> np.ndarray:
 def read_speed(path: str | os.PathLike) -> SpeedTrack:
     """A speed file: a CSV with ``time`` (s) and ``speed`` (m/s) columns, or a KITTI OXTS folder.
 
+    The CSV's speed may be ``speed_kmh`` or ``speed_mph`` instead (converted to m/s).
+
     For an OXTS folder the speed is ``vf`` (forward velocity) of ``data/*.txt`` at the times of
     ``timestamps.txt`` (seconds since the epoch, as the frames' KITTI timestamps). A CSV's times
     are seconds on the frames' clock: 0 at a video's first frame, or frame k at k / fps.
@@ -81,23 +94,38 @@ def read_speed(path: str | os.PathLike) -> SpeedTrack:
         times = stamps[index]
         speeds = []
         for f in data:
-            fields = f.read_text().split()
+            fields = f.read_text(errors="replace").split()
             if len(fields) < 30:
                 raise InputError(f"{f}: an OXTS record has 30 numbers, this one {len(fields)}")
-            speeds.append(float(fields[8]))  # vf: forward velocity, m/s
+            try:
+                speeds.append(float(fields[8]))  # vf: forward velocity, m/s
+            except ValueError:
+                raise InputError(f"{f}: field 9 (vf, m/s) is not a number: {fields[8]!r}") from None
         return _track(path, times, np.asarray(speeds))
     if not path.is_file():
         raise InputError(f"{path}: no such speed file or OXTS folder")
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows or not {"time", "speed"} <= set(rows[0]):
-        raise InputError(f"{path}: a speed CSV needs the columns time (s) and speed (m/s)")
     try:
-        times = np.array([float(r["time"]) for r in rows])
-        speeds = np.array([float(r["speed"]) for r in rows])
-    except ValueError:
-        raise InputError(f"{path}: time and speed must be numbers") from None
-    return _track(path, times, speeds)
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            rows = list(csv.DictReader(f))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"{path}: not a CSV text file ({type(exc).__name__})") from None
+    columns = set(rows[0]) if rows else set()
+    unit = next((c for c in SPEED_COLUMNS if c in columns), None)
+    if "time" not in columns or unit is None:
+        raise InputError(
+            f"{path}: a speed CSV needs a time column (s) and a speed column: speed (m/s), speed_kmh or "
+            "speed_mph"
+        )
+    times, speeds = [], []
+    for k, row in enumerate(rows):
+        try:
+            times.append(float(row["time"]))
+            speeds.append(float(row[unit]) * SPEED_COLUMNS[unit])
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{path}: line {k + 2}: time and {unit} must be numbers, got {row['time']!r}, {row[unit]!r}"
+            ) from None
+    return _track(path, np.asarray(times), np.asarray(speeds))
 
 
 def _track(path: Path, times: np.ndarray, speeds: np.ndarray) -> SpeedTrack:
@@ -107,4 +135,9 @@ def _track(path: Path, times: np.ndarray, speeds: np.ndarray) -> SpeedTrack:
         raise InputError(f"{path}: times must increase")
     if np.any(speeds < 0):
         raise InputError(f"{path}: speeds must be >= 0 (metres per second)")
-    return SpeedTrack(times, speeds)
+    if np.max(speeds) > MAX_SPEED:
+        raise InputError(
+            f"{path}: a speed of {np.max(speeds):g} m/s ({3.6 * np.max(speeds):.0f} km/h) is no car's: "
+            "if the file is in km/h or mph, name the column speed_kmh or speed_mph"
+        )
+    return SpeedTrack(times, speeds, str(path))

@@ -100,6 +100,7 @@ def estimate_camera_height(
     lane = RoadWindow(camera.camera_height, pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg)
     prior = lane.mask(camera.K, camera.size)
     use_depth = pose_model is None and motion == "pnp"
+    use_road = pose_model is None and motion == "homography"
     previous = None
     rows: list[PairRow] = []
     for name, time, rgb in frames:
@@ -113,7 +114,9 @@ def estimate_camera_height(
             depth[~np.isfinite(depth)] = 0
         plane = result.calibration.plane
         offset = float(plane.offset) if result.calibration.ok and plane is not None else float("nan")
-        road = (view.to_image(result.road_mask.astype(np.float32), fill=1.0) > 0.5) & prior
+        road = (
+            (view.to_image(result.road_mask.astype(np.float32), fill=1.0) > 0.5) & prior if use_road else None
+        )
         if previous is not None:
             p_name, p_time, p_image, p_window, p_depth, p_offset, p_small, p_road = previous
             driven = speed.distance(p_time, time)

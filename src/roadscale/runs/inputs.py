@@ -39,7 +39,7 @@ __all__ = [
     "estimate_frames",
 ]
 
-IMAGE_EXTS = (".png", ".jpg", ".jpeg")
+IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
 
 @dataclass(frozen=True)
@@ -101,12 +101,15 @@ def discover_inputs(inputs: list[str], cam: int = 2) -> tuple[list[InputFile], P
             found = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTS)
             found = found or sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_EXTS)
             if not found:
-                raise InputError(
-                    f"{path}: no images (.png/.jpg) or videos ({'/'.join(VIDEO_EXTS)}) in this folder"
-                )
+                kinds = f"images ({'/'.join(IMAGE_EXTS)}) or videos ({'/'.join(VIDEO_EXTS)})"
+                raise InputError(f"{path}: no {kinds} in this folder")
             files += found
         elif path.is_file():
             files.append(path)
+        elif path.is_symlink():
+            raise InputError(f"{item}: a link to {os.readlink(path)}, which does not exist")
+        elif path.exists():
+            raise InputError(f"{item}: not a regular file (a pipe or device); give an image, video or folder")
         else:
             raise InputError(f"{item}: no such image, video, folder or pattern")
     unique: dict[str, Path] = {}

@@ -180,10 +180,13 @@ def _batches(items: Iterable[FrameItem], size: int) -> Iterator[list[FrameItem]]
     """
     batch: list[FrameItem] = []
     for item in items:
-        if batch and (len(batch) == size or item.group != batch[0].group):
+        if batch and item.group != batch[0].group:
             yield batch
             batch = []
         batch.append(item)
+        if len(batch) == size:  # now, not when the next frame comes: a stream may pause or fail
+            yield batch
+            batch = []
     if batch:
         yield batch
 
