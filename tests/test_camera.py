@@ -101,6 +101,10 @@ def test_kitti_calibration_files():
             "width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\ncamera_height: -1\n",
             "camera_height",
         ),
+        (  # centimetres
+            "width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\ncamera_height: 150\n",
+            "camera_height=150 m: a road camera sits 0.05-10 m above the road; give it in metres",
+        ),
         ("width: 1600\nheight: 900\nfx: 1266\nfy: 1266\ncx: 800\ncy: 450\nfocal: 3\n", "unknown field"),
         ("width: 1600\nheight: 900\nfx: .nan\nfy: 1266\ncx: 800\ncy: 450\n", "finite number"),
         (

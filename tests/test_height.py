@@ -112,12 +112,16 @@ def test_calibrate_height_on_a_video_with_a_speed_csv_writes_the_measured_camera
     (tmp_path / "cam.yaml").write_text("width: 640\nheight: 480\nfx: 518.0\nfy: 518.0\ncx: 319.5\ncy: 239.5\n"
                                        "pitch_deg: 0.0\n")  # fmt: skip
     out = tmp_path / "measured.yaml"
-    proc = subprocess.run(
-        [sys.executable, "-m", "roadscale", "calibrate-height", str(tmp_path / "drive.mp4"), "--speed",
-         str(tmp_path / "speed.csv"), "--camera", str(tmp_path / "cam.yaml"), "--depth-model",
-         str(shipped_model_folder()), "-o", str(out)],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+
+    def calibrate_height(speed_csv: str, *options: str):
+        return subprocess.run(
+            [sys.executable, "-m", "roadscale", "calibrate-height", str(tmp_path / "drive.mp4"), "--speed",
+             str(tmp_path / speed_csv), "--camera", str(tmp_path / "cam.yaml"), "--depth-model",
+             str(shipped_model_folder()), "-o", str(out), *options],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+
+    proc = calibrate_height("speed.csv")
     assert proc.returncode == 0, proc.stderr
     assert "frame pairs" in proc.stdout
     measured = read_camera_file(out)
@@ -126,23 +130,20 @@ def test_calibrate_height_on_a_video_with_a_speed_csv_writes_the_measured_camera
     # Bad speed files: one line each, before the network runs, and no camera file written.
     out.unlink()
     for name, text, fragment in [
-        (
-            "short.csv",
-            "time,speed\n0,10\n0.5,10\n",
-            "short.csv covers 0.000-0.500 s, the frames 0.000-1.200 s",
-        ),
+        ("short.csv", "time,speed\n0,10\n0.5,10\n", "short.csv covers 0.000-0.500 s, the frames 0.000-1.200"),
+        ("late.csv", "time,speed\n0.4,10\n2,10\n", "late.csv covers 0.400-2.000 s, the frames 0.000-1.200"),
         ("standing.csv", "time,speed\n0,0\n2,0\n", "the car must move"),
     ]:
         (tmp_path / name).write_text(text)
-        proc = subprocess.run(
-            [sys.executable, "-m", "roadscale", "calibrate-height", str(tmp_path / "drive.mp4"), "--speed",
-             str(tmp_path / name), "--camera", str(tmp_path / "cam.yaml"), "--depth-model",
-             str(shipped_model_folder()), "-o", str(out)],
-            capture_output=True, text=True, timeout=300,
-        )  # fmt: skip
+        proc = calibrate_height(name)
         lines = proc.stderr.strip().splitlines()
         assert proc.returncode == 2 and fragment in lines[-1] and "Traceback" not in proc.stderr, proc.stderr
         assert not out.exists()
+    # A speed log that starts late: --start takes the part of the video it covers.
+    proc = calibrate_height("late.csv", "--start", "0.4")
+    assert proc.returncode == 0, proc.stderr
+    assert "of 7 frame pairs" in proc.stdout, proc.stdout  # frames 0.4-1.1 s
+    assert read_camera_file(out).camera_height == pytest.approx(truth, rel=0.04)
 
 
 def test_speed_files(tmp_path):
@@ -155,9 +156,14 @@ def test_speed_files(tmp_path):
     assert read_speed(csv).distance(0.0, 1.0) == pytest.approx(11.0)
     csv.write_text("time,speed_mph\n0,10\n1,10\n")
     assert read_speed(csv).distance(0.0, 1.0) == pytest.approx(4.4704)
+    # A European spreadsheet (';' and decimal commas), a logger's tabs, a header with spaces and capitals.
+    for text in ("time;speed\n0;10,5\n1;11,5\n", "Time\t Speed \n0\t10.5\n\n1\t11.5\n"):
+        csv.write_text(text)
+        assert read_speed(csv).distance(0.0, 1.0) == pytest.approx(11.0)
     cases = [("t,v\n0,1\n1,1\n", "a time column"), ("time,speed\n0,1\n0,1\n", "increase"),
              ("time,speed\n0,-1\n1,1\n", ">= 0"), ("time,speed\n0,x\n1,1\n", "line 2: time and speed"),
              ("time,speed\n0,1\n1\n", "line 3"), ("time,speed\n0,100\n1,120\n", "speed_kmh"),
+             ("time,speed\n0,1\n\n1,nan\n", "line 4: time and speed must be finite"),
              (b"\x89PNG\r\n\x1a\n\xff\xfe", "not a CSV")]  # fmt: skip
     for text, fragment in cases:
         csv.write_bytes(text if isinstance(text, bytes) else text.encode())

@@ -108,6 +108,31 @@ def test_images_of_every_mode_are_read_as_their_colours(tmp_path):
     rgba = np.dstack([colours, np.full((48, 64), 128, np.uint8)])
     Image.fromarray(rgba).save(tmp_path / "rgba.png")
     np.testing.assert_array_equal(read_rgb(tmp_path / "rgba.png"), colours)
+    # A float TIFF in 0-255 (not all white) and one in 0-1.
+    grey = np.linspace(0, 255, 64 * 48).reshape(48, 64)
+    Image.fromarray(grey.astype(np.float32)).save(tmp_path / "float255.tif")
+    read = read_rgb(tmp_path / "float255.tif")
+    np.testing.assert_array_equal(read[..., 1], np.round(grey).astype(np.uint8))
+    Image.fromarray((grey / 255).astype(np.float32)).save(tmp_path / "float1.tif")
+    np.testing.assert_allclose(read_rgb(tmp_path / "float1.tif")[..., 1], grey, atol=1)
+
+
+def test_a_phone_jpeg_is_read_upright_as_its_exif_orientation_says(tmp_path):
+    """Orientation 6: the stored pixels are turned 90 degrees clockwise to be upright; the size the
+    header check gives and the pixels the network gets agree with the upright image."""
+    from roadscale.io import read_rgb
+    from roadscale.io.images import probe_image
+
+    stored = np.zeros((48, 64, 3), np.uint8)
+    stored[:, :8] = 255  # a white band down the stored image's left edge
+    exif = Image.Exif()
+    exif[0x0112] = 6
+    Image.fromarray(stored).save(tmp_path / "phone.jpg", exif=exif, quality=95)
+    rgb = read_rgb(tmp_path / "phone.jpg")
+    assert rgb.shape == (64, 48, 3) and probe_image(tmp_path / "phone.jpg") == (64, 48)
+    assert rgb[:8].mean() > 200 and rgb[16:].mean() < 30  # the band is now along the top
+    Image.fromarray(stored).save(tmp_path / "plain.jpg", quality=95)
+    assert read_rgb(tmp_path / "plain.jpg").shape == (48, 64, 3) == (*probe_image(tmp_path / "plain.jpg"), 3)
 
 
 def test_masks_with_the_road_in_any_channel_or_the_alpha(tmp_path):

@@ -7,6 +7,7 @@ import csv
 import hashlib
 import json
 import os
+import re
 import subprocess
 import sys
 import zipfile
@@ -41,7 +42,7 @@ def _rows(out: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def _one_line_error(proc, fragment, out: Path, written: bool = False):
+def _one_line_error(proc, fragment, out: Path, written: bool = False, logged: int = 3):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in proc.stderr, proc.stderr
@@ -49,9 +50,9 @@ def _one_line_error(proc, fragment, out: Path, written: bool = False):
         assert not out.exists(), "nothing may be written on bad input"
         return
     # Found mid-video: the batches before it are finished and logged (resumable), no table, no temp file.
-    logged = [json.loads(line)["name"] for line in (out / "frames.jsonl").read_text().splitlines()]
-    assert len(logged) == 3
-    assert all((out / "vis" / f"{name}.png").is_file() for name in logged)
+    names = [json.loads(line)["name"] for line in (out / "frames.jsonl").read_text().splitlines()]
+    assert len(names) == logged
+    assert all((out / "vis" / f"{name}.png").is_file() for name in names)
     assert not (out / "calibration.csv").exists() and not list(out.rglob(".*.tmp"))
 
 
@@ -288,6 +289,46 @@ def test_bad_videos_and_cameras_get_one_line_and_nothing_written(tmp_path, drive
         proc = _run(*args, *extra, "-o", out, "--video-out", tmp_path / f"v{k}.mp4")
         _one_line_error(proc, fragment, out, written)
         assert not (tmp_path / f"v{k}.mp4").exists()
+
+
+def _cut_off_video(source: Path, path: Path, keep: float) -> None:
+    """``source`` re-encoded with its index first (a recorder's faststart), then only the first
+    ``keep`` of its bytes: what a power loss leaves of a dashcam file."""
+    whole = path.with_name("whole.mp4")
+    with (
+        av.open(str(source)) as reader,
+        av.open(str(whole), "w", options={"movflags": "faststart"}) as writer,
+    ):
+        stream = writer.add_stream("libx264", rate=10)
+        stream.width, stream.height, stream.pix_fmt = DASHCAM.width, DASHCAM.height, "yuv420p"
+        for frame in reader.decode(video=0):
+            rgb = frame.to_ndarray(format="rgb24")
+            writer.mux(stream.encode(av.VideoFrame.from_ndarray(rgb, format="rgb24")))
+        writer.mux(stream.encode())
+    data = whole.read_bytes()
+    path.write_bytes(data[: int(len(data) * keep)])
+    whole.unlink()
+
+
+def test_a_cut_off_video_is_an_error_naming_where_it_ends_and_end_takes_what_is_left(drive_video, tmp_path):
+    """Its header says 12 frames; the threaded decoder stops quietly where the bytes end."""
+    cut = tmp_path / "cut.mp4"
+    _cut_off_video(drive_video, cut, keep=0.6)
+    out = tmp_path / "out"
+    proc = _run(cut, "--camera", drive_video.with_suffix(".yaml"), "--depth-model", SHIPPED, "-o", out,
+                "--batch-size", "1")  # fmt: skip
+    found = re.search(
+        r"cut off: it decodes to (\d+) frames .* of the 12 frames .* with --end ([\d.]+)", proc.stderr
+    )
+    assert found, proc.stderr
+    decoded, end = int(found.group(1)), found.group(2)
+    assert 0 < decoded < 12
+    _one_line_error(proc, "cut.mp4: the video is cut off", out, written=True, logged=decoded)
+    # The remedy the message gives: --end takes the readable part as a whole run.
+    proc = _run(cut, "--camera", drive_video.with_suffix(".yaml"), "--depth-model", SHIPPED, "-o",
+                tmp_path / "taken", "--end", end)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert len(_rows(tmp_path / "taken")) == decoded
 
 
 def test_a_start_past_the_end_of_a_video_is_refused_before_anything_is_written(drive_video, tmp_path):

@@ -25,6 +25,8 @@ DISTORTION_LENGTHS = (4, 5, 8, 12, 14)
 #: Over this many image sides, the field of view is under 1.2 deg: a telescope, not a road camera.
 MAX_FOCAL_FRACTION = 50.0
 MAX_SIDE = 100_000
+#: A road camera's height above the road, metres: a small robot's to a mining truck's.
+MIN_CAMERA_HEIGHT, MAX_CAMERA_HEIGHT = 0.05, 10.0
 
 
 @dataclass(frozen=True)
@@ -74,7 +76,13 @@ class Camera:
             number(key, 0.0, None, low_open=True)
         number("cx")
         number("cy")
-        number("camera_height", 0.0, 100.0, low_open=True)
+        number("camera_height")
+        if not MIN_CAMERA_HEIGHT <= self.camera_height <= MAX_CAMERA_HEIGHT:
+            # A height in centimetres or decimetres would scale every depth by 10-100x without a word.
+            raise InputError(
+                f"{where}camera_height={self.camera_height:g} m: a road camera sits {MIN_CAMERA_HEIGHT:g}-"
+                f"{MAX_CAMERA_HEIGHT:g} m above the road; give it in metres (165 cm is 1.65)"
+            )
         number("pitch_deg", -45.0, 45.0)
         number("roll_deg", -45.0, 45.0)
         for key, side in (("fx", self.width), ("fy", self.height)):

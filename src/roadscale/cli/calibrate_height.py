@@ -27,13 +27,19 @@ def _frame_times(files, fps: float | None) -> list[float] | None:
     return None
 
 
-def _check_speed_covers(track, files, videos, times, fps) -> None:
-    """Before any model loads: the speed file must cover the frames' times."""
+def _check_speed_covers(track, files, videos, times, fps, start: float, end: float | None) -> None:
+    """Before any model loads: the speed file must cover the frames' times (a video's from --start
+    to --end)."""
     from ..io.video import probe_video
 
     if videos:
         duration = probe_video(videos[0].path).duration_s
-        span = (0.0, duration) if duration else None
+        if duration is not None and start >= duration:
+            raise UserError(
+                f"{videos[0].path}: --start {start:g} s is past the video's end ({duration:.2f} s)"
+            )
+        stop = end if duration is None else (duration if end is None else min(end, duration))
+        span = (start, stop) if stop is not None else None
     elif times:
         span = (min(times), max(times))
     else:
@@ -60,6 +66,8 @@ def calibrate_height(
     calib: Path = typer.Option(None, help="KITTI calibration file (default: beside a KITTI drive folder)."),
     intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
     fps: float = typer.Option(None, help="Frames per second of an image folder without timestamps."),
+    start: float = typer.Option(0.0, help="Videos: first second to use (the speed file's clock)."),
+    end: float = typer.Option(None, help="Videos: stop at this second (default: the end); a minute does."),
     framing: str = typer.Option("crop", help="crop, pad or squash (as predict)."),
     motion: str = typer.Option(
         "homography",
@@ -82,6 +90,10 @@ def calibrate_height(
     if motion != "homography" and pose_model is not None:
         raise UserError("give --motion pnp or --pose-model, not both")
     check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
+    check_range("--start", start, 0, None)
+    check_range("--end", end, 0, None, low_open=True, allow_none=True)
+    if end is not None and end <= start:
+        raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
     parse_road_spec(road_source, "--road-source", allow=("ground",))
     if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
         raise UserError("give one of --camera, --calib and --intrinsics")
@@ -90,7 +102,7 @@ def calibrate_height(
     from ..networks.downloads import resolve_depth_model
     from ..odometry import read_speed
     from ..runs.cameras import CameraChooser
-    from ..runs.inputs import check_inputs, discover_inputs, iter_frames
+    from ..runs.inputs import VideoSelection, check_inputs, discover_inputs, estimate_frames, iter_frames
 
     resolve_depth_model(depth_model, "--depth-model", fetch=False)
     if pose_model is not None and not pose_model.is_dir():
@@ -108,8 +120,10 @@ def calibrate_height(
         raise UserError(f"{input}: the frames have more than one camera; give one drive of one camera")
     cam = next(iter(cams.values()))
     videos = [f for f in files if f.kind == "video"]
+    if not videos and (start > 0 or end is not None):
+        raise UserError(f"{input}: --start and --end choose a part of a video; this input has none")
     times = None if videos else _frame_times(files, fps)
-    _check_speed_covers(track, files, videos, times, fps)
+    _check_speed_covers(track, files, videos, times, fps, start, end)
     if times is None and not videos and fps is None:
         raise UserError(f"{input}: the frames have no timestamps; give --fps")
     from ..networks import load_depth_model
@@ -128,13 +142,15 @@ def calibrate_height(
 
         pose = load_pose_model(pose_model)
 
+    selection = VideoSelection(1, start, end)
+
     def frames():
-        for k, item in enumerate(iter_frames(files, lambda path, size: cam, sizes)):
+        for k, item in enumerate(iter_frames(files, lambda path, size: cam, sizes, selection)):
             t = item.timestamp if item.timestamp is not None else (times[k] if times else k / fps)
             yield item.name, t, item.load()
 
-    with tqdm(total=sum(1 for f in files if f.kind == "image") or None, desc="calibrate-height", unit="frame",
-              disable=None) as bar:  # fmt: skip
+    total = estimate_frames(files, selection)
+    with tqdm(total=total, desc="calibrate-height", unit="frame", disable=None) as bar:
         estimate, rows = estimate_camera_height(
             pipeline, frames(), track, progress=bar.update, pose_model=pose, motion=motion
         )

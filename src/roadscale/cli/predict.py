@@ -103,7 +103,9 @@ def predict(
 ):
     """Metric depth for your images and videos: depth network, road source, calibration, per frame."""
     if camera_height is not None:
-        check_range("--camera-height", camera_height, 0, 100, low_open=True)
+        from ..camera.model import MAX_CAMERA_HEIGHT, MIN_CAMERA_HEIGHT
+
+        check_range("--camera-height", camera_height, MIN_CAMERA_HEIGHT, MAX_CAMERA_HEIGHT)
     check_range("--pitch", pitch, -45, 45, allow_none=True)
     check_range("--roll", roll, -45, 45, allow_none=True)
     check_range("--batch-size", batch_size, 1, 1024)

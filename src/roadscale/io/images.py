@@ -70,7 +70,7 @@ def probe_image(path: str | os.PathLike) -> tuple[int, int]:
     """(H, W) of an image from its header alone; InputError if unreadable, too large or too small."""
     path = Path(path)
     with _open_image(path, "image", decode=False) as im:
-        size = (im.height, im.width)
+        size = (im.width, im.height) if _orientation(im) in _TRANSPOSING else (im.height, im.width)
     if min(size) < MIN_IMAGE_SIDE:
         raise InputError(
             f"{path}: the image is {size[0]}x{size[1]}; at least {MIN_IMAGE_SIDE} pixels a side are needed"
@@ -78,25 +78,47 @@ def probe_image(path: str | os.PathLike) -> tuple[int, int]:
     return size
 
 
+#: EXIF orientations (5-8) that swap width and height when the image is turned upright.
+_TRANSPOSING = (5, 6, 7, 8)
+
+
+def _orientation(im: Image.Image) -> int:
+    """The EXIF orientation tag (1: upright; a phone's portrait JPEG says 6 or 8)."""
+    try:
+        return int(im.getexif().get(0x0112, 1))
+    except (ValueError, TypeError, OSError, SyntaxError):
+        return 1  # an unreadable EXIF block: the pixels as stored
+
+
 def _to_uint8(array: np.ndarray) -> np.ndarray:
-    """8-bit values of an integer or float image: 16-bit keeps its top byte, floats are taken in [0, 1]."""
+    """8-bit values of an integer or float image: 16-bit keeps its top byte; floats are taken in
+    [0, 1], or in [0, 255] or [0, 65535] when their largest value says that is their range."""
     if array.dtype == np.uint8:
         return array
     if array.dtype == np.uint16 or (array.dtype.kind in "iu" and array.max(initial=0) > 255):
         return (np.clip(array, 0, 65535).astype(np.uint32) >> 8).astype(np.uint8)
     if array.dtype.kind in "iub":
         return np.clip(array, 0, 255).astype(np.uint8)
-    return (np.clip(np.nan_to_num(array), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    values = np.nan_to_num(array.astype(np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    top = float(values.max(initial=0.0))
+    full = 1.0 if top <= 1.0 else 255.0 if top <= 255.0 else 65535.0
+    return (np.clip(values / full, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
 def read_rgb(path: str | os.PathLike) -> np.ndarray:
     """(H, W, 3) uint8 RGB image; InputError if the file is missing, unreadable or too small.
 
     Palette, grey, alpha and CMYK images are converted to RGB (alpha dropped);
-    16-bit images keep their top 8 bits (a 16-bit PNG is not read as white).
+    16-bit images keep their top 8 bits (a 16-bit PNG is not read as white). An EXIF
+    orientation is applied, so the image is upright as every viewer (and ``cv2.imread``,
+    which calibration tools use) shows it; ``probe_image`` gives the same size.
     """
     path = Path(path)
     with _open_image(path, "image") as im:
+        if _orientation(im) != 1:
+            from PIL import ImageOps
+
+            im = ImageOps.exif_transpose(im)
         if im.mode in ("I;16", "I;16B", "I;16L", "I", "F"):
             array = _to_uint8(np.asarray(im))
             rgb = np.repeat(array[..., None], 3, axis=2)

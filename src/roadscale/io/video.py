@@ -46,7 +46,10 @@ def _open(path: Path):
     try:
         container = av.open(str(path), mode="r")
     except (av.error.FFmpegError, ValueError) as exc:
-        raise InputError(f"{path}: not a readable video ({exc.__class__.__name__}: {exc})") from None
+        raise InputError(
+            f"{path}: not a readable video (FFmpeg: {_reason(exc)}); a recording cut off before its index "
+            "was written cannot be read: remux what is left, e.g. with untrunc, or record again"
+        ) from None
     if not container.streams.video:
         container.close()
         raise InputError(f"{path}: the video has no frames (no video stream in it)")
@@ -75,23 +78,57 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
         container.close()
 
 
-def _decode(container, path: Path) -> Iterator[tuple[int, float, np.ndarray]]:
+def _reason(exc: BaseException) -> str:
+    """FFmpeg's words for an error, without the errno and the file name PyAV adds."""
+    return str(getattr(exc, "strerror", None) or exc).strip()
+
+
+def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[int, float, np.ndarray]]:
+    """Every frame of the first video stream; InputError when the stream stops early.
+
+    Threaded decoding (the fast one) ends a damaged or cut-off stream quietly, so the frame
+    count and duration the header gives are checked once decoding stops: a dashcam file cut
+    off by a power loss must not pass for a short drive. ``end`` (seconds from the stream's
+    first frame) is how far the caller reads; a cut beyond it is not an error.
+    """
     import av
 
     stream = container.streams.video[0]
     stream.thread_type = "AUTO"
     rate = float(stream.average_rate or stream.base_rate or 30)
     index = 0
+    first = last = None
     try:
         for frame in container.decode(stream):
             if frame.pts is not None and frame.time_base is not None:
                 time = float(frame.pts * frame.time_base)
             else:
                 time = index / rate
+            first = time if first is None else first
+            last = time
             yield index, time, frame.to_ndarray(format="rgb24")
             index += 1
     except av.error.FFmpegError as exc:
-        raise InputError(f"{path}: the video is damaged at frame {index} ({exc})") from None
+        raise InputError(
+            f"{path}: the video is damaged at frame {index} (FFmpeg: {_reason(exc)}); run again with "
+            f"--end {index / rate:.2f} to stop before the damage (--overwrite the run folder it started)"
+        ) from None
+    if index == 0 or last is None or first is None:
+        return
+    expected = int(stream.frames or 0)
+    header_s = float(stream.duration * stream.time_base) if stream.duration and stream.time_base else None
+    decoded_s = last - first + 1 / rate
+    if end is not None and decoded_s >= end - 1e-6:
+        return
+    # One frame of slack for edit lists; the duration only where the header has no count (MKV, TS).
+    short = index < expected - 1 if expected else header_s is not None and decoded_s < 0.95 * header_s - 1
+    if short:
+        of = f"{expected} frames" if expected else f"{header_s:.1f} s"
+        raise InputError(
+            f"{path}: the video is cut off: it decodes to {index} frames ({decoded_s:.1f} s) of the {of} its "
+            f"header gives (a recording interrupted, or a copy not finished); run again "
+            f"with --end {decoded_s:.2f} to take it as it is (--overwrite the run folder it started)"
+        )
 
 
 def iter_video_frames(
@@ -114,7 +151,7 @@ def iter_video_frames(
         size = None
         kept = 0
         position = 0
-        for index, time, rgb in _decode(container, path):
+        for index, time, rgb in _decode(container, path, end):
             if size is None:
                 size = rgb.shape[:2]
             elif rgb.shape[:2] != size:

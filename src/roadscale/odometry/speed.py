@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import io
+import math
 import os
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -19,6 +21,7 @@ EDGE_S = 0.1
 SPEED_COLUMNS = {"speed": 1.0, "speed_kmh": 1 / 3.6, "speed_mph": 0.44704}
 #: 90 m/s is 324 km/h: above it, the file is in other units.
 MAX_SPEED = 90.0
+_MAX_CSV_BYTES = 64 << 20
 
 
 @dataclass(frozen=True)
@@ -73,7 +76,9 @@ def read_kitti_timestamps(path: str | os.PathLike) -> np.ndarray:
 def read_speed(path: str | os.PathLike) -> SpeedTrack:
     """A speed file: a CSV with ``time`` (s) and ``speed`` (m/s) columns, or a KITTI OXTS folder.
 
-    The CSV's speed may be ``speed_kmh`` or ``speed_mph`` instead (converted to m/s).
+    The CSV's speed may be ``speed_kmh`` or ``speed_mph`` instead (converted to m/s). Column
+    names are read without case or spaces; the delimiter may be ``,``, ``;`` (then ``0,5`` is a
+    decimal comma) or a tab; blank lines are skipped; other columns are ignored.
 
     For an OXTS folder the speed is ``vf`` (forward velocity) of ``data/*.txt`` at the times of
     ``timestamps.txt`` (seconds since the epoch, as the frames' KITTI timestamps). A CSV's times
@@ -104,27 +109,44 @@ def read_speed(path: str | os.PathLike) -> SpeedTrack:
         return _track(path, times, np.asarray(speeds))
     if not path.is_file():
         raise InputError(f"{path}: no such speed file or OXTS folder")
+    if path.stat().st_size > _MAX_CSV_BYTES:
+        raise InputError(f"{path}: over {_MAX_CSV_BYTES >> 20} MiB; a speed log of a drive is far smaller")
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:
-            rows = list(csv.DictReader(f))
-    except (UnicodeDecodeError, csv.Error) as exc:
+            text = f.read()
+    except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not a CSV text file ({type(exc).__name__})") from None
-    columns = set(rows[0]) if rows else set()
-    unit = next((c for c in SPEED_COLUMNS if c in columns), None)
-    if "time" not in columns or unit is None:
+    header = text.split("\n", 1)[0]
+    # A spreadsheet in a comma-decimal locale writes ';', a logger may write tabs.
+    delimiter = max((",", ";", "\t"), key=header.count)
+    try:
+        reader = csv.reader(io.StringIO(text), delimiter=delimiter)
+        names = [name.strip().lower() for name in next(reader, [])]
+        rows = [(reader.line_num, row) for row in reader if any(cell.strip() for cell in row)]
+    except csv.Error as exc:
+        raise InputError(f"{path}: not a CSV text file ({type(exc).__name__})") from None
+    unit = next((c for c in SPEED_COLUMNS if c in names), None)
+    if "time" not in names or unit is None:
         raise InputError(
             f"{path}: a speed CSV needs a time column (s) and a speed column: speed (m/s), speed_kmh or "
-            "speed_mph"
+            f"speed_mph (its header: {header.strip()[:80]!r})"
         )
+    time_at, unit_at = names.index("time"), names.index(unit)
     times, speeds = [], []
-    for k, row in enumerate(rows):
+    for line, row in rows:
+        cells = [row[i].strip() if i < len(row) else "" for i in (time_at, unit_at)]
+        if delimiter != ",":  # a decimal comma (0,5) where the comma is not the delimiter
+            cells = [cell.replace(",", ".") if "." not in cell else cell for cell in cells]
         try:
-            times.append(float(row["time"]))
-            speeds.append(float(row[unit]) * SPEED_COLUMNS[unit])
-        except (TypeError, ValueError):
+            time, speed = float(cells[0]), float(cells[1]) * SPEED_COLUMNS[unit]
+        except ValueError:
             raise InputError(
-                f"{path}: line {k + 2}: time and {unit} must be numbers, got {row['time']!r}, {row[unit]!r}"
+                f"{path}: line {line}: time and {unit} must be numbers, got {cells[0]!r}, {cells[1]!r}"
             ) from None
+        if not (math.isfinite(time) and math.isfinite(speed)):
+            raise InputError(f"{path}: line {line}: time and {unit} must be finite, got {', '.join(cells)}")
+        times.append(time)
+        speeds.append(speed)
     return _track(path, np.asarray(times), np.asarray(speeds))
 
 
