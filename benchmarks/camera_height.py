@@ -10,7 +10,7 @@ motion (the default) and the PnP-on-depth motion side by side, the shipped netwo
 detector. Then KITTI drive 0023 (7 frames, OXTS speed) with RT-MonoDepth-S, against the LiDAR
 ground plane of drive 0060.
 
-    python benchmarks/camera_height.py [--frames 60] [--root /tmp/roadscale-height]
+    python benchmarks/camera_height.py [--frames 300] [--root /tmp/roadscale-height]
 """
 
 from __future__ import annotations
@@ -112,7 +112,7 @@ def kitti_rows() -> list[list[str]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=60)
+    parser.add_argument("--frames", type=int, default=300, help="frames a drive (at 10 frames/s: 30 s)")
     parser.add_argument("--root", type=Path, default=None)
     args = parser.parse_args()
     root = args.root or Path(tempfile.mkdtemp(prefix="roadscale-height-"))

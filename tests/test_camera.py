@@ -67,8 +67,15 @@ def test_a_nested_camera_matrix_and_the_height_beside_it(tmp_path):
     path = tmp_path / "nuscenes.json"
     K = [[1266.4, 0.0, 816.3], [0.0, 1266.4, 491.5], [0.0, 0.0, 1.0]]
     path.write_text(json.dumps({"camera_intrinsic": K}))
-    with pytest.raises(InputError, match="missing width, height"):
+    with pytest.raises(InputError, match="does not store the image size; give the images too"):
         read_camera_file(path)
+    from_images = read_camera_file(path, image_size=(900, 1600))  # predict passes the images' size
+    assert (from_images.size, from_images.fx, from_images.cy) == ((900, 1600), 1266.4, 491.5)
+    with pytest.raises(InputError, match="principal point"):  # K of a larger image than these
+        read_camera_file(path, image_size=(300, 400))
+    path.write_text(json.dumps({"camera_intrinsic": K, "width": 1600}))
+    with pytest.raises(InputError, match="missing height"):
+        read_camera_file(path, image_size=(900, 1600))
     path.write_text(json.dumps({"camera_intrinsic": K, "width": 1600, "height": 900, "camera_height": 1.51}))
     camera = read_camera_file(path)
     assert (camera.fx, camera.cx, camera.cy, camera.size, camera.camera_height) == (

@@ -19,8 +19,8 @@ roadscale's camera file (``--camera cam.yaml``; README, "Your own camera")::
 what ``calibrateCamera`` samples write; ``distortion_model: fisheye`` or ``equidistant``
 for ``cv::fisheye``), ROS ``camera_info`` YAML (the ``camera_calibration_parsers`` layout,
 and the message layout with ``K``/``D`` or ``k``/``d``; ``plumb_bob``,
-``rational_polynomial`` or ``equidistant``), K as a 3x3 list (nuScenes' ``camera_intrinsic``,
-with ``width``/``height`` added), and KITTI ``calib_cam_to_cam.txt`` /
+``rational_polynomial`` or ``equidistant``), K as a 3x3 list (nuScenes' ``camera_intrinsic``;
+``width``/``height``, or the images' size), and KITTI ``calib_cam_to_cam.txt`` /
 ``calib/XXXXXX.txt``. A key given twice is refused (YAML would keep the last silently).
 """
 
@@ -83,7 +83,7 @@ def read_camera_file(
         elif _looks_like_kitti(text):
             return _read_kitti(path, cam, image_size, defaults)
         else:
-            fields = _read_yaml(path, text)
+            fields = _read_yaml(path, text, image_size)
     except InputError as exc:
         message = str(exc)
         raise InputError(message if message.startswith(str(path)) else f"{path}: {message}") from None
@@ -123,7 +123,7 @@ def _read_kitti(path: Path, cam: int, image_size, defaults) -> Camera:
     return Camera.from_K(K, size, **fields, name=str(path))
 
 
-def _read_yaml(path: Path, text: str) -> dict:
+def _read_yaml(path: Path, text: str, image_size=None) -> dict:
     import yaml
 
     try:
@@ -137,7 +137,7 @@ def _read_yaml(path: Path, text: str) -> dict:
     if not isinstance(data, dict):
         raise InputError(f"{path}: a camera file is a mapping of fields (width, height, fx, fy, cx, cy)")
     if any(key in data for key in ("camera_matrix", *_K_KEYS)):
-        return _from_ros(path, data)
+        return _from_ros(path, data, image_size)
     required = ("width", "height", "fx", "fy", "cx", "cy")
     missing = [k for k in required if k not in data]
     if missing:
@@ -157,11 +157,12 @@ def _read_yaml(path: Path, text: str) -> dict:
     return fields
 
 
-def _from_ros(path: Path, data: dict) -> dict:
+def _from_ros(path: Path, data: dict, image_size=None) -> dict:
     """A camera matrix layout: ROS camera_info (camera_calibration_parsers' ``camera_matrix.data``,
     or the message's K/D, k/d), or K as a 3x3 list of lists (nuScenes' ``camera_intrinsic``);
     the image size as width/height or image_width/image_height; camera_height, pitch_deg and
-    roll_deg kept when given."""
+    roll_deg kept when given. A bare K with no size (nuScenes' calibrated_sensor record) takes the
+    images' size, (H, W) ``image_size``, as KITTI's object calibration does."""
     if "camera_matrix" in data:
         K = _matrix_data(path, "camera_matrix", data["camera_matrix"])
         dist = data.get("distortion_coefficients")
@@ -176,7 +177,11 @@ def _from_ros(path: Path, data: dict) -> dict:
         ("image_width", "image_height") if "camera_matrix" in data else ("width", "height"),
     )
     missing = [k for k in size_keys if k not in data]
-    if missing:
+    if missing and "camera_matrix" not in data and not any(k in data for k in size_keys):
+        if image_size is None:
+            raise InputError(f"{path}: this camera matrix does not store the image size; give the images too")
+        data = {**data, size_keys[0]: int(image_size[1]), size_keys[1]: int(image_size[0])}
+    elif missing:
         raise InputError(f"{path}: missing {', '.join(missing)} (the image size the camera matrix is for)")
     fisheye = _is_fisheye(path, data.get("distortion_model"), D)
     fields = _from_matrix(path, K, D, data[size_keys[0]], data[size_keys[1]]) | {"fisheye": fisheye}

@@ -47,8 +47,8 @@ def _open(path: Path):
         container = av.open(str(path), mode="r")
     except (av.error.FFmpegError, ValueError) as exc:
         raise InputError(
-            f"{path}: not a readable video (FFmpeg: {_reason(exc)}); a recording cut off before its index "
-            "was written cannot be read: remux what is left, e.g. with untrunc, or record again"
+            f"{path}: not a readable video (FFmpeg: {_reason(exc)}): not a video, or a recording cut off "
+            "before its index was written (untrunc can rebuild one from a good file of the same camera)"
         ) from None
     if not container.streams.video:
         container.close()
@@ -109,9 +109,10 @@ def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[i
             yield index, time, frame.to_ndarray(format="rgb24")
             index += 1
     except av.error.FFmpegError as exc:
+        good_s = 0.0 if last is None or first is None else last - first + 1 / rate
         raise InputError(
             f"{path}: the video is damaged at frame {index} (FFmpeg: {_reason(exc)}); run again with "
-            f"--end {index / rate:.2f} to stop before the damage (--overwrite the run folder it started)"
+            f"--end {good_s:.2f} to stop before the damage (--overwrite the run folder it started)"
         ) from None
     if index == 0 or last is None or first is None:
         return
