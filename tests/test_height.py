@@ -124,6 +124,7 @@ def test_calibrate_height_on_a_video_with_a_speed_csv_writes_the_measured_camera
     proc = calibrate_height("speed.csv")
     assert proc.returncode == 0, proc.stderr
     assert "frame pairs" in proc.stdout
+    assert "pairs: frames 1 apart, about 1.00 m of driving a pair at the median 10.0 m/s\n" in proc.stdout
     measured = read_camera_file(out)
     assert measured.camera_height == pytest.approx(truth, rel=0.03)  # the default guess was 1.65 m
     assert (measured.width, measured.height, measured.fx) == (640, 480, 518.0)
@@ -144,6 +145,14 @@ def test_calibrate_height_on_a_video_with_a_speed_csv_writes_the_measured_camera
     assert proc.returncode == 0, proc.stderr
     assert "of 7 frame pairs" in proc.stdout, proc.stdout  # frames 0.4-1.1 s
     assert read_camera_file(out).camera_height == pytest.approx(truth, rel=0.04)
+    # 2 m a pair is outside what was measured: the run says so and which --every would do (here
+    # the road's tracks are lost at that gap: no pair gives a height, one line, nothing written).
+    out.unlink()
+    proc = calibrate_height("speed.csv", "--every", "2")
+    assert "frames 2 apart, about 2.00 m" in proc.stdout, proc.stdout
+    assert "measured with 0.6-1.5 m a pair: --every 1 gives about 1 m" in proc.stdout
+    assert proc.returncode == 2 and "only 0 of 5 frame pairs give a height" in proc.stderr
+    assert not out.exists()
 
 
 def test_speed_files(tmp_path):

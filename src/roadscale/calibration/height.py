@@ -67,7 +67,8 @@ def camera_height_from_motion(
     if usable.sum() < 2:
         raise InputError(
             f"only {int(usable.sum())} of {len(D)} frame pairs give a height (the car must move at least "
-            f"{min_distance} m between frames, with a road and a motion estimate on both)"
+            f"{min_distance} m between frames, and not so far that the road's texture is lost: about 1 m, "
+            "with a road and a motion estimate on both)"
         )
     h = heights[usable]
     rng = np.random.default_rng(seed)

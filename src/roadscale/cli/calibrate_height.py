@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import typer
 from tqdm import tqdm
 
@@ -27,9 +28,9 @@ def _frame_times(files, fps: float | None) -> list[float] | None:
     return None
 
 
-def _check_speed_covers(track, files, videos, times, fps, start: float, end: float | None) -> None:
+def _check_speed_covers(track, files, videos, times, start: float, end: float | None):
     """Before any model loads: the speed file must cover the frames' times (a video's from --start
-    to --end)."""
+    to --end). Returns that span (t0, t1) in seconds, or None where a video does not say."""
     from ..io.video import probe_video
 
     if videos:
@@ -40,13 +41,22 @@ def _check_speed_covers(track, files, videos, times, fps, start: float, end: flo
             )
         stop = end if duration is None else (duration if end is None else min(end, duration))
         span = (start, stop) if stop is not None else None
-    elif times:
-        span = (min(times), max(times))
     else:
-        span = (0.0, (len(files) - 1) / fps) if fps else None
+        span = (min(times), max(times))
     if span is not None:
         # A video's last frame starts one frame before its end: 0.5 s of slack at the end for it.
         track.check_covers(*span, end_slack=0.5 if videos else 0.0)
+    return span
+
+
+def _median_speed(track, span) -> float:
+    """The median speed (m/s) over ``span`` (the whole file where a video does not say)."""
+    t0, t1 = span if span is not None else (float(track.times[0]), float(track.times[-1]))
+    return float(np.median(np.interp(np.linspace(t0, t1, 101), track.times, track.speeds)))
+
+
+#: The metres of driving a frame pair spanned where the height was measured (docs/evaluation.md).
+MEASURED_PAIR_TRAVEL = (0.6, 1.5)
 
 
 @reports_errors
@@ -67,6 +77,9 @@ def calibrate_height(
     intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
     fps: float = typer.Option(None, help="Frames per second of an image folder without timestamps."),
     start: float = typer.Option(0.0, help="Videos: first second to use (the speed file's clock)."),
+    every: int = typer.Option(
+        1, help="Pair frames N apart (the height was measured with 0.6-1.5 m of driving a pair)."
+    ),
     end: float = typer.Option(None, help="Videos: stop at this second (default: the end); a minute does."),
     framing: str = typer.Option("crop", help="crop, pad or squash (as predict)."),
     motion: str = typer.Option(
@@ -91,6 +104,7 @@ def calibrate_height(
         raise UserError("give --motion pnp or --pose-model, not both")
     check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
     check_range("--start", start, 0, None)
+    check_range("--every", every, 1, 1000)
     check_range("--end", end, 0, None, low_open=True, allow_none=True)
     if end is not None and end <= start:
         raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
@@ -123,9 +137,33 @@ def calibrate_height(
     if not videos and (start > 0 or end is not None):
         raise UserError(f"{input}: --start and --end choose a part of a video; this input has none")
     times = None if videos else _frame_times(files, fps)
-    _check_speed_covers(track, files, videos, times, fps, start, end)
-    if times is None and not videos and fps is None:
-        raise UserError(f"{input}: the frames have no timestamps; give --fps")
+    if times is None and not videos:
+        if fps is None:
+            raise UserError(f"{input}: the frames have no timestamps; give --fps")
+        times = [k / fps for k in range(len(files))]
+    span = _check_speed_covers(track, files, videos, times, start, end)
+    if videos:
+        from ..io.video import probe_video
+
+        interval = 1.0 / probe_video(videos[0].path).fps
+    else:
+        interval = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    typical = _median_speed(track, span)
+    travel = every * interval * typical
+    if not videos:
+        files, times = files[::every], times[::every]
+    low, high = MEASURED_PAIR_TRAVEL
+    suggested = max(1, round(every / travel)) if travel > 0 else every  # about 1 m a pair
+    advice = ""
+    if travel > 0 and not low <= travel <= high:
+        advice = f" (the height was measured with {low:g}-{high:g} m a pair"
+        advice += f": --every {suggested} gives about 1 m)" if suggested != every else ")"
+    console.print(
+        f"pairs: frames {every} apart, about {travel:.2f} m of driving a pair at the median {typical:.1f} m/s"
+        + advice,
+        markup=False,
+        highlight=False,
+    )
     from ..networks import load_depth_model
     from ..networks.backends import check_backend, compile_depth_model
     from ..pipeline import MetricDepthPipeline
@@ -142,11 +180,11 @@ def calibrate_height(
 
         pose = load_pose_model(pose_model)
 
-    selection = VideoSelection(1, start, end)
+    selection = VideoSelection(every if videos else 1, start, end)
 
     def frames():
         for k, item in enumerate(iter_frames(files, lambda path, size: cam, sizes, selection)):
-            t = item.timestamp if item.timestamp is not None else (times[k] if times else k / fps)
+            t = item.timestamp if item.timestamp is not None else times[k]
             yield item.name, t, item.load()
 
     total = estimate_frames(files, selection)
