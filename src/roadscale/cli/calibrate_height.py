@@ -77,10 +77,10 @@ def calibrate_height(
     intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
     fps: float = typer.Option(None, help="Frames per second of an image folder without timestamps."),
     start: float = typer.Option(0.0, help="Videos: first second to use (the speed file's clock)."),
+    end: float = typer.Option(None, help="Videos: stop at this second (default: the end); a minute does."),
     every: int = typer.Option(
         1, help="Pair frames N apart (the height was measured with 0.6-1.5 m of driving a pair)."
     ),
-    end: float = typer.Option(None, help="Videos: stop at this second (default: the end); a minute does."),
     framing: str = typer.Option("crop", help="crop, pad or squash (as predict)."),
     motion: str = typer.Option(
         "homography",

@@ -8,6 +8,7 @@ killed run never leaves half a video.
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from collections.abc import Iterable, Iterator
@@ -83,6 +84,13 @@ def _reason(exc: BaseException) -> str:
     return str(getattr(exc, "strerror", None) or exc).strip()
 
 
+def _floor_cs(seconds: float) -> float:
+    """``seconds`` rounded down to a hundredth: an --end that, printed, still ends after the last
+    good frame's start and not after the stream's end (rounding up would ask for a frame that is not
+    there)."""
+    return math.floor(seconds * 100 + 1e-6) / 100
+
+
 def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[int, float, np.ndarray]]:
     """Every frame of the first video stream; InputError when the stream stops early.
 
@@ -112,7 +120,7 @@ def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[i
         good_s = 0.0 if last is None or first is None else last - first + 1 / rate
         raise InputError(
             f"{path}: the video is damaged at frame {index} (FFmpeg: {_reason(exc)}); run again with "
-            f"--end {good_s:.2f} to stop before the damage (--overwrite the run folder it started)"
+            f"--end {_floor_cs(good_s):.2f} to stop before the damage"
         ) from None
     if index == 0 or last is None or first is None:
         return
@@ -128,7 +136,7 @@ def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[i
         raise InputError(
             f"{path}: the video is cut off: it decodes to {index} frames ({decoded_s:.1f} s) of the {of} its "
             f"header gives (a recording interrupted, or a copy not finished); run again "
-            f"with --end {decoded_s:.2f} to take it as it is (--overwrite the run folder it started)"
+            f"with --end {_floor_cs(decoded_s):.2f} to take it as it is"
         )
 
 
