@@ -148,10 +148,10 @@ def test_calibrate_height_on_a_video_with_a_speed_csv_writes_the_measured_camera
     # 2 m a pair is outside what was measured: the run says so and which --every would do (here
     # the road's tracks are lost at that gap: no pair gives a height, one line, nothing written).
     out.unlink()
-    proc = calibrate_height("speed.csv", "--every", "2")
+    proc = calibrate_height("speed.csv", "--every", "2", "--end", "0.7")  # frames 0, 0.2, ..., 0.6 s
     assert "frames 2 apart, about 2.00 m" in proc.stdout, proc.stdout
     assert "measured with 0.6-1.5 m a pair: --every 1 gives about 1 m" in proc.stdout
-    assert proc.returncode == 2 and "only 0 of 5 frame pairs give a height" in proc.stderr
+    assert proc.returncode == 2 and "only 0 of 3 frame pairs give a height" in proc.stderr
     assert not out.exists()
 
 

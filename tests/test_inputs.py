@@ -131,6 +131,9 @@ def test_a_phone_jpeg_is_read_upright_as_its_exif_orientation_says(tmp_path):
     rgb = read_rgb(tmp_path / "phone.jpg")
     assert rgb.shape == (64, 48, 3) and probe_image(tmp_path / "phone.jpg") == (64, 48)
     assert rgb[:8].mean() > 200 and rgb[16:].mean() < 30  # the band is now along the top
+    Image.fromarray(stored).save(tmp_path / "phone.png", exif=exif)  # a PNG's eXIf chunk, before its pixels
+    assert read_rgb(tmp_path / "phone.png").shape == (64, 48, 3)
+    assert probe_image(tmp_path / "phone.png") == (64, 48)
     Image.fromarray(stored).save(tmp_path / "plain.jpg", quality=95)
     assert read_rgb(tmp_path / "plain.jpg").shape == (48, 64, 3) == (*probe_image(tmp_path / "plain.jpg"), 3)
 

@@ -83,10 +83,22 @@ _TRANSPOSING = (5, 6, 7, 8)
 
 
 def _orientation(im: Image.Image) -> int:
-    """The EXIF orientation tag (1: upright; a phone's portrait JPEG says 6 or 8)."""
+    """The EXIF orientation tag (1: upright; a phone's portrait JPEG says 6 or 8).
+
+    A PNG's EXIF is read only when it came before the pixels (``im.info``): Pillow's
+    ``getexif`` decodes a whole PNG to look behind them, which would make the header check of a
+    folder of frames decode every frame.
+    """
     try:
+        if im.format == "PNG":
+            raw = im.info.get("exif")
+            if not raw:
+                return 1
+            exif = Image.Exif()
+            exif.load(raw)
+            return int(exif.get(0x0112, 1))
         return int(im.getexif().get(0x0112, 1))
-    except (ValueError, TypeError, OSError, SyntaxError):
+    except (ValueError, TypeError, OSError, SyntaxError, KeyError):
         return 1  # an unreadable EXIF block: the pixels as stored
 
 
