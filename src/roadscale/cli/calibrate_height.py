@@ -194,7 +194,8 @@ def calibrate_height(
         )
     console.print(
         f"camera height {estimate.camera_height:.3f} m (90% interval {estimate.low:.3f}-{estimate.high:.3f}) "
-        f"from {estimate.pairs_used} of {estimate.pairs} frame pairs",
+        f"from {estimate.pairs_used} of {estimate.pairs} frame pairs; the interval is the pairs' spread: on "
+        "30 s synthetic drives the error was up to 1.8% (docs/evaluation.md)",
         markup=False,
         highlight=False,
     )
