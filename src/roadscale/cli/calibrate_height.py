@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from ..io.paths import check_output_file
 from ..road_spec import parse_road_spec
-from .common import UserError, check_range, console, parse_intrinsics, reports_errors
+from .common import UserError, check_range, check_video_span, console, parse_intrinsics, reports_errors
 
 
 def _frame_times(files, fps: float | None) -> list[float] | None:
@@ -28,24 +28,21 @@ def _frame_times(files, fps: float | None) -> list[float] | None:
     return None
 
 
-def _check_speed_covers(track, files, videos, times, start: float, end: float | None):
+def _check_speed_covers(track, video, info, times, start: float, end: float | None):
     """Before any model loads: the speed file must cover the frames' times (a video's from --start
-    to --end). Returns that span (t0, t1) in seconds, or None where a video does not say."""
-    from ..io.video import probe_video
-
-    if videos:
-        duration = probe_video(videos[0].path).duration_s
+    to --end; ``info`` its ``probe_video``). Returns that span (t0, t1) in seconds, or None where
+    a video does not say."""
+    if video is not None:
+        duration = info.duration_s
         if duration is not None and start >= duration:
-            raise UserError(
-                f"{videos[0].path}: --start {start:g} s is past the video's end ({duration:.2f} s)"
-            )
+            raise UserError(f"{video.path}: --start {start:g} s is past the video's end ({duration:.2f} s)")
         stop = end if duration is None else (duration if end is None else min(end, duration))
         span = (start, stop) if stop is not None else None
     else:
         span = (min(times), max(times))
     if span is not None:
         # A video's last frame starts one frame before its end: 0.5 s of slack at the end for it.
-        track.check_covers(*span, end_slack=0.5 if videos else 0.0)
+        track.check_covers(*span, end_slack=0.5 if video is not None else 0.0)
     return span
 
 
@@ -103,11 +100,8 @@ def calibrate_height(
     if motion != "homography" and pose_model is not None:
         raise UserError("give --motion pnp or --pose-model, not both")
     check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
-    check_range("--start", start, 0, None)
+    check_video_span(start, end)
     check_range("--every", every, 1, 1000)
-    check_range("--end", end, 0, None, low_open=True, allow_none=True)
-    if end is not None and end <= start:
-        raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
     parse_road_spec(road_source, "--road-source", allow=("ground",))
     if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
         raise UserError("give one of --camera, --calib and --intrinsics")
@@ -141,11 +135,14 @@ def calibrate_height(
         if fps is None:
             raise UserError(f"{input}: the frames have no timestamps; give --fps")
         times = [k / fps for k in range(len(files))]
-    span = _check_speed_covers(track, files, videos, times, start, end)
+    info = None
     if videos:
         from ..io.video import probe_video
 
-        interval = 1.0 / probe_video(videos[0].path).fps
+        info = probe_video(videos[0].path)
+    span = _check_speed_covers(track, videos[0] if videos else None, info, times, start, end)
+    if info is not None:
+        interval = 1.0 / info.fps
     else:
         interval = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
     typical = _median_speed(track, span)

@@ -147,6 +147,14 @@ def check_range(option: str, value, low=None, high=None, *, low_open=False, allo
     return value
 
 
+def check_video_span(start: float, end: float | None) -> None:
+    """--start (>= 0) and --end (after it, or None: to the end), seconds of a video."""
+    check_range("--start", start, 0, None)
+    check_range("--end", end, 0, None, low_open=True, allow_none=True)
+    if end is not None and end <= start:
+        raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
+
+
 def print_metrics_table(rows: dict, title: str, labels: dict | None = None, bold: str | None = None) -> None:
     """Table 1 on the console (the paper's value in brackets where a row has one)."""
     from rich.table import Table

@@ -15,7 +15,7 @@ from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
 from ..runs.job import PredictJob, run_job
 from ..runs.predict import OUTPUT_GRIDS, PredictOptions
 from ..validation import check_choice
-from .common import UserError, check_range, console, parse_intrinsics, reports_errors
+from .common import UserError, check_range, check_video_span, console, parse_intrinsics, reports_errors
 
 DEVICES = ("auto", "cpu", "cuda")
 
@@ -112,11 +112,9 @@ def predict(
     check_range("--cam", cam, 0, 3)
     check_range("--every", every, 1, 1_000_000)
     check_range("--pointcloud-every", pointcloud_every, 1, 1_000_000)
-    check_range("--start", start, 0, None)
+    check_video_span(start, end)
     check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
     check_range("--interval-floor", interval_floor, 0, 1, allow_none=True)
-    if end is not None and end <= start:
-        raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
     check_choice("--device", device, DEVICES)
     check_choice("--backend", backend, ("auto", "torch", "onnx", "openvino"))
     check_choice("--temporal", temporal, ("none", "online", "offline"))
