@@ -1,11 +1,12 @@
-"""Four cameras in the synthetic world: crop against squash, and why one scale does not transfer.
+"""Four cameras in the synthetic world: crop, squash and focal, and why one scale does not transfer.
 
 Each camera renders four held-out drives of its own (seeds 320-335: the shipped network trained on
 seeds 100-107 at Monodepth2's KITTI K), and the shipped network predicts every frame framed
-two ways (``--framing crop`` and ``squash``). Road: the segmentation-free ground detector
-with the camera's height and mounting pitch (no LiDAR). Ground truth: the synthetic 64-beam
-LiDAR at the image's own resolution (1e-3 < d < 80 m), on the pixels inside the crop window
-(the pixels both framings predict), the prediction resized through its disparity.
+three ways (``--framing crop``, the shipped network's ``auto``; ``squash``; ``focal``). Road:
+the segmentation-free ground detector with the camera's height and mounting pitch (no LiDAR).
+Ground truth: the synthetic 64-beam LiDAR at the image's own resolution (1e-3 < d < 80 m), on
+the pixels inside the crop window (the pixels every framing predicts), the prediction resized
+through its disparity.
 
 Per camera and framing: the GT-median row's Abs Rel (per-frame LiDAR median scaling),
 ours (the road scale), our scale / the GT-median scale per frame (median and IQR), and
@@ -84,11 +85,11 @@ def main() -> None:
         view = Framing((model.height, model.width), "crop").view(camera)
         window = np.zeros(camera.size, dtype=bool)
         window[view.top : view.top + view.height, view.left : view.left + view.width] = True
-        results[name] = {"crop": [], "squash": []}
+        results[name] = {"crop": [], "squash": [], "focal": []}
         for d in range(args.drives):
             seed = 320 + args.drives * k + d
             frames = render(root_dir / f"camera{k}_drive{d}", seed, camera, args.frames)
-            for framing in ("crop", "squash"):
+            for framing in results[name]:
                 results[name][framing] += evaluate(frames, camera, model, framing, window)
     kitti_scale = float(np.median([r["gt_scale"] for r in results[next(iter(CAMERAS))]["crop"]]))
     print(f"{args.drives} drives x {args.frames} frames a camera; one KITTI scale = {kitti_scale:.3f} "

@@ -1,8 +1,10 @@
-"""docs/img/framing.png: what ``--framing crop`` shows the network on the four benchmark cameras.
+"""docs/img/framing.png: the windows the framings show a network on the four benchmark cameras.
 
-Renders the first frame of each camera of ``benchmarks/cameras.py`` (same seeds) and draws
-the crop window, the horizon row from K and the mounting pitch, and the row of the level
-road 10 m ahead (the crop keeps it in view).
+Renders the first frame of each camera of ``benchmarks/cameras.py`` (same seeds) and draws the
+crop window of the shipped 64x192 network (its ``auto`` framing), the focal window of a 640x192
+KITTI network (its ``auto``: what a training image would span at this camera's focal length;
+beyond the image it is black padding), the horizon row from K and the mounting pitch, and the
+row of the level road 10 m ahead (the crop keeps it in view).
 
     python scripts/framing_figure.py [-o docs/img/framing.png]
 """
@@ -36,16 +38,25 @@ def main() -> None:
         world = SynthWorld(seed=320 + k, camera_height=camera.camera_height, mount_pitch_deg=camera.pitch_deg)
         rgb = world.render(0, camera.size, camera.K, lidar=False).rgb
         view = Framing((64, 192), "crop").view(camera)
+        focal = Framing((192, 640), "focal").view(camera)
         ax.imshow(rgb)
         ax.add_patch(plt.Rectangle((view.left - 0.5, view.top - 0.5), view.width, view.height,
-                                   fill=False, color="lime", lw=2, label="crop window"))  # fmt: skip
+                                   fill=False, color="lime", lw=2, label="crop window (64x192)"))  # fmt: skip
+        ax.add_patch(plt.Rectangle((focal.left - 0.5, focal.top - 0.5), focal.width, focal.height,
+                                   fill=False, color="magenta", lw=2, ls="--",
+                                   label="focal window (640x192)"))  # fmt: skip
+        ax.set_xlim(min(0, focal.left) - 0.5, max(camera.width, focal.left + focal.width) - 0.5)
+        ax.set_ylim(max(camera.height, focal.top + focal.height) - 0.5, min(0, focal.top) - 0.5)
         ax.axhline(camera.horizon_row(), color="cyan", ls="--", lw=1.2, label="horizon (K, pitch)")
         ax.axhline(camera.road_row(10.0), color="orange", ls=":", lw=1.5, label="level road 10 m ahead")
         ax.set_title(name, fontsize=10)
         ax.set_xticks([])
         ax.set_yticks([])
     axes[0, 0].legend(loc="lower left", fontsize=8)
-    fig.suptitle("--framing crop: the network's 10:3 window, the horizon where training had it (half-way)")
+    fig.suptitle(
+        "crop: the network's aspect, horizon half-way; focal: the training focal length "
+        "(a narrow lens shown smaller, black around it)"
+    )
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=80)

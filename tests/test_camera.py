@@ -1,6 +1,7 @@
 """Cameras: the camera-file formats, the checks a user's numbers get, undistortion, framing."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -85,6 +86,56 @@ def test_a_nested_camera_matrix_and_the_height_beside_it(tmp_path):
     ros.write_text("image_width: 1600\nimage_height: 900\ncamera_matrix:\n  data: "
                    f"{sum(K, [])}\ncamera_height: 1.42\npitch_deg: 1.5\n")  # fmt: skip
     assert (read_camera_file(ros).camera_height, read_camera_file(ros).pitch_deg) == (1.42, 1.5)
+
+
+def _quaternion_wxyz(R: np.ndarray) -> list[float]:
+    # Shepperd's formula, the branch for rotations of trace > -1 (the mounts below).
+    w = math.sqrt(1.0 + np.trace(R)) / 2.0
+    return [w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)]
+
+
+def _nuscenes_record(right, forward, height: float) -> dict:
+    """A calibrated_sensor record of a camera whose right and forward axes point so in the ego
+    frame (x forward, y left, z up, origin on the ground)."""
+    right, forward = np.asarray(right, float), np.asarray(forward, float)
+    R = np.stack([right, np.cross(forward, right), forward], axis=1)  # camera x, y (down), z
+    K = [[1266.4, 0.0, 816.3], [0.0, 1266.4, 491.5], [0.0, 0.0, 1.0]]
+    return {"token": "t", "sensor_token": "s", "translation": [1.70, 0.016, height],
+            "rotation": _quaternion_wxyz(R), "camera_intrinsic": K}  # fmt: skip
+
+
+def test_a_nuscenes_record_gives_the_cameras_height_and_mounting(tmp_path):
+    # The ego frame's origin is on the ground under the rear axle: the translation's z is the
+    # camera's height; a camera looking 2 deg down has its optical axis 2 deg below the ego x axis.
+    path = tmp_path / "CAM_FRONT.json"
+    p, r = math.radians(2.0), math.radians(1.0)
+    cases = {
+        "level": ((0, -1, 0), (1, 0, 0), 0.0, 0.0),
+        "2 deg down": ((0, -1, 0), (math.cos(p), 0, -math.sin(p)), 2.0, 0.0),
+        "right side 1 deg lower": ((0, -math.cos(r), -math.sin(r)), (1, 0, 0), 0.0, 1.0),
+    }
+    for name, (right, forward, pitch, roll) in cases.items():
+        path.write_text(json.dumps(_nuscenes_record(right, forward, 1.511)))
+        camera = read_camera_file(path, image_size=(900, 1600))
+        assert camera.camera_height == 1.511, name
+        assert abs(camera.pitch_deg - pitch) < 1e-9 and abs(camera.roll_deg - roll) < 1e-9, name
+    # An explicit height beside it wins; the command line's overrides win over both (predict).
+    path.write_text(json.dumps(_nuscenes_record((0, -1, 0), (1, 0, 0), 1.511) | {"camera_height": 1.49}))
+    assert read_camera_file(path, image_size=(900, 1600)).camera_height == 1.49
+    bad = _nuscenes_record((0, -1, 0), (1, 0, 0), 1.511)
+    path.write_text(json.dumps(bad | {"rotation": [1.0, 1.0, 0.0, 0.0]}))
+    with pytest.raises(InputError, match="unit quaternion"):
+        read_camera_file(path, image_size=(900, 1600))
+    path.write_text(json.dumps(bad | {"translation": [1.7, 0.0]}))
+    with pytest.raises(InputError, match=r"translation \[x, y, z\]"):
+        read_camera_file(path, image_size=(900, 1600))
+    path.write_text(json.dumps(bad | {"translation": [1.7, 0.0, 151.0]}))  # centimetres
+    with pytest.raises(InputError, match="camera_height"):
+        read_camera_file(path, image_size=(900, 1600))
+    # The whole calibrated_sensor.json (a list of every sensor's record) is not one camera.
+    path.write_text(json.dumps([bad, bad | {"token": "u"}]))
+    with pytest.raises(InputError, match="give the camera's own record"):
+        read_camera_file(path, image_size=(900, 1600))
 
 
 @requires_shared
@@ -269,7 +320,7 @@ def test_undistortion_undoes_opencv_distortion():
 
 def test_crop_keeps_the_horizon_where_training_had_it_and_the_near_road_in_view():
     # Level 1600x900 camera: full width, 480 rows, the horizon (cy) at half the window's height.
-    view = Framing((192, 640)).view(_cam(cy=449.5))
+    view = Framing((192, 640), "crop").view(_cam(cy=449.5))
     assert (view.left, view.width, view.height) == (0, 1600, 480)
     assert abs((449.5 - view.top) / 480 - 0.5) < 0.01
     # K follows the crop and the resize exactly: a pixel's ray is the same in both images.
@@ -282,11 +333,11 @@ def test_crop_keeps_the_horizon_where_training_had_it_and_the_near_road_in_view(
     # A camera pitched 5 deg down: its horizon is high, the window moves up but keeps the road
     # 10 m ahead inside it.
     pitched = _cam(cy=449.5, pitch_deg=5.0)
-    view = Framing((192, 640)).view(pitched)
+    view = Framing((192, 640), "crop").view(pitched)
     assert view.top + view.height >= pitched.road_row(10.0)
     # A very wide image keeps its full height and loses columns about the principal point.
     wide = Camera(700.0, 700.0, 1000.0, 150.0, 2000, 300)
-    view = Framing((192, 640)).view(wide)
+    view = Framing((192, 640), "crop").view(wide)
     assert (view.top, view.height, view.width) == (0, 300, 1000) and view.left == 500
 
 
@@ -307,3 +358,61 @@ def test_squash_is_the_whole_image():
     view = Framing((192, 640), "squash").view(_cam())
     assert (view.top, view.left, view.height, view.width) == (0, 0, 900, 1600)
     json.dumps(view.camera.as_dict())
+
+
+def test_focal_framing_shows_the_network_its_training_focal_length():
+    # KITTI's own camera: the window is KITTI's image (to a pixel), as in training.
+    kitti = Camera(721.5377, 721.5377, 609.5593, 172.854, 1242, 375)
+    view = Framing((192, 640), "focal").view(kitti)
+    assert (view.top, view.left, view.height, view.width) == (0, 0, 375, 1242)
+    narrow_lens = _cam(fx=2170.0, fy=2170.0, cx=967.5, cy=607.5, width=1936, height=1216)
+    wide_lens = Camera(554.0, 554.0, 959.5, 539.5, 1920, 1080, pitch_deg=3.0)
+    for camera, narrow in ((narrow_lens, True), (wide_lens, False)):
+        view = Framing((192, 640), "focal").view(camera)
+        K = view.K
+        # Monodepth2's normalised K: the objects the size, the road rows where, training had them.
+        assert abs(K[0, 0] / 640 - 0.58) < 0.002 and abs(K[1, 1] / 192 - 1.92) < 0.01
+        horizon = K[1, 2] - K[1, 1] * math.tan(math.radians(camera.pitch_deg))
+        assert abs((horizon + 0.5) / 192 - 0.461) < 0.01
+        valid = view.valid_grid()
+        if narrow:  # a 48 deg lens fills half the grid's width, black beside it
+            assert 0.4 < valid[100].mean() < 0.6 and not valid[:, 0].any()
+        else:  # a 120 deg lens is cropped to the grid's 81 deg
+            assert valid.all() and view.left > 0 and view.top > 0
+        depth = view.to_image(np.ones((192, 640), dtype=np.float32))
+        assert depth.shape == camera.size and np.isfinite(depth).any()
+    with pytest.raises(InputError, match="training_focal"):
+        Framing((192, 640), "focal", training_focal=(0.0, 1.92))
+
+
+def test_auto_framing_is_focal_for_a_640_wide_network_and_crop_for_the_shipped_one():
+    assert Framing((192, 640)).mode == "focal" and Framing((320, 1024)).mode == "focal"
+    assert Framing((64, 192)).mode == "crop"
+    assert Framing((192, 640), "crop").mode == "crop"
+
+
+def test_squash_takes_a_4_to_3_or_a_portrait_image():
+    # Squashed into 192x640, a 4:3 image's pixels become 2.5x wider than tall and a portrait
+    # phone video's 5.9x: the squashed camera is anisotropic by construction, not a wrong file.
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.pretrained import load_shipped_depth_model
+    from roadscale.road_sources import road_source_from_spec
+
+    four_to_three = Camera(1100.0, 1100.0, 719.5, 539.5, 1440, 1080)
+    for camera in (four_to_three, Camera(900.0, 900.0, 539.5, 959.5, 1080, 1920)):
+        view = Framing((192, 640), "squash").view(camera)
+        expected = (640 / camera.width) / (192 / camera.height)
+        assert abs(view.camera.fx / view.camera.fy - expected) < 1e-9 and expected > 2
+        u, v = 1000.0, 700.0  # an input pixel and its grid pixel see the same ray
+        ug, vg = (u + 0.5) * 640 / camera.width - 0.5, (v + 0.5) * 192 / camera.height - 0.5
+        K = view.K
+        ray = ((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy)
+        np.testing.assert_allclose(((ug - K[0, 2]) / K[0, 0], (vg - K[1, 2]) / K[1, 1]), ray, atol=1e-12)
+    model = load_shipped_depth_model()
+    pipeline = MetricDepthPipeline(model, road_source_from_spec("ground"), camera, "squash")
+    image = np.random.default_rng(0).integers(0, 255, (1920, 1080, 3), dtype=np.uint8)
+    result = pipeline.run([image])[0]
+    assert result.view.to_image(result.disparity).shape == (1920, 1080)
+    # A camera file's fx and fy stay within 2x of each other: further apart, one is not in pixels.
+    with pytest.raises(InputError, match="differ by more than 2x"):
+        Camera(1100.0, 3300.0, 719.5, 539.5, 1440, 1080)

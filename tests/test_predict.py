@@ -40,17 +40,27 @@ def test_real_drive_end_to_end(tmp_path):
         assert r["ok"] == "True"
         assert 13.5 < float(r["scale"]) < 17.5  # the LiDAR's per-frame ratio is 15.2-16.3 here
         assert abs(float(r["pitch_deg"])) < 3 and abs(float(r["roll_deg"])) < 3
-        # Metric depth at the image's own resolution; the crop to the network's 10:3 keeps rows
-        # 0-372 of 375 (the horizon as in training), the two cut-off rows have no depth.
+        # Metric depth at the image's own resolution; a 640x192 network frames by its training
+        # focal length (auto), and at KITTI's own focal that is the whole image.
         metric = np.load(out / "depth" / f"{r['frame']}.npy")
         assert metric.shape == (375, 1242) and metric.dtype == np.float32
-        assert np.isfinite(metric[:373]).all() and np.isnan(metric[373:]).all()
+        assert np.isfinite(metric).all()
         png = np.asarray(Image.open(out / "depth" / f"{r['frame']}.png"))
-        assert png.dtype == np.uint16 and (png[373:] == 0).all()
-        np.testing.assert_allclose(png[:373] / 256.0, metric[:373], atol=1 / 512 + 1e-6)
+        assert png.dtype == np.uint16
+        np.testing.assert_allclose(png / 256.0, metric, atol=1 / 512 + 1e-6)
         assert np.asarray(Image.open(out / "road" / f"{r['frame']}.png")).any()
         assert np.asarray(Image.open(out / "vis" / f"{r['frame']}.png")).shape == (192, 640, 3)
     assert json.loads((out / "calibration.json").read_text())[0]["frame"] == "0000000000"
+    assert "framing: focal (auto, for a 640-pixel-wide network" in proc.stdout
+    # Cropped to the network's 10:3, the two rows below the window have no depth: NaN, PNG 0.
+    crop = _run(DRIVE23 / "image_02" / "data" / "0000000000.png", "--depth-model", RTMONO,
+                "--intrinsics", "721.5377,721.5377,609.5593,172.854", "--framing", "crop",
+                "--out", tmp_path / "crop")  # fmt: skip
+    assert crop.returncode == 0, crop.stderr
+    metric = np.load(tmp_path / "crop" / "depth" / "0000000000.npy")
+    assert np.isfinite(metric[:373]).all() and np.isnan(metric[373:]).all()
+    png = np.asarray(Image.open(tmp_path / "crop" / "depth" / "0000000000.png"))
+    assert (png[373:] == 0).all() and (png[:373] > 0).all()
     # An existing output folder is not overwritten without --overwrite; --resume continues it.
     _one_line_error(_run(DRIVE23, "--depth-model", RTMONO, "--out", out), "--overwrite")
     lines = (out / "frames.jsonl").read_text().splitlines()

@@ -98,13 +98,14 @@ class MetricDepthPipeline:
             wrapped by ``as_road_source``).
         camera: the ``roadscale.Camera`` of the input images (its size, K, height, mounting,
             distortion).
-        framing: "crop" (default), "squash" or "pad", or a ``Framing``.
+        framing: "auto" (default: "focal" for a network 320 or more pixels wide, else "crop"),
+            "crop", "squash", "pad" or "focal", or a ``Framing``.
         calibrator: defaults to ``RoadCalibrator`` with the camera's height and mounting.
         interval_floor: the default calibrator's interval floor (``calibration.floors``: the depth
             network's measured one, ``interval_floor_for``).
     """
 
-    def __init__(self, depth_model, road_source, camera: Camera, framing="crop", calibrator=None,
+    def __init__(self, depth_model, road_source, camera: Camera, framing="auto", calibrator=None,
                  interval_floor: float = DEFAULT_FLOOR):  # fmt: skip
         if not isinstance(camera, Camera):
             raise InputError(f"camera must be a roadscale.Camera, got {type(camera).__name__}")

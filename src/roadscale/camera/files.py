@@ -20,7 +20,8 @@ what ``calibrateCamera`` samples write; ``distortion_model: fisheye`` or ``equid
 for ``cv::fisheye``), ROS ``camera_info`` YAML (the ``camera_calibration_parsers`` layout,
 and the message layout with ``K``/``D`` or ``k``/``d``; ``plumb_bob``,
 ``rational_polynomial`` or ``equidistant``), K as a 3x3 list (nuScenes' ``camera_intrinsic``;
-``width``/``height``, or the images' size), and KITTI ``calib_cam_to_cam.txt`` /
+``width``/``height``, or the images' size; a calibrated_sensor record's ``translation`` and
+``rotation`` give the camera's height and mounting), and KITTI ``calib_cam_to_cam.txt`` /
 ``calib/XXXXXX.txt``. A key given twice is refused (YAML would keep the last silently).
 """
 
@@ -134,6 +135,11 @@ def _read_yaml(path: Path, text: str, image_size=None) -> dict:
         where = getattr(exc, "problem_mark", None)
         line = f" (line {where.line + 1})" if where is not None else ""
         raise InputError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+    if isinstance(data, list) and any(isinstance(item, dict) and "camera_intrinsic" in item for item in data):
+        raise InputError(
+            f"{path}: a list of {len(data)} sensor records (nuScenes' calibrated_sensor.json); "
+            "give the camera's own record (one {...} with its camera_intrinsic) as the camera file"
+        )
     if not isinstance(data, dict):
         raise InputError(f"{path}: a camera file is a mapping of fields (width, height, fx, fy, cx, cy)")
     if any(key in data for key in ("camera_matrix", *_K_KEYS)):
@@ -185,7 +191,36 @@ def _from_ros(path: Path, data: dict, image_size=None) -> dict:
         raise InputError(f"{path}: missing {', '.join(missing)} (the image size the camera matrix is for)")
     fisheye = _is_fisheye(path, data.get("distortion_model"), D)
     fields = _from_matrix(path, K, D, data[size_keys[0]], data[size_keys[1]]) | {"fisheye": fisheye}
+    if "camera_intrinsic" in data and "translation" in data and "rotation" in data:
+        fields |= _nuscenes_mount(path, data["translation"], data["rotation"])
     return fields | {k: _number(path, k, data[k]) for k in _OPTIONAL if k in data}
+
+
+def _nuscenes_mount(path: Path, translation, rotation) -> dict:
+    """camera_height, pitch_deg and roll_deg of a nuScenes calibrated_sensor record.
+
+    Its translation (metres) and rotation (quaternion w, x, y, z) take the camera's axes into the
+    ego frame: x forward, y left, z up, with its origin under the rear axle on the ground
+    (nuScenes devkit issues #161, #691), so the translation's z is the camera's height above the
+    road the car stands on, and the ego frame's down axis seen from the camera is the road normal.
+    """
+    from ..geometry.orientation import pitch_roll_from_normal
+
+    t = _numbers(path, "translation", translation)
+    q = _numbers(path, "rotation", rotation)
+    if len(t) != 3 or len(q) != 4:
+        raise InputError(
+            f"{path}: a calibrated_sensor record has translation [x, y, z] and rotation [w, x, y, z], "
+            f"got {len(t)} and {len(q)} numbers"
+        )
+    norm = math.sqrt(sum(v * v for v in q))
+    if abs(norm - 1.0) > 1e-3:
+        raise InputError(f"{path}: rotation must be a unit quaternion [w, x, y, z], its norm is {norm:.4g}")
+    w, x, y, z = (v / norm for v in q)
+    # The third row of the sensor-to-ego rotation: the ego up axis in camera coordinates.
+    up = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    pitch, roll = pitch_roll_from_normal(-up)
+    return {"camera_height": t[2], "pitch_deg": pitch, "roll_deg": roll}
 
 
 def _flat(matrix):

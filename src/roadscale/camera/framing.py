@@ -3,7 +3,12 @@
 A network trained at ``w x h`` learnt one aspect ratio and one horizon placement;
 an image of another shape, squashed to ``w x h``, shows it a distorted scene.
 
-- ``crop`` (default): the largest window of the network's aspect inside the image.
+- ``auto`` (default): ``focal`` for a network at least 320 pixels wide, ``crop`` for a smaller
+  one. Measured (docs/cameras.md): KITTI's RT-MonoDepth-S at 640x192 on real KITTI frames cut to
+  narrower lenses is far better with ``focal`` (GT-median Abs Rel 0.195-0.214 against 0.27-0.32
+  cropped); the shipped 64x192 network on the synthetic cameras is better cropped (a narrow lens
+  at its training focal is left too few of its 192 columns).
+- ``crop``: the largest window of the network's aspect inside the image.
   A tall image keeps its full width and loses rows: the window is placed so that the
   horizon row (from K and the mounting pitch) sits at ``horizon_fraction`` of its height,
   as in the training images, then lowered if needed so that the level road
@@ -14,6 +19,11 @@ an image of another shape, squashed to ``w x h``, shows it a distorted scene.
   never road and have no depth.
 - ``squash``: the whole image resized to ``w x h`` (roadscale 0.1's behaviour, and
   Monodepth2's evaluation's).
+- ``focal``: the image resized so that the network sees it at its training focal length
+  (objects the size, and the road rows where, it learnt them), principal point and horizon
+  where the training images had them; what falls outside the grid is cropped, what the
+  image does not cover is padding. A narrow lens is shown smaller with black around it, a
+  wide one is cropped to its centre.
 
 ``FramedView.camera`` is the camera of the network's grid: the window's K, resized.
 """
@@ -31,7 +41,15 @@ from .model import Camera
 
 __all__ = ["FRAMINGS", "Framing", "FramedView"]
 
-FRAMINGS = ("crop", "squash", "pad")
+FRAMINGS = ("auto", "crop", "squash", "pad", "focal")
+# auto: the smallest network width that gets the focal framing.
+FOCAL_MIN_GRID_WIDTH = 320
+
+# Monodepth2's KITTI K as fractions of the image (fx / w, fy / h): every network here trained at it.
+MONODEPTH2_FOCAL = (0.58, 1.92)
+# KITTI's rectified colour images: principal point (cx / w, cy / h) = (609.6 / 1242, 172.9 / 375),
+# cameras level, so the horizon is at cy.
+KITTI_CENTRE = (0.491, 0.461)
 
 
 @dataclass(frozen=True)
@@ -107,26 +125,41 @@ class Framing:
 
     Args:
         grid: (h, w) the network's input size.
-        mode: "crop", "squash" or "pad".
+        mode: "auto" (resolved from the grid: ``mode`` then holds "focal" or "crop"),
+            "crop", "squash", "pad" or "focal".
         horizon_fraction: where the horizon sits in the training images, as a fraction of
             their height from the top (0.5: Monodepth2's KITTI K has cy = 0.5 h, the cameras
             level; KITTI's rectified images have it at 0.46).
         near_road_m: crop keeps the level road this far ahead in view, so that the
             calibration window (Z < 30 m) keeps 10-30 m of road whatever the focal length
             (KITTI's bottom row sees the road about 6 m ahead).
+        training_focal: (fx / w, fy / h) of the training images' K, for ``focal``
+            (Monodepth2's KITTI K, which Monodepth2's, RT-MonoDepth's and the shipped network
+            trained at).
+        training_centre: where ``focal`` puts the principal point's column and the horizon's
+            row, as fractions of the width and height: where the training images had them
+            (KITTI's).
     """
 
     grid: tuple[int, int]
-    mode: str = "crop"
+    mode: str = "auto"
     horizon_fraction: float = 0.5
     near_road_m: float = 10.0
+    training_focal: tuple[float, float] = MONODEPTH2_FOCAL
+    training_centre: tuple[float, float] = KITTI_CENTRE
 
     def __post_init__(self):
         check_choice("framing", self.mode, FRAMINGS)
         check_number("horizon_fraction", self.horizon_fraction, 0.0, 1.0)
         check_number("near_road_m", self.near_road_m, 0.0, 1000.0, low_open=True)
+        u, v = (check_number("training_centre", c, 0.0, 1.0) for c in self.training_centre)
+        object.__setattr__(self, "training_centre", (float(u), float(v)))
         h, w = (check_number("grid", v, 1, None, integer=True) for v in self.grid)
         object.__setattr__(self, "grid", (int(h), int(w)))
+        if self.mode == "auto":
+            object.__setattr__(self, "mode", "focal" if w >= FOCAL_MIN_GRID_WIDTH else "crop")
+        fx, fy = (check_number("training_focal", v, 0.0, 100.0, low_open=True) for v in self.training_focal)
+        object.__setattr__(self, "training_focal", (float(fx), float(fy)))
 
     def view(self, camera: Camera) -> FramedView:
         """The window of ``camera``'s (undistorted) images and the network grid's camera."""
@@ -136,6 +169,20 @@ class Framing:
         H, W = camera.size
         if self.mode == "squash":
             top, left, height, width = 0, 0, H, W
+        elif self.mode == "focal":
+            # The window a training image of the grid's size would span at this camera's focal.
+            width = max(1, round(camera.fx / self.training_focal[0]))
+            height = max(1, round(camera.fy / self.training_focal[1]))
+            left = round(camera.cx + 0.5 - self.training_centre[0] * width)
+            top = round(camera.horizon_row() + 0.5 - self.training_centre[1] * height)
+            # Within 1% of the image's own extent: the image's (KITTI's own frames are shown whole,
+            # with no black line on an edge the network never saw; the focal moves by < 1%).
+            if abs(width - W) <= 0.01 * W:
+                width, left = W, 0
+            if abs(height - H) <= 0.01 * H:
+                height, top = H, 0
+            if not (left < W and left + width > 0 and top < H and top + height > 0):
+                raise InputError(f"{camera.name}: the focal framing's window misses the image")
         else:
             aspect = w / h
             wide = W / H > aspect

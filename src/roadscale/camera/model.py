@@ -45,6 +45,9 @@ class Camera:
         fisheye: the distortion is OpenCV's fisheye (equidistant, Kannala-Brandt) model,
             exactly (k1, k2, k3, k4), as ``cv2.fisheye.calibrate`` and ROS ``equidistant`` give it.
         name: where the camera came from (a file name), for messages.
+        squashed: the camera of an image resized to another aspect ratio (``resized``; the
+            ``squash`` framing), whose pixels need not be square: fx and fy may differ by any
+            factor. A camera file's never are more than 2x apart.
     """
 
     fx: float
@@ -59,6 +62,7 @@ class Camera:
     distortion: tuple[float, ...] = ()
     fisheye: bool = False
     name: str = field(default="camera", compare=False)
+    squashed: bool = field(default=False, compare=False, repr=False)
 
     def __post_init__(self):
         where = f"{self.name}: " if self.name else ""
@@ -99,7 +103,7 @@ class Camera:
                     f"(a field of view over 174 deg): give the focal length in pixels (a normalised "
                     f"{key} times the image {'width' if key == 'fx' else 'height'}, or focal_mm / pixel_mm)"
                 )
-        if not 0.5 <= self.fx / self.fy <= 2.0:
+        if not self.squashed and not 0.5 <= self.fx / self.fy <= 2.0:
             raise InputError(
                 f"{where}fx={self.fx:g} and fy={self.fy:g} differ by more than 2x: one is not in pixels "
                 "of this image size"
@@ -180,7 +184,9 @@ class Camera:
     def resized(self, size: tuple[int, int]) -> Camera:
         """The camera of this image resized to ``size`` (H, W) (pixel edges to pixel edges)."""
         K = rescale_intrinsics(self.K, self.size, size)
-        return replace(self, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], width=size[1], height=size[0])
+        aspect_changed = abs(size[1] * self.height - self.width * size[0]) > 0.005 * self.width * size[0]
+        return replace(self, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], width=size[1], height=size[0],
+                       squashed=self.squashed or aspect_changed)  # fmt: skip
 
     def cropped(self, top: int, left: int, height: int, width: int) -> Camera:
         """The camera of the window [top, top + height) x [left, left + width) of this image.

@@ -57,9 +57,11 @@ def predict(
         None, help="Mounting roll, degrees, > 0 right side lower (default: the file's, else 0)."
     ),
     framing: str = typer.Option(
-        "crop",
-        help="How an image meets the network's aspect: 'crop' (horizon placed as in training), "
-        "'pad', or 'squash' (the whole image resized).",
+        "auto",
+        help="How an image meets the network's grid: 'focal' (resized to the network's training "
+        "focal length, then cropped or padded: a narrow lens shown smaller), 'crop' (the network's "
+        "aspect, horizon placed as in training), 'pad', 'squash' (the whole image resized); 'auto': "
+        "focal for networks 320 or more pixels wide, crop for smaller ones.",
     ),
     output_grid: str = typer.Option(
         "input", help="Metric depth at the 'input' image's resolution, or on the 'network' grid."

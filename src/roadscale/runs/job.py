@@ -42,7 +42,7 @@ class PredictJob:
     intrinsics: tuple[float, float, float, float] | None = None
     kitti_calib: tuple[str, int] | None = None
     overrides: dict = field(default_factory=dict)
-    framing: str = "crop"
+    framing: str = "auto"
     options: PredictOptions = PredictOptions()
     selection: VideoSelection = VideoSelection()
     device: str = "auto"
@@ -125,6 +125,7 @@ def run_job(
     run.check()  # before any model loads
 
     from ..calibration.floors import resolve_interval
+    from ..camera import Framing
     from ..networks import load_depth_model
     from ..networks.backends import available_backends, check_backend, compile_depth_model
     from ..networks.downloads import resolve_depth_model
@@ -145,11 +146,14 @@ def run_job(
     say(f"backend: depth network on {runtime}{chosen}{road_note}")
     floor, jitter, note = resolve_interval(folder, job.interval_floor)
     say(note)
+    framing = Framing((model.height, model.width), job.framing)
+    if job.framing == "auto":
+        say(f"framing: {framing.mode} (auto, for a {model.width}-pixel-wide network; --framing to choose)")
     pipelines: dict = {}
 
     def pipeline_for(camera):
         if camera not in pipelines:
-            pipelines[camera] = MetricDepthPipeline(model, road, camera, job.framing, interval_floor=floor)
+            pipelines[camera] = MetricDepthPipeline(model, road, camera, framing, interval_floor=floor)
         return pipelines[camera]
 
     items = iter_frames(files, lambda path, size: cameras[path], sizes, job.selection, names=names)

@@ -1,0 +1,107 @@
+"""Framings on real frames: KITTI's own network on KITTI frames cut to narrower lenses.
+
+The real frames in ../shared (drive 0060's 40 and drive 0023's 7, Velodyne or projected LiDAR)
+are cut about the principal point to narrower images with KITTI's focal length: 667 columns
+(a 49 deg lens on a 16:9 sensor, the field of view of a 1936x1216 camera at f 2170), 500 (4:3,
+38 deg, a 2464x2056 camera at f 3894 sees 35 deg), 900 (2.4:1) and the whole 1242. Each cut is
+a camera the network (RT-MonoDepth-S, trained on KITTI at 640x192) has not seen, whose ground
+truth is KITTI's. Every framing predicts every frame; the road is Intel's road-segmentation-adas
+(no LiDAR); Abs Rel on the LiDAR pixels inside both the Garg crop and the crop framing's window
+(the pixels every framing predicts).
+
+Per cut and framing: the GT-median row's Abs Rel, ours (the road scale), and our scale / the
+GT-median scale per frame (median and IQR).
+
+    python benchmarks/real_framing.py [--shared ../shared] [--framings focal,crop,squash,pad]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from roadscale.camera import Camera, Framing
+from roadscale.kitti import KittiFrames
+from roadscale.kitti.split import SplitEntry
+from roadscale.metrics import evaluate_scaled, median_scale
+from roadscale.networks.checkpoint import load_depth_model
+from roadscale.networks.layers import disp_to_depth
+from roadscale.pipeline import MetricDepthPipeline
+from roadscale.road_sources import road_source_from_spec
+
+CUTS = {"whole 1242x375": None, "900x375 (2.4:1)": 900, "667x375 (16:9)": 667, "500x375 (4:3)": 500}
+# Garg's crop (rows, columns as fractions of the image), the evaluation protocol's.
+GARG = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
+
+
+def frames_of(shared: Path) -> KittiFrames:
+    drives = (("2011_09_26/2011_09_26_drive_0060_sync", 40), ("2011_09_26/2011_09_26_drive_0023_sync", 7))
+    entries = [SplitEntry(folder, i) for folder, n in drives for i in range(n)]
+    return KittiFrames(entries, raw_root=shared / "data" / "kitti_raw")
+
+
+def cut(frames: KittiFrames, i: int, width: int | None) -> tuple[np.ndarray, Camera, np.ndarray]:
+    """The frame cut to ``width`` columns about its principal point: image, camera, masked GT."""
+    image, K = frames.image(i), frames.calibration(i).K
+    H, W = image.shape[:2]
+    gt = frames.ground_truth(i)[0]
+    garg = np.zeros(gt.shape, dtype=bool)
+    garg[int(GARG[0] * H) : int(GARG[1] * H), int(GARG[2] * W) : int(GARG[3] * W)] = True
+    gt = np.where(garg, gt, 0.0)
+    camera = Camera.from_K(K, (H, W), camera_height=1.65)
+    if width is None:
+        return image, camera, gt
+    left = int(round(K[0, 2] - width / 2))
+    sl = slice(left, left + width)
+    return np.ascontiguousarray(image[:, sl]), camera.cropped(0, left, H, width), gt[:, sl]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--shared", type=Path, default=Path("../shared"))
+    parser.add_argument("--framings", default="focal,crop,squash,pad")
+    args = parser.parse_args()
+    frames = frames_of(args.shared)
+    model = load_depth_model(args.shared / "models" / "rtmonodepth-s" / "mono_640x192")
+    adas = args.shared / "models" / "road-segmentation-adas-0001" / "road-segmentation-adas-0001.xml"
+    road = road_source_from_spec(f"adas:{adas}")
+    grid = (model.height, model.width)
+    print(f"{len(frames)} real KITTI frames; RT-MonoDepth-S 640x192; road: road-segmentation-adas\n")
+    print("| cut | framing | GT-median Abs Rel | ours Abs Rel | ours / GT-median | "
+          "our scale / GT-median scale: median (IQR) | frames with a scale |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for name, width in CUTS.items():
+        for framing in args.framings.split(","):
+            pipeline, rows = None, []
+            for i in range(len(frames)):
+                image, camera, gt = cut(frames, i, width)
+                if pipeline is None or pipeline.camera != camera:
+                    pipeline = MetricDepthPipeline(model, road, camera, framing)
+                    view = Framing(grid, "crop").view(camera)
+                    window = np.zeros(camera.size, dtype=bool)
+                    window[view.top : view.top + view.height, view.left : view.left + view.width] = True
+                result = pipeline.run([image])[0]
+                disparity = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
+                with np.errstate(divide="ignore"):
+                    pred = 1.0 / result.view.to_image(disparity)
+                mask = (gt > 1e-3) & (gt < 80) & window & np.isfinite(pred)
+                gt_scale = median_scale(gt, pred, mask)
+                row = {"gt_median": evaluate_scaled(gt, pred, gt_scale, mask).abs_rel}
+                row["ok"] = result.calibration.ok
+                if row["ok"]:
+                    row["ratio"] = result.calibration.scale / gt_scale
+                    row["ours"] = evaluate_scaled(gt, pred, result.calibration.scale, mask).abs_rel
+                rows.append(row)
+            ok = [r for r in rows if r["ok"]]
+            gt_med = float(np.mean([r["gt_median"] for r in rows]))
+            ours = float(np.mean([r["ours"] for r in ok])) if ok else float("nan")
+            gt_med_ok = float(np.mean([r["gt_median"] for r in ok])) if ok else float("nan")
+            q1, q2, q3 = np.percentile([r["ratio"] for r in ok], [25, 50, 75]) if ok else (np.nan,) * 3
+            print(f"| {name} | {framing} | {gt_med:.4f} | {ours:.4f} | {ours / gt_med_ok:.3f}x | "
+                  f"{q2:.3f} ({q1:.3f}-{q3:.3f}) | {len(ok)}/{len(rows)} |", flush=True)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
