@@ -391,6 +391,37 @@ def test_auto_framing_is_focal_for_a_640_wide_network_and_crop_for_the_shipped_o
     assert Framing((192, 640), "crop").mode == "crop"
 
 
+def test_a_padded_window_is_segmented_on_its_image_alone():
+    # A narrow lens at its training focal fills half of the window: the road network is given
+    # the image part at its own resolution, and its mask lands where that part is on the grid.
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.pretrained import load_shipped_depth_model
+    from roadscale.road_sources import SegmenterRoad
+
+    class LowerHalf:  # a segmenter that calls the lower half of what it is shown road
+        def road_mask(self, image):
+            self.seen = image.shape
+            mask = np.zeros(image.shape[:2], dtype=bool)
+            mask[image.shape[0] // 2 :] = True
+            return mask
+
+    segmenter = LowerHalf()
+    camera = _cam(fx=2170.0, fy=2170.0, cx=967.5, cy=607.5, width=1936, height=1216)
+    framing = Framing((64, 192), "focal")
+    model = load_shipped_depth_model()
+    pipeline = MetricDepthPipeline(model, SegmenterRoad(segmenter, "half"), camera, framing)
+    view = pipeline.view
+    r0, r1, c0, c1 = view.inside()
+    assert c1 - c0 == 1936 and view.width > 3000 and 1000 < r1 - r0 < 1216  # columns padded, rows cut
+    image = np.random.default_rng(0).integers(0, 255, (1216, 1936, 3), dtype=np.uint8)
+    result = pipeline.run([image])[0]
+    assert segmenter.seen == (r1 - r0, 1936, 3)
+    valid = view.valid_grid()
+    assert not result.road_mask[~valid].any()
+    columns = np.flatnonzero(valid[40])
+    assert result.road_mask[50, columns].all() and not result.road_mask[10, columns].any()
+
+
 def test_squash_takes_a_4_to_3_or_a_portrait_image():
     # Squashed into 192x640, a 4:3 image's pixels become 2.5x wider than tall and a portrait
     # phone video's 5.9x: the squashed camera is anisotropic by construction, not a wrong file.

@@ -20,6 +20,7 @@ from .calibration import Calibration, RoadCalibrator
 from .calibration.floors import DEFAULT_FLOOR
 from .camera import Camera, FramedView, Framing, Undistorter
 from .errors import InputError
+from .imaging import resize_mask
 from .networks.layers import disp_to_depth
 from .road_sources import RoadFrame, as_road_source
 
@@ -161,8 +162,19 @@ class MetricDepthPipeline:
             # A road source that looks at the image alone runs here, beside the depth network of
             # the previous batch when a reader thread prepares batches (runs.predict).
             with self.timer("road"):
-                batch.road_masks = [self.road_source.image_mask(w, grid) for w in windows]
+                batch.road_masks = [self._image_road(w, grid) for w in windows]
         return batch
+
+    def _image_road(self, window: np.ndarray, grid: tuple[int, int]) -> np.ndarray:
+        # A padded window (pad, focal) is segmented on the part that is image: the padding would
+        # take a segmenter's input pixels from the road (a narrow lens at its training focal
+        # is half of its window) and show it black edges it never saw.
+        r0, r1, c0, c1 = self.view.inside()
+        if (r0, c0, r1, c1) == (0, 0, *window.shape[:2]):
+            return self.road_source.image_mask(window, grid)
+        canvas = np.zeros(window.shape[:2], dtype=bool)
+        canvas[r0:r1, c0:c1] = self.road_source.image_mask(window[r0:r1, c0:c1], (r1 - r0, c1 - c0))
+        return resize_mask(canvas, grid)
 
     def run_prepared(self, batch: PreparedBatch) -> list[FrameResult]:
         """The network, the road source and the calibration of a prepared batch."""

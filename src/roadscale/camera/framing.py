@@ -91,6 +91,12 @@ class FramedView:
         out[r0 - self.top : r1 - self.top, c0 - self.left : c1 - self.left] = inside
         return out
 
+    def inside(self) -> tuple[int, int, int, int]:
+        """(r0, r1, c0, c1): the rows and columns of the window that show the image, in window pixels."""
+        H, W = self.image_size
+        r0, c0 = max(-self.top, 0), max(-self.left, 0)
+        return r0, min(H - self.top, self.height), c0, min(W - self.left, self.width)
+
     def valid_grid(self) -> np.ndarray:
         """(h, w) bool: grid pixels whose centre shows the image (False on padding)."""
         h, w = self.grid
