@@ -347,11 +347,24 @@ def test_pad_shows_the_whole_image_and_marks_the_padding():
     assert view.height == 900 and view.width == 3000 and view.left < 0
     valid = view.valid_grid()
     assert valid[:, 320].all() and not valid[:, 0].any()
+    # The network sees the image part, resized onto the grid pixels it covers, black beside it.
     image = np.full((900, 1600, 3), 7, dtype=np.uint8)
     window = view.window(image)
-    assert window.shape == (900, 3000, 3) and window[:, :100].max() == 0 and window[:, 1500].min() == 7
+    assert window.shape == (900, 1600, 3)
+    grid_image = view.to_grid(window)
+    assert grid_image.shape == (192, 640, 3)
+    assert grid_image[~valid].max() == 0 and grid_image[valid].min() == 7
+    r0, r1, c0, c1 = view.grid_part
+    assert (r0, r1) == (0, 192) and abs((c1 - c0) - 640 * 1600 / 3000) <= 1
     back = view.to_image(np.ones((192, 640), dtype=np.float32))
     assert back.shape == (900, 1600) and np.isfinite(back).all()
+    # K of the grid is the image part's: a pixel of the image and its grid pixel see one ray.
+    u, v = 1000.0, 700.0
+    ug = c0 + (u + 0.5) * (c1 - c0) / 1600 - 0.5
+    vg = (v + 0.5) * 192 / 900 - 0.5
+    K = view.K
+    ray = ((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy)
+    np.testing.assert_allclose(((ug - K[0, 2]) / K[0, 0], (vg - K[1, 2]) / K[1, 1]), ray, atol=1e-12)
 
 
 def test_squash_is_the_whole_image():
@@ -411,7 +424,7 @@ def test_a_padded_window_is_segmented_on_its_image_alone():
     model = load_shipped_depth_model()
     pipeline = MetricDepthPipeline(model, SegmenterRoad(segmenter, "half"), camera, framing)
     view = pipeline.view
-    r0, r1, c0, c1 = view.inside()
+    r0, r1, c0, c1 = view.part
     assert c1 - c0 == 1936 and view.width > 3000 and 1000 < r1 - r0 < 1216  # columns padded, rows cut
     image = np.random.default_rng(0).integers(0, 255, (1216, 1936, 3), dtype=np.uint8)
     result = pipeline.run([image])[0]

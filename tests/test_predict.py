@@ -52,15 +52,6 @@ def test_real_drive_end_to_end(tmp_path):
         assert np.asarray(Image.open(out / "vis" / f"{r['frame']}.png")).shape == (192, 640, 3)
     assert json.loads((out / "calibration.json").read_text())[0]["frame"] == "0000000000"
     assert "framing: focal (auto, for a 640-pixel-wide network" in proc.stdout
-    # Cropped to the network's 10:3, the two rows below the window have no depth: NaN, PNG 0.
-    crop = _run(DRIVE23 / "image_02" / "data" / "0000000000.png", "--depth-model", RTMONO,
-                "--intrinsics", "721.5377,721.5377,609.5593,172.854", "--framing", "crop",
-                "--out", tmp_path / "crop")  # fmt: skip
-    assert crop.returncode == 0, crop.stderr
-    metric = np.load(tmp_path / "crop" / "depth" / "0000000000.npy")
-    assert np.isfinite(metric[:373]).all() and np.isnan(metric[373:]).all()
-    png = np.asarray(Image.open(tmp_path / "crop" / "depth" / "0000000000.png"))
-    assert (png[373:] == 0).all() and (png[:373] > 0).all()
     # An existing output folder is not overwritten without --overwrite; --resume continues it.
     _one_line_error(_run(DRIVE23, "--depth-model", RTMONO, "--out", out), "--overwrite")
     lines = (out / "frames.jsonl").read_text().splitlines()

@@ -84,6 +84,8 @@ def test_video_in_depth_point_clouds_and_the_metric_depth_video_out(drive_video,
         depth = np.load(out / "depth" / f"{r['frame']}.npy")
         assert depth.shape == (270, 480) and depth.dtype == np.float32  # the input's own resolution
         assert np.isnan(depth).any() and np.isfinite(depth).mean() > 0.5  # cropped rows have no depth
+        png = np.asarray(Image.open(out / "depth" / f"{r['frame']}.png"))  # KITTI's 16-bit: 0 is none
+        assert (png[np.isnan(depth)] == 0).all() and (png[np.isfinite(depth)] > 0).all()
     from plyfile import PlyData
 
     plys = sorted((out / "pointcloud").glob("*.ply"))

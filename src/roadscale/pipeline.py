@@ -20,7 +20,6 @@ from .calibration import Calibration, RoadCalibrator
 from .calibration.floors import DEFAULT_FLOOR
 from .camera import Camera, FramedView, Framing, Undistorter
 from .errors import InputError
-from .imaging import resize_mask
 from .networks.layers import disp_to_depth
 from .road_sources import RoadFrame, as_road_source
 
@@ -48,7 +47,8 @@ class StageTimer:
 
 @dataclass
 class PreparedBatch:
-    """Images ready for the network: the framed windows (input resolution) and the (B, 3, h, w) tensor."""
+    """Images ready for the network: the image parts of the framed windows (input resolution, no
+    padding) and the (B, 3, h, w) tensor."""
 
     windows: list
     tensor: object
@@ -157,24 +157,22 @@ class MetricDepthPipeline:
         from .networks.models import images_to_tensor
 
         grid = (self.depth_model.height, self.depth_model.width)
-        batch = PreparedBatch(windows, images_to_tensor(np.stack(windows), grid))
+        # Only the image part is resized (a narrow lens's focal window is mostly padding: resizing
+        # its black too cost 300 ms a 2464x2056 frame).
+        batch = PreparedBatch(
+            windows, images_to_tensor(np.stack([self.view.to_grid(w) for w in windows]), grid)
+        )
         if callable(getattr(self.road_source, "image_mask", None)):
             # A road source that looks at the image alone runs here, beside the depth network of
-            # the previous batch when a reader thread prepares batches (runs.predict).
+            # the previous batch when a reader thread prepares batches (runs.predict). It sees the
+            # image part only: padding would take its input pixels from the road.
             with self.timer("road"):
-                batch.road_masks = [self._image_road(w, grid) for w in windows]
+                r0, r1, c0, c1 = self.view.grid_part
+                batch.road_masks = [
+                    self.view.mask_to_grid(self.road_source.image_mask(w, (r1 - r0, c1 - c0)))
+                    for w in windows
+                ]
         return batch
-
-    def _image_road(self, window: np.ndarray, grid: tuple[int, int]) -> np.ndarray:
-        # A padded window (pad, focal) is segmented on the part that is image: the padding would
-        # take a segmenter's input pixels from the road (a narrow lens at its training focal
-        # is half of its window) and show it black edges it never saw.
-        r0, r1, c0, c1 = self.view.inside()
-        if (r0, c0, r1, c1) == (0, 0, *window.shape[:2]):
-            return self.road_source.image_mask(window, grid)
-        canvas = np.zeros(window.shape[:2], dtype=bool)
-        canvas[r0:r1, c0:c1] = self.road_source.image_mask(window[r0:r1, c0:c1], (r1 - r0, c1 - c0))
-        return resize_mask(canvas, grid)
 
     def run_prepared(self, batch: PreparedBatch) -> list[FrameResult]:
         """The network, the road source and the calibration of a prepared batch."""

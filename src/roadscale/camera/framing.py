@@ -56,12 +56,19 @@ KITTI_CENTRE = (0.491, 0.461)
 class FramedView:
     """The window of one camera's image that the network sees.
 
+    The window may extend past the image (padding, black on the grid): the network is shown
+    the image's part of it, resized onto the grid rectangle that part covers; the rest of the
+    grid is black and has no depth.
+
     Attributes:
         top, left, height, width: the window in input pixels (it may extend past the
             image: padding).
         image_size: (H, W) of the input image.
         grid: (h, w) of the network's input.
-        camera: the camera of the (h, w) grid (K of the window, resized).
+        camera: the camera of the (h, w) grid (K of the image part, resized onto its rectangle).
+        part: (r0, r1, c0, c1) the input pixels the network sees (the window inside the image).
+        grid_part: (r0, r1, c0, c1) the grid pixels they are resized onto (the whole grid
+            unless the window has padding).
     """
 
     top: int
@@ -71,42 +78,84 @@ class FramedView:
     image_size: tuple[int, int]
     grid: tuple[int, int]
     camera: Camera
+    part: tuple[int, int, int, int]
+    grid_part: tuple[int, int, int, int]
+
+    @classmethod
+    def of_window(cls, camera: Camera, top: int, left: int, height: int, width: int,
+                  grid: tuple[int, int]) -> FramedView:  # fmt: skip
+        """The view of the window [top, top + height) x [left, left + width) of ``camera``'s images."""
+        H, W = camera.size
+        h, w = grid
+        part = (max(top, 0), min(top + height, H), max(left, 0), min(left + width, W))
+        if part[0] >= part[1] or part[2] >= part[3]:
+            raise InputError(f"{camera.name}: the framing's window misses the image")
+
+        # The part's edges on the grid, to whole pixels (a padded window's part is resized onto
+        # them, so the grid's K is the part's, exactly).
+        def edges(first: int, last: int, origin: int, scale: float, size: int) -> tuple[int, int]:
+            a = min(round((first - origin) * scale), size - 1)
+            return a, max(round((last - origin) * scale), a + 1)  # at least one grid pixel
+
+        grid_part = (
+            *edges(part[0], part[1], top, h / height, h),
+            *edges(part[2], part[3], left, w / width, w),
+        )
+        shown = camera.cropped(part[0], part[2], part[1] - part[0], part[3] - part[2])
+        on_grid = shown.resized((grid_part[1] - grid_part[0], grid_part[3] - grid_part[2]))
+        grid_camera = on_grid.cropped(-grid_part[0], -grid_part[2], h, w)
+        return cls(top, left, height, width, (H, W), (h, w), grid_camera, part, grid_part)
 
     @property
     def K(self) -> np.ndarray:
         """(3, 3) intrinsics of the network's grid."""
         return self.camera.K
 
+    @property
+    def padded(self) -> bool:
+        """Whether the window extends past the image (part of the grid is black)."""
+        return self.grid_part != (0, self.grid[0], 0, self.grid[1])
+
     def window(self, image: np.ndarray) -> np.ndarray:
-        """The window of an (H, W[, C]) image at input resolution (zeros where it is padding)."""
+        """The part of an (H, W[, C]) image the network sees, at input resolution (no padding)."""
         H, W = self.image_size
         if image.shape[:2] != (H, W):
             raise InputError(f"image is {image.shape[1]}x{image.shape[0]}, the framing is for {W}x{H}")
-        r0, r1 = max(self.top, 0), min(self.top + self.height, H)
-        c0, c1 = max(self.left, 0), min(self.left + self.width, W)
-        inside = image[r0:r1, c0:c1]
-        if (r0 - self.top, c0 - self.left, self.height, self.width) == (0, 0, *inside.shape[:2]):
-            return inside
-        out = np.zeros((self.height, self.width, *image.shape[2:]), dtype=image.dtype)
-        out[r0 - self.top : r1 - self.top, c0 - self.left : c1 - self.left] = inside
+        r0, r1, c0, c1 = self.part
+        return image[r0:r1, c0:c1]
+
+    def to_grid(self, window: np.ndarray) -> np.ndarray:
+        """(h, w, 3) uint8: the network's input from ``window``'s image part (Lanczos, as PIL and
+        Monodepth2 resize), black where the window is padding."""
+        from PIL import Image
+
+        h, w = self.grid
+        r0, r1, c0, c1 = self.grid_part
+        resized = np.asarray(Image.fromarray(window).resize((c1 - c0, r1 - r0), Image.Resampling.LANCZOS))
+        if not self.padded:
+            return resized
+        out = np.zeros((h, w, 3), dtype=np.uint8)
+        out[r0:r1, c0:c1] = resized
         return out
 
-    def inside(self) -> tuple[int, int, int, int]:
-        """(r0, r1, c0, c1): the rows and columns of the window that show the image, in window pixels."""
-        H, W = self.image_size
-        r0, c0 = max(-self.top, 0), max(-self.left, 0)
-        return r0, min(H - self.top, self.height), c0, min(W - self.left, self.width)
+    def mask_to_grid(self, mask: np.ndarray) -> np.ndarray:
+        """(h, w) bool: a mask of the image part, on the grid (False on padding)."""
+        from ..imaging import resize_mask
+
+        r0, r1, c0, c1 = self.grid_part
+        out = np.zeros(self.grid, dtype=bool)
+        out[r0:r1, c0:c1] = resize_mask(mask, (r1 - r0, c1 - c0))
+        return out
 
     def valid_grid(self) -> np.ndarray:
-        """(h, w) bool: grid pixels whose centre shows the image (False on padding)."""
-        h, w = self.grid
-        H, W = self.image_size
-        rows = self.top + (np.arange(h) + 0.5) * (self.height / h)
-        cols = self.left + (np.arange(w) + 0.5) * (self.width / w)
-        return ((rows >= 0) & (rows <= H))[:, None] & ((cols >= 0) & (cols <= W))[None, :]
+        """(h, w) bool: grid pixels that show the image (False on padding)."""
+        r0, r1, c0, c1 = self.grid_part
+        out = np.zeros(self.grid, dtype=bool)
+        out[r0:r1, c0:c1] = True
+        return out
 
     def to_image(self, values: np.ndarray, fill: float = np.nan) -> np.ndarray:
-        """(h, w) grid values at the input image's resolution: bilinear onto the window, pasted.
+        """(h, w) grid values at the input image's resolution: bilinear onto the image part.
 
         Pixels outside the window (cropped away) are ``fill``. Interpolate disparity, not
         depth (Monodepth2's evaluation resizes the disparity).
@@ -116,12 +165,11 @@ class FramedView:
         values = np.asarray(values, dtype=np.float32)
         if values.shape != self.grid:
             raise InputError(f"grid values must be {self.grid}, got {values.shape}")
-        H, W = self.image_size
-        resized = cv2.resize(values, (self.width, self.height), interpolation=cv2.INTER_LINEAR)
-        out = np.full((H, W), fill, dtype=np.float32)
-        r0, r1 = max(self.top, 0), min(self.top + self.height, H)
-        c0, c1 = max(self.left, 0), min(self.left + self.width, W)
-        out[r0:r1, c0:c1] = resized[r0 - self.top : r1 - self.top, c0 - self.left : c1 - self.left]
+        g0, g1, g2, g3 = self.grid_part
+        r0, r1, c0, c1 = self.part
+        resized = cv2.resize(values[g0:g1, g2:g3], (c1 - c0, r1 - r0), interpolation=cv2.INTER_LINEAR)
+        out = np.full(self.image_size, fill, dtype=np.float32)
+        out[r0:r1, c0:c1] = resized
         return out
 
 
@@ -187,8 +235,6 @@ class Framing:
                 width, left = W, 0
             if abs(height - H) <= 0.01 * H:
                 height, top = H, 0
-            if not (left < W and left + width > 0 and top < H and top + height > 0):
-                raise InputError(f"{camera.name}: the focal framing's window misses the image")
         else:
             aspect = w / h
             wide = W / H > aspect
@@ -206,8 +252,7 @@ class Framing:
                     top = _clamp(round(wanted), 0, H - height)
                 else:
                     top = _clamp(round(wanted), H - height, 0)
-        window = camera.cropped(top, left, height, width)
-        return FramedView(top, left, height, width, (H, W), (h, w), window.resized((h, w)))
+        return FramedView.of_window(camera, top, left, height, width, (h, w))
 
 
 def _clamp(value: float, low: int, high: int) -> int:

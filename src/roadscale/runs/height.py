@@ -84,13 +84,13 @@ def estimate_camera_height(
             to measure the motion (``motion``).
         motion: "homography" or "pnp" (module docstring).
     """
-    import cv2
 
     if motion not in MOTIONS:
         raise ValueError(f"motion must be one of {MOTIONS}, got {motion!r}")
     view = pipeline.view
     camera = pipeline.camera.undistorted()
-    K_window = camera.cropped(view.top, view.left, view.height, view.width).K
+    r0, r1, c0, c1 = view.part  # the image part the network sees (its window without padding)
+    K_window = camera.cropped(r0, c0, r1 - r0, c1 - c0).K
     # The road whose motion is fitted may lie in the paper's window (|X| < 3 m, Z < 30 m at the
     # nominal height and mounting): a road mask that spills onto pavements, kerbs and parking bays
     # adds pixels off the plane, and far road hardly moves. Inside the network's window the road
@@ -108,9 +108,10 @@ def estimate_camera_height(
         window = view.window(image)
         result = pipeline.run_prepared(pipeline.prepare_windows([window]))[0]
         depth = None
-        if use_depth:  # PnP back-projects frame t's keypoints at the window's resolution
+        if use_depth:  # PnP back-projects frame t's keypoints at the image part's resolution
             scaled = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
-            depth = 1.0 / cv2.resize(scaled, (view.width, view.height), interpolation=cv2.INTER_LINEAR)
+            with np.errstate(divide="ignore"):
+                depth = 1.0 / view.to_image(scaled, fill=0.0)[r0:r1, c0:c1]
             depth[~np.isfinite(depth)] = 0
         plane = result.calibration.plane
         offset = float(plane.offset) if result.calibration.ok and plane is not None else float("nan")
