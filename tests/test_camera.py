@@ -378,6 +378,11 @@ def test_focal_framing_shows_the_network_its_training_focal_length():
     kitti = Camera(721.5377, 721.5377, 609.5593, 172.854, 1242, 375)
     view = Framing((192, 640), "focal").view(kitti)
     assert (view.top, view.left, view.height, view.width) == (0, 0, 375, 1242)
+    # A KITTI-sized image whose principal point is far off its centre (a cut of a larger one)
+    # keeps its window where K puts it: the principal point 49% across the window.
+    off_centre = Camera(721.5377, 721.5377, 300.0, 172.854, 1242, 375)
+    view = Framing((192, 640), "focal").view(off_centre)
+    assert abs(view.left - (300.5 - 0.491 * view.width)) <= 1 and view.left < -300
     narrow_lens = _cam(fx=2170.0, fy=2170.0, cx=967.5, cy=607.5, width=1936, height=1216)
     wide_lens = Camera(554.0, 554.0, 959.5, 539.5, 1920, 1080, pitch_deg=3.0)
     for camera, narrow in ((narrow_lens, True), (wide_lens, False)):

@@ -1,7 +1,8 @@
 """Framing: which window of a camera's image the depth network sees, and how K follows.
 
-A network trained at ``w x h`` learnt one aspect ratio and one horizon placement;
-an image of another shape, squashed to ``w x h``, shows it a distorted scene.
+A network trained at ``w x h`` learnt one aspect ratio, one horizon placement and one focal
+length; an image of another shape, squashed to ``w x h``, shows it a distorted scene, and one
+of another focal length cropped to ``w x h`` a magnified one.
 
 - ``auto`` (default): ``focal`` for a network at least 320 pixels wide, ``crop`` for a smaller
   one. Measured (docs/cameras.md): KITTI's RT-MonoDepth-S at 640x192 on real KITTI frames cut to
@@ -25,7 +26,8 @@ an image of another shape, squashed to ``w x h``, shows it a distorted scene.
   image does not cover is padding. A narrow lens is shown smaller with black around it, a
   wide one is cropped to its centre.
 
-``FramedView.camera`` is the camera of the network's grid: the window's K, resized.
+``FramedView.camera`` is the camera of the network's grid: K of the window's image part, resized
+onto the grid pixels it covers.
 """
 
 from __future__ import annotations
@@ -229,11 +231,12 @@ class Framing:
             height = max(1, round(camera.fy / self.training_focal[1]))
             left = round(camera.cx + 0.5 - self.training_centre[0] * width)
             top = round(camera.horizon_row() + 0.5 - self.training_centre[1] * height)
-            # Within 1% of the image's own extent: the image's (KITTI's own frames are shown whole,
-            # with no black line on an edge the network never saw; the focal moves by < 1%).
-            if abs(width - W) <= 0.01 * W:
+            # Within 1% of the image's own extent and place: the image's (KITTI's own frames are
+            # shown whole, with no black line on an edge the network never saw; the focal and the
+            # placement move by under 1%).
+            if abs(width - W) <= 0.01 * W and abs(left) <= 0.01 * W:
                 width, left = W, 0
-            if abs(height - H) <= 0.01 * H:
+            if abs(height - H) <= 0.01 * H and abs(top) <= 0.01 * H:
                 height, top = H, 0
         else:
             aspect = w / h
