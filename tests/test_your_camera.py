@@ -113,17 +113,26 @@ def test_several_cameras_in_one_run_each_from_its_own_file(tmp_path):
             Image.fromarray(world.render(i, camera.size, camera.K, lidar=False).rgb).save(
                 folder / f"{name}{i}.png"
             )
-        write_camera_file(folder / "camera.yaml", camera)
+        if name == "front":
+            write_camera_file(folder / "camera.yaml", camera)
+        else:  # a nuScenes calibrated_sensor record as it is: K, and a level mount 1.6 m up
+            record = {"token": "c0", "sensor_token": "s0", "translation": [1.70, 0.02, 1.6],
+                      "rotation": [0.5, -0.5, 0.5, -0.5], "camera_intrinsic": camera.K.tolist()}  # fmt: skip
+            (folder / "camera.json").write_text(json.dumps(record))
         inputs.append(folder)
     out = tmp_path / "out"
     proc = _run(*inputs, "--depth-model", SHIPPED, "-o", out)
     assert proc.returncode == 0, proc.stderr
     rows = _rows(out)
     assert [r["camera"].split(os.sep)[-2] for r in rows] == ["front", "front", "wide", "wide"]
+    assert [os.path.basename(r["camera"]) for r in rows] == ["camera.yaml"] * 2 + ["camera.json"] * 2
     for r in rows:
         if r["ok"] == "True":
             camera = cams[r["camera"].split(os.sep)[-2]]
             assert np.load(out / "depth" / f"{r['frame']}.npy").shape == camera.size
+            # The scale puts the road plane at the file's height (the record's translation z).
+            assert abs(float(r["scale"]) * float(r["offset"]) - camera.camera_height) < 1e-3
+    assert any(r["ok"] == "True" for r in rows[2:])  # the record's camera calibrated
 
 
 @requires_shared

@@ -1,11 +1,12 @@
 """Which camera each input has: its own camera file beside it, else the run's camera.
 
-For an image, ``camera.yaml`` (or ``.yml``/``.xml``) in its folder; for a video
-``drive.mp4``, ``drive.yaml`` (``.yml``/``.xml``) beside it, else its folder's
-``camera.yaml``. Otherwise the run's camera: a camera file (``--camera``), pixel
-intrinsics of the images as they are (``--intrinsics``), or a KITTI calibration
-(``--calib``, or the one beside a KITTI drive folder). Options given on the command
-line (camera height, mounting pitch and roll) override what the files say.
+For an image, ``camera.yaml`` (or ``.yml``/``.xml``/``.json``: a nuScenes record as it is) in
+its folder; for a video ``drive.mp4``, ``drive.yaml`` (``.yml``/``.xml``; not ``.json``, which
+dashcams write their telemetry to) beside it, else its folder's ``camera.yaml``. Otherwise the
+run's camera: a camera file (``--camera``), pixel intrinsics of the images as they are
+(``--intrinsics``), or a KITTI calibration (``--calib``, or the one beside a KITTI drive folder).
+Options given on the command line (camera height, mounting pitch and roll) override what the
+files say.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ _SUFFIXES = (".yaml", ".yml", ".xml")
 def camera_file_beside(path: Path) -> Path | None:
     """The camera file that belongs to one input, if there is one (module docstring)."""
     candidates = [path.with_suffix(s) for s in _SUFFIXES] if is_video(path) else []
-    candidates += [path.parent / f"camera{s}" for s in _SUFFIXES]
+    candidates += [path.parent / f"camera{s}" for s in (*_SUFFIXES, ".json")]
     return next((c for c in candidates if c.is_file()), None)
 
 
