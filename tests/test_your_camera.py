@@ -157,18 +157,32 @@ def test_every_camera_file_format_gives_the_same_result_on_real_frames(tmp_path)
                    f"  cols: 3\n  data: {kitti.K.ravel().tolist()}\ndistortion_model: plumb_bob\n"
                    "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n")  # fmt: skip
     files["ros"] = ros
+    # One run, a folder of the same two frames per format, each with its file as its camera
+    # (camera.yaml / camera.xml beside the images); the KITTI file is the run's --calib, for the
+    # folder with none.
+    import shutil
+
     images = [DRIVE23 / "image_02" / "data" / f"000000000{i}.png" for i in (0, 3)]
-    scales = {}
+    folders = []
     for name, path in files.items():
-        flag = "--calib" if name == "kitti" else "--camera"
-        proc = _run(*images, "--depth-model", RTMONO, flag, path, "-o", tmp_path / f"out_{name}")
-        assert proc.returncode == 0, proc.stderr
-        scales[name] = [float(r["scale"]) for r in _rows(tmp_path / f"out_{name}")]
-    assert all(v == scales["kitti"] for v in scales.values()), scales
+        folder = tmp_path / f"frames_{name}"
+        folder.mkdir()
+        for image in images:
+            shutil.copy(image, folder / image.name)
+        if name != "kitti":
+            shutil.copy(path, folder / f"camera{'.xml' if path.suffix == '.xml' else '.yaml'}")
+        folders.append(folder)
+    proc = _run(*folders, "--depth-model", RTMONO, "--calib", files["kitti"], "-o", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    rows = _rows(tmp_path / "out")
+    scales = {name: [float(r["scale"]) for r in rows if f"frames_{name}{os.sep}" in r["image"]]
+              for name in files}  # fmt: skip
+    assert all(len(v) == 2 for v in scales.values()), scales
+    assert rows[0]["camera"].endswith("calib_cam_to_cam.txt") and rows[-1]["camera"].endswith("camera.yaml")
+    assert all(v == scales["kitti"] for v in scales.values()), scales  # every format, one camera
     assert all(13.5 < s < 17.5 for s in scales["kitti"])  # the LiDAR's per-frame ratio is 15.2-16.3
 
 
-@requires_shared
 @requires_shared
 def test_a_fisheye_camera_is_undistorted_before_the_network_on_real_frames(tmp_path):
     """Real KITTI frames as an equidistant fisheye with K's focal length would see them, and the
@@ -181,34 +195,36 @@ def test_a_fisheye_camera_is_undistorted_before_the_network_on_real_frames(tmp_p
     pixels = np.stack([u.ravel(), v.ravel()], -1).astype(np.float64)[:, None]
     seen = cv2.fisheye.undistortPoints(pixels, kitti.K, np.zeros(4), P=kitti.K)[:, 0]
     maps = [seen[:, i].reshape(kitti.size).astype(np.float32) for i in (0, 1)]
-    for folder, camera in (("pinhole", kitti), ("fisheye", fisheye)):
+    # One run of three folders: the rectified frames, the fisheye frames with the fisheye's file,
+    # and the fisheye frames taken for a pinhole (the rectified camera's file).
+    cameras = {"pinhole": kitti, "fisheye": fisheye, "plain": kitti}
+    for folder, camera in cameras.items():
         (tmp_path / folder).mkdir()
         write_camera_file(tmp_path / folder / "camera.yaml", camera)
     for i in (0, 3):
         name = f"000000000{i}.png"
         rgb = read_rgb(DRIVE23 / "image_02" / "data" / name)
         Image.fromarray(rgb).save(tmp_path / "pinhole" / name)
-        Image.fromarray(cv2.remap(rgb, *maps, cv2.INTER_LINEAR)).save(tmp_path / "fisheye" / name)
-    for folder in ("pinhole", "fisheye"):
-        proc = _run(tmp_path / folder, "--depth-model", RTMONO, "-o", tmp_path / f"out_{folder}")
-        assert proc.returncode == 0, proc.stderr
-    pinhole, undistorted = (_rows(tmp_path / f"out_{f}") for f in ("pinhole", "fisheye"))
+        for folder in ("fisheye", "plain"):
+            Image.fromarray(cv2.remap(rgb, *maps, cv2.INTER_LINEAR)).save(tmp_path / folder / name)
+    proc = _run(*(tmp_path / f for f in cameras), "--depth-model", RTMONO, "-o", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    rows = _rows(tmp_path / "out")
+    by_folder = {f: [r for r in rows if f"{os.sep}{f}{os.sep}" in r["image"]] for f in cameras}
+    pinhole, undistorted, plain = by_folder.values()
+    assert [len(v) for v in by_folder.values()] == [2, 2, 2]
     for a, b in zip(pinhole, undistorted, strict=True):
         assert abs(float(b["scale"]) / float(a["scale"]) - 1) < 0.03, (a["scale"], b["scale"])
-    # The fisheye frames taken for a pinhole: the road near the car barely moves (the scales agree
-    # to 2%) but every pixel's depth is in the wrong place. Undistorted, it is in the right one.
-    plain = tmp_path / "fisheye" / "camera.yaml"
-    write_camera_file(plain, kitti)
-    proc = _run(tmp_path / "fisheye", "--depth-model", RTMONO, "-o", tmp_path / "out_plain")
-    assert proc.returncode == 0, proc.stderr
 
-    def depth_error(run: str, name: str) -> float:
-        truth, depth = (np.load(tmp_path / f"out_{r}" / "depth" / f"{name}.npy") for r in ("pinhole", run))
+    def depth_error(truth_row, row) -> float:
+        # The fisheye frames taken for a pinhole: the road near the car barely moves (the scales
+        # agree to 2%) but every pixel's depth is in the wrong place. Undistorted, it is in the right one.
+        truth, depth = (np.load(tmp_path / "out" / "depth" / f"{r['frame']}.npy") for r in (truth_row, row))
         both = np.isfinite(truth) & np.isfinite(depth)
         return float(np.median(np.abs(depth[both] / truth[both] - 1)))
 
-    for row in pinhole:
-        undone, ignored = depth_error("fisheye", row["frame"]), depth_error("plain", row["frame"])
+    for truth_row, row, ignored_row in zip(pinhole, undistorted, plain, strict=True):
+        undone, ignored = depth_error(truth_row, row), depth_error(truth_row, ignored_row)
         assert undone < 0.04 and ignored > 3 * undone, (undone, ignored)
 
 
