@@ -166,11 +166,14 @@ def calibrate_height(
     from ..pipeline import MetricDepthPipeline
     from ..road_sources import road_source_from_spec
     from ..runs.height import estimate_camera_height
+    from ..runs.job import auto_framing_note
 
     say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
     model = compile_depth_model(load_depth_model(resolve_depth_model(depth_model, fetch=True, say=say)),
                                 check_backend("auto"))  # fmt: skip
     pipeline = MetricDepthPipeline(model, road_source_from_spec(road_source, say=say), cam, framing)
+    if framing == "auto":
+        say(auto_framing_note(pipeline.framing))
     pose = None
     if pose_model is not None:
         from ..networks import load_pose_model

@@ -18,7 +18,7 @@ from .cameras import CameraChooser
 from .inputs import InputFile, VideoSelection, check_inputs, estimate_frames, iter_frames
 from .predict import PREDICT_OUTPUTS, PredictOptions, PredictOutputs, run_predict, write_video
 
-__all__ = ["PredictJob", "run_job"]
+__all__ = ["PredictJob", "auto_framing_note", "run_job"]
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,11 @@ def _device(name: str) -> str:
     return name
 
 
+def auto_framing_note(framing) -> str:
+    """What ``--framing auto`` chose, for the log."""
+    return f"framing: {framing.mode} (auto, for a {framing.grid[1]}-pixel-wide network; --framing to choose)"
+
+
 def run_job(
     job: PredictJob,
     files: list[InputFile],
@@ -148,7 +153,7 @@ def run_job(
     say(note)
     framing = Framing((model.height, model.width), job.framing)
     if job.framing == "auto":
-        say(f"framing: {framing.mode} (auto, for a {model.width}-pixel-wide network; --framing to choose)")
+        say(auto_framing_note(framing))
     pipelines: dict = {}
 
     def pipeline_for(camera):
