@@ -52,24 +52,41 @@ def render(root: Path, seed: int, camera: Camera, frames: int) -> KittiFrames:
     return KittiFrames(read_split_file(split)[:frames], raw_root=root)
 
 
+def score_frame(pipeline: MetricDepthPipeline, image: np.ndarray, gt: np.ndarray, window: np.ndarray) -> dict:
+    """One frame through ``pipeline``, scored against ``gt`` (metres, 0 = none) on ``window``'s pixels:
+    the GT-median scale and Abs Rel, and with a road scale, ours."""
+    result = pipeline.run([image])[0]
+    scaled_disp = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
+    with np.errstate(divide="ignore"):
+        pred = 1.0 / result.view.to_image(scaled_disp)
+    mask = (gt > 1e-3) & (gt < 80) & window & np.isfinite(pred)
+    gt_scale = median_scale(gt, pred, mask)
+    row = {"gt_scale": gt_scale, "gt_median": evaluate_scaled(gt, pred, gt_scale, mask).abs_rel,
+           "ok": result.calibration.ok, "pred": pred, "gt": gt, "mask": mask}  # fmt: skip
+    if result.calibration.ok:
+        row["scale"] = result.calibration.scale
+        row["ours"] = evaluate_scaled(gt, pred, result.calibration.scale, mask).abs_rel
+    return row
+
+
+def summarise(rows: list[dict]) -> str:
+    """The table cells every framing benchmark prints: GT-median Abs Rel | ours | ours / GT-median |
+    our scale / GT-median scale, median (IQR) | frames with a scale."""
+    ok = [r for r in rows if r["ok"]]
+    gt_med = float(np.mean([r["gt_median"] for r in rows]))
+    ours = float(np.mean([r["ours"] for r in ok])) if ok else float("nan")
+    gt_med_ok = float(np.mean([r["gt_median"] for r in ok])) if ok else float("nan")
+    ratio = np.array([r["scale"] / r["gt_scale"] for r in ok])
+    q1, q2, q3 = np.percentile(ratio, [25, 50, 75]) if len(ratio) else (np.nan,) * 3
+    return (f"{gt_med:.4f} | {ours:.4f} | {ours / gt_med_ok:.3f}x | {q2:.3f} ({q1:.3f}-{q3:.3f}) | "
+            f"{len(ok)}/{len(rows)}")  # fmt: skip
+
+
 def evaluate(frames: KittiFrames, camera: Camera, model, framing: str, window) -> list[dict]:
     pipeline = MetricDepthPipeline(model, GroundRoad(GroundDetector()), camera, framing)
-    out = []
-    for i in range(len(frames)):
-        result = pipeline.run([frames.image(i)])[0]
-        gt = frames.ground_truth(i)[0]
-        scaled_disp = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
-        with np.errstate(divide="ignore"):
-            pred = 1.0 / result.view.to_image(scaled_disp)
-        mask = (gt > 1e-3) & (gt < 80) & window & np.isfinite(pred)
-        gt_scale = median_scale(gt, pred, mask)
-        row = {"gt_scale": gt_scale, "gt_median": evaluate_scaled(gt, pred, gt_scale, mask).abs_rel,
-               "ok": result.calibration.ok, "pred": pred, "gt": gt, "mask": mask}  # fmt: skip
-        if result.calibration.ok:
-            row["scale"] = result.calibration.scale
-            row["ours"] = evaluate_scaled(gt, pred, result.calibration.scale, mask).abs_rel
-        out.append(row)
-    return out
+    return [
+        score_frame(pipeline, frames.image(i), frames.ground_truth(i)[0], window) for i in range(len(frames))
+    ]
 
 
 def main() -> None:
@@ -101,19 +118,10 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, by_framing in results.items():
         for framing, rows in by_framing.items():
-            ok = [r for r in rows if r["ok"]]
-            gt_med = float(np.mean([r["gt_median"] for r in rows]))
-            ours = float(np.mean([r["ours"] for r in ok])) if ok else float("nan")
-            gt_med_ok = float(np.mean([r["gt_median"] for r in ok])) if ok else float("nan")
-            ratio = np.array([r["scale"] / r["gt_scale"] for r in ok])
-            q1, q2, q3 = np.percentile(ratio, [25, 50, 75]) if len(ratio) else (np.nan,) * 3
             one = float(np.mean([evaluate_scaled(r["gt"], r["pred"], kitti_scale, r["mask"]).abs_rel
                                  for r in rows]))  # fmt: skip
             transfer = float(np.median([kitti_scale / r["gt_scale"] for r in rows]))
-            print(
-                f"| {name} | {framing} | {gt_med:.4f} | {ours:.4f} | {ours / gt_med_ok:.3f}x | "
-                f"{q2:.3f} ({q1:.3f}-{q3:.3f}) | {len(ok)}/{len(rows)} | {one:.3f} | {transfer:.3f} |"
-            )
+            print(f"| {name} | {framing} | {summarise(rows)} | {one:.3f} | {transfer:.3f} |")
 
 
 if __name__ == "__main__":

@@ -21,13 +21,12 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from cameras import score_frame, summarise
 
 from roadscale.camera import Camera, Framing
 from roadscale.kitti import KittiFrames
 from roadscale.kitti.split import SplitEntry
-from roadscale.metrics import evaluate_scaled, median_scale
 from roadscale.networks.checkpoint import load_depth_model
-from roadscale.networks.layers import disp_to_depth
 from roadscale.pipeline import MetricDepthPipeline
 from roadscale.road_sources import road_source_from_spec
 
@@ -82,25 +81,8 @@ def main() -> None:
                     view = Framing(grid, "crop").view(camera)
                     window = np.zeros(camera.size, dtype=bool)
                     window[view.top : view.top + view.height, view.left : view.left + view.width] = True
-                result = pipeline.run([image])[0]
-                disparity = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
-                with np.errstate(divide="ignore"):
-                    pred = 1.0 / result.view.to_image(disparity)
-                mask = (gt > 1e-3) & (gt < 80) & window & np.isfinite(pred)
-                gt_scale = median_scale(gt, pred, mask)
-                row = {"gt_median": evaluate_scaled(gt, pred, gt_scale, mask).abs_rel}
-                row["ok"] = result.calibration.ok
-                if row["ok"]:
-                    row["ratio"] = result.calibration.scale / gt_scale
-                    row["ours"] = evaluate_scaled(gt, pred, result.calibration.scale, mask).abs_rel
-                rows.append(row)
-            ok = [r for r in rows if r["ok"]]
-            gt_med = float(np.mean([r["gt_median"] for r in rows]))
-            ours = float(np.mean([r["ours"] for r in ok])) if ok else float("nan")
-            gt_med_ok = float(np.mean([r["gt_median"] for r in ok])) if ok else float("nan")
-            q1, q2, q3 = np.percentile([r["ratio"] for r in ok], [25, 50, 75]) if ok else (np.nan,) * 3
-            print(f"| {name} | {framing} | {gt_med:.4f} | {ours:.4f} | {ours / gt_med_ok:.3f}x | "
-                  f"{q2:.3f} ({q1:.3f}-{q3:.3f}) | {len(ok)}/{len(rows)} |", flush=True)  # fmt: skip
+                rows.append(score_frame(pipeline, image, gt, window))
+            print(f"| {name} | {framing} | {summarise(rows)} |", flush=True)
 
 
 if __name__ == "__main__":
