@@ -14,6 +14,7 @@ ours (the road scale), our scale / the GT-median scale per frame (median and IQR
 every frame of that camera.
 
     python benchmarks/cameras.py [--frames 20] [--drives 4] [--root /tmp/roadscale-cameras]
+                                 [--depth-model CHECKPOINT_FOLDER] [--framings crop,squash,focal]
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from roadscale.ground import GroundDetector
 from roadscale.kitti import KittiFrames
 from roadscale.kitti.split import read_split_file
 from roadscale.metrics import evaluate_scaled, median_scale
+from roadscale.networks import load_depth_model
 from roadscale.networks.layers import disp_to_depth
 from roadscale.pipeline import MetricDepthPipeline
 from roadscale.pretrained import load_shipped_depth_model
@@ -94,15 +96,20 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=20, help="frames per drive")
     parser.add_argument("--drives", type=int, default=4, help="held-out drives per camera")
     parser.add_argument("--root", type=Path, default=None, help="keep the rendered drives here")
+    parser.add_argument("--depth-model", type=Path, default=None, help="checkpoint folder (default: shipped)")
+    parser.add_argument("--framings", default="crop,squash,focal", help="comma-separated; crop first")
     args = parser.parse_args()
     root_dir = args.root or Path(tempfile.mkdtemp(prefix="roadscale-cameras-"))
-    model = load_shipped_depth_model()
+    model = load_depth_model(args.depth_model) if args.depth_model else load_shipped_depth_model()
+    framings = args.framings.split(",")
+    if framings[0] != "crop":
+        parser.error("--framings must start with crop (the one-KITTI-scale row is crop's)")
     results = {}
     for k, (name, camera) in enumerate(CAMERAS.items()):
         view = Framing((model.height, model.width), "crop").view(camera)
         window = np.zeros(camera.size, dtype=bool)
         window[view.top : view.top + view.height, view.left : view.left + view.width] = True
-        results[name] = {"crop": [], "squash": [], "focal": []}
+        results[name] = {framing: [] for framing in framings}
         for d in range(args.drives):
             seed = 320 + args.drives * k + d
             frames = render(root_dir / f"camera{k}_drive{d}", seed, camera, args.frames)

@@ -167,3 +167,24 @@ def test_a_truck_ahead_hides_the_road_only_in_its_frames():
     assert np.mean(centre == 13) > 0.9  # the lane ahead is truck
     assert (inside.labels == 0).sum() < 0.7 * (plain.render(6, (96, 320)).labels == 0).sum()
     assert np.all(inside.depth[60:, 130:190] < 6.0)  # its rear face, 4 m ahead
+
+
+def test_one_root_holds_several_cameras_a_date_folder_each(tmp_path):
+    from roadscale.camera import Camera, read_camera_file
+
+    wide = Camera(60.0, 60.0, 63.5, 35.5, 128, 72, camera_height=1.4, pitch_deg=2.0)
+    first = write_sequence(tmp_path, seed=1, frames=2, shape=(32, 96), workers=1)
+    again = write_sequence(tmp_path, seed=2, frames=2, shape=(32, 96), workers=1)  # the same camera
+    other = write_sequence(tmp_path, seed=3, frames=2, camera=wide, workers=1)
+    assert first[0].folder == drive_folder(1) and again[0].folder == drive_folder(2)
+    assert other[0].folder == drive_folder(3, "2030_01_02")
+    frames = KittiFrames(first + other, raw_root=tmp_path)
+    assert frames.image_size(0) == (32, 96) and frames.image_size(2) == (72, 128)
+    np.testing.assert_allclose(frames.calibration(2).K, wide.K)
+    np.testing.assert_allclose(frames.calibration(0).K[0, 0], 0.58 * 96)
+    assert frames.image(2).shape == (72, 128, 3)
+    drive_camera = read_camera_file(tmp_path / other[0].folder / "camera.yaml")
+    assert drive_camera.K.tolist() == wide.K.tolist() and drive_camera.pitch_deg == 2.0
+    assert drive_camera.camera_height == 1.4
+    with pytest.raises(Exception, match="seed 1 is rendered here with another camera"):
+        write_sequence(tmp_path, seed=1, frames=1, camera=wide.resized((36, 64)), workers=1)

@@ -218,3 +218,112 @@ def test_forward_pose_init_starts_driving_forward():
     # Target -> source: the next frame is ahead (points come closer: -Z), the previous one behind (+Z).
     assert poses[1][0, 2, 3].item() < -0.03 and poses[-1][0, 2, 3].item() > 0.03
     assert abs(plain_poses[1][0, 2, 3].item()) < 0.02
+
+
+@pytest.fixture(scope="module")
+def wide_synth(tmp_path_factory):
+    """A 16:9 camera mounted 3 deg down at 1.3 m: another camera's drive, with its camera.yaml."""
+    from roadscale.camera import Camera
+
+    root = tmp_path_factory.mktemp("wide")
+    camera = Camera(110.0, 110.0, 111.5, 62.5, 224, 126, camera_height=1.3, pitch_deg=3.0)
+    write_sequence(root, seed=11, frames=6, camera=camera, workers=1)
+    return root, camera
+
+
+def test_crop_framing_trains_each_drive_as_predict_frames_it(wide_synth, tmp_path):
+    from PIL import Image
+
+    from roadscale.camera import Framing, read_camera_file
+    from roadscale.training.data import MonoDataset
+
+    root, camera = wide_synth
+    entries = read_split_file_of(root, 11)
+    drive_camera = read_camera_file(root / entries[0].folder / "camera.yaml")
+    assert drive_camera.K.tolist() == camera.K.tolist() and drive_camera.pitch_deg == 3.0
+    assert drive_camera.camera_height == 1.3 and drive_camera.size == camera.size
+    data = MonoDataset(entries, root, 64, 192, scales=(0, 1), augment=False, framing="crop")
+    view = Framing((64, 192), "crop").view(camera)  # what predict --framing crop shows the network
+    sample = data[0]
+    np.testing.assert_allclose(sample[("K", 0)][:3, :3].numpy(), view.K, rtol=1e-6)
+    np.testing.assert_allclose(sample[("K", 1)][:2, :3].numpy(), view.K[:2] / 2, rtol=1e-6)
+    image = np.asarray(Image.open(data.frames.image_path(data.samples[0])).convert("RGB"))
+    expected = view.to_grid(view.window(image))
+    got = (sample[("color", 0, 0)].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+    assert np.array_equal(got, expected)
+    assert sample[("color", 0, 1)].shape == (3, 32, 96)
+    squashed = MonoDataset(entries, root, 64, 192, scales=(0,), augment=False)  # Monodepth2's: whole image
+    assert squashed[0][("K", 0)][1, 1] < 0.7 * sample[("K", 0)][1, 1]  # 126 rows squashed, 75 cropped
+
+
+def read_split_file_of(root, seed):
+    from roadscale.kitti import read_split_file
+
+    return read_split_file(root / "splits" / f"synth_{seed:04d}.txt")
+
+
+def test_init_depth_starts_from_a_checkpoint_and_validates_in_its_framing(wide_synth, tmp_path):
+    from roadscale.pretrained import shipped_model_folder
+
+    root, _ = wide_synth
+    split = str(root / "splits" / "synth_0011.txt")
+    config = _config(root, tmp_path, split=split, val_split=split, framing="crop", max_steps=1,
+                     init_depth=str(shipped_model_folder()))  # fmt: skip
+    trainer = Trainer(config)
+    shipped = load_depth_model(shipped_model_folder())
+    x = torch.rand(1, 3, 64, 192)
+    trainer.system.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(trainer.depth_model().forward(x)[0], shipped.forward(x)[0].float())
+    # The shipped network on a camera it never saw, in its crop window: a real Abs Rel, not NaN.
+    assert 0.05 < trainer.validate() < 0.6
+    with pytest.raises(Exception, match="framing"):
+        TrainConfig(**{**config.as_dict(), "framing": "focal"}).validate()
+
+
+def test_a_drive_without_its_camera_file_is_framed_by_its_calibration(tiny_synth, tmp_path):
+    import shutil
+
+    from roadscale.kitti import KittiFrames
+    from roadscale.training.data import drive_camera
+
+    entries = read_split_file_of(tiny_synth, 9)
+    with_file = drive_camera(KittiFrames(entries, raw_root=tiny_synth), 0)
+    copy = tmp_path / "copy"
+    shutil.copytree(tiny_synth, copy)
+    (copy / entries[0].folder / "camera.yaml").unlink()  # a KITTI raw drive has none
+    frames = KittiFrames(entries, raw_root=copy)
+    from_calibration = drive_camera(frames, 0, camera_height=1.5)
+    np.testing.assert_allclose(from_calibration.K, frames.calibration(0).K)
+    np.testing.assert_allclose(from_calibration.K, with_file.K, rtol=1e-9)
+    assert from_calibration.size == with_file.size == (64, 192)
+    assert (with_file.camera_height, from_calibration.camera_height) == (1.65, 1.5)
+    assert from_calibration.pitch_deg == 0.0
+
+
+def test_a_validation_split_without_its_images_is_refused_before_training(tiny_synth, tmp_path):
+    from roadscale.io import InputError
+
+    val = tmp_path / "val.txt"
+    val.write_text("2030_01_01/2030_01_01_drive_0200_sync 0000000000 l\n")  # a drive not in the root
+    with pytest.raises(InputError, match="drive_0200"):
+        Trainer(_config(tiny_synth, tmp_path / "run", val_split=str(val)))
+    assert not (tmp_path / "run").exists()
+
+
+def _unchanged(before, module) -> bool:
+    return all(torch.equal(a, b) for a, b in zip(before, module.parameters(), strict=True))
+
+
+def test_freeze_depth_epochs_train_the_pose_network_only(tiny_synth, tmp_path):
+    trainer = Trainer(_config(tiny_synth, tmp_path, max_steps=2, num_epochs=2, freeze_depth_epochs=1))
+    depth_before = [p.detach().clone() for p in trainer.system.depth_decoder.parameters()]
+    pose_before = [p.detach().clone() for p in trainer.system.pose_decoder.parameters()]
+    trainer.train()
+    assert trainer.step == 2 and trainer.epoch == 1
+    assert _unchanged(depth_before, trainer.system.depth_decoder)
+    assert not _unchanged(pose_before, trainer.system.pose_decoder)
+    thawed = Trainer(_config(tiny_synth, tmp_path / "b", max_steps=1, freeze_depth_epochs=0))
+    depth_before = [p.detach().clone() for p in thawed.system.depth_decoder.parameters()]
+    thawed.train()
+    assert not _unchanged(depth_before, thawed.system.depth_decoder)

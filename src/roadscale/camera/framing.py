@@ -133,7 +133,7 @@ class FramedView:
 
         h, w = self.grid
         r0, r1, c0, c1 = self.grid_part
-        resized = np.asarray(Image.fromarray(window).resize((c1 - c0, r1 - r0), Image.Resampling.LANCZOS))
+        resized = np.array(Image.fromarray(window).resize((c1 - c0, r1 - r0), Image.Resampling.LANCZOS))
         if not self.padded:
             return resized
         out = np.zeros((h, w, 3), dtype=np.uint8)

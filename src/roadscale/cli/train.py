@@ -32,6 +32,14 @@ def train(
     num_workers: int = typer.Option(None, help="Data loader worker processes (default 0)."),
     seed: int = typer.Option(None, help="Seed of the initialisation, shuffling and augmentation."),
     device: str = typer.Option(None, help="auto, cpu or cuda."),
+    framing: str = typer.Option(
+        None,
+        help="squash (default: each image resized whole) or crop (the window `predict --framing crop` "
+        "shows the network; a drive's camera.yaml, else its calibration, places it).",
+    ),
+    init_depth: Path = typer.Option(
+        None, help="Start the depth network from this checkpoint folder (encoder.pth, depth.pth): fine-tune."
+    ),
     resume: bool = typer.Option(
         False, help="Continue from out/models/latest.json (step count, LR, Adam state)."
     ),
@@ -48,7 +56,8 @@ def train(
         "height": height, "width": width, "batch_size": batch_size, "num_epochs": num_epochs,
         "learning_rate": learning_rate, "scheduler_step_size": scheduler_step_size,
         "disparity_smoothness": disparity_smoothness, "max_steps": max_steps, "max_minutes": max_minutes,
-        "num_workers": num_workers, "seed": seed, "device": device,
+        "num_workers": num_workers, "seed": seed, "device": device, "framing": framing,
+        "init_depth": str(init_depth) if init_depth else None,
     }  # fmt: skip
     if config is not None:
         cfg = TrainConfig.from_json(config, **overrides)
@@ -57,7 +66,8 @@ def train(
     trainer = Trainer(cfg, resume=resume)
     if trainer.rank == 0:
         console.print(
-            f"training {cfg.arch} at {cfg.height}x{cfg.width} on {len(trainer.dataset)} samples "
+            f"training {cfg.arch} at {cfg.height}x{cfg.width} ({cfg.framing}"
+            f"{', from ' + cfg.init_depth if cfg.init_depth else ''}) on {len(trainer.dataset)} samples "
             f"({trainer.dataset.dropped} lines without neighbours), {trainer.world_size} process(es)"
         )
     last = trainer.train()

@@ -1,15 +1,18 @@
 """Synthetic sequences written in the KITTI raw layout, so every KITTI reader uses them unchanged.
 
 ``<root>/2030_01_01/`` holds ``calib_cam_to_cam.txt`` (P_rect_02 = K, S_rect_02,
-identity R_rect_00) and ``calib_velo_to_cam.txt``; each sequence is a drive
-``2030_01_01_drive_<seed>_sync/`` with ``image_02/data/*.png`` (RGB),
+identity R_rect_00) and ``calib_velo_to_cam.txt``; a root holds several cameras as KITTI holds
+several days, one date folder each (the first camera rendered there 2030_01_01, the next
+2030_01_02, ...: ``train`` reads drives of several cameras from one root). Each sequence is a
+drive ``<date>_drive_<seed>_sync/`` with ``image_02/data/*.png`` (RGB),
 ``proj_depth/velodyne/image_02/*.npz`` (the sparse 64-beam depth, key
 ``velodyne_depth``, camera Z: the evaluation's ground truth, like KITTI's),
 ``depth/*.npy`` (dense float32 depth, metres, 0 = sky), ``semantic/*.png``
-(Cityscapes train ids), ``poses.txt`` (camera-to-world, 12 numbers per line)
-and ``truth.jsonl`` (per frame: camera height, pitch, roll, the road's tangent
-plane and the window plane, in camera coordinates). ``splits/<name>.txt`` lists
-the frames in the Eigen format.
+(Cityscapes train ids), ``poses.txt`` (camera-to-world, 12 numbers per line),
+``truth.jsonl`` (per frame: camera height, pitch, roll, the road's tangent
+plane and the window plane, in camera coordinates) and ``camera.yaml`` (the drive's nominal
+camera: size, K, height, mounting; what ``roadscale train --framing crop`` frames it by).
+``splits/<name>.txt`` lists the frames in the Eigen format.
 """
 
 from __future__ import annotations
@@ -24,30 +27,32 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from ..camera import Camera
+from ..camera import Camera, write_camera_file
+from ..geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED, intrinsics_from_normalized
 from ..io import InputError, atomic_open, save_npy, write_bytes, write_text
 from ..kitti.split import SplitEntry, write_split_file
 from .world import SynthWorld
 
-__all__ = ["write_sequence", "SYNTH_DATE", "drive_folder"]
+__all__ = ["write_sequence", "SYNTH_DATE", "drive_folder", "DRIVE_CAMERA_FILE"]
+
+#: Each drive's nominal camera, in roadscale's camera file format.
+DRIVE_CAMERA_FILE = "camera.yaml"
 
 SYNTH_DATE = "2030_01_01"
 
 
-def drive_folder(seed: int) -> str:
-    return f"{SYNTH_DATE}/{SYNTH_DATE}_drive_{seed:04d}_sync"
+def drive_folder(seed: int, date: str = SYNTH_DATE) -> str:
+    return f"{date}/{date}_drive_{seed:04d}_sync"
 
 
-def _png(path: Path, array: np.ndarray) -> None:
-    buffer = io.BytesIO()
-    Image.fromarray(array).save(buffer, format="PNG")
-    write_bytes(path, buffer.getvalue(), durable=False)
+#: Date folders in the order cameras take them: one calibration per camera, as KITTI has one a day.
+_DATES = tuple(f"2030_{m:02d}_{d:02d}" for m in range(1, 13) for d in range(1, 29))
 
 
-def _write_calibration(date_dir: Path, K: np.ndarray, shape: tuple[int, int]) -> None:
+def _calibration_text(K: np.ndarray, shape: tuple[int, int]) -> str:
     h, w = shape
     P = np.hstack([K, np.zeros((3, 1))])
-    text = (
+    return (
         "calib_time: synthetic\n"
         f"S_rect_00: {w:.6e} {h:.6e}\n"
         "R_rect_00: 1 0 0 0 1 0 0 0 1\n"
@@ -56,10 +61,36 @@ def _write_calibration(date_dir: Path, K: np.ndarray, shape: tuple[int, int]) ->
         "R_rect_02: 1 0 0 0 1 0 0 0 1\n"
         f"P_rect_02: {' '.join(f'{v:.12e}' for v in P.ravel())}\n"
     )
-    path = date_dir / "calib_cam_to_cam.txt"
-    if path.is_file() and path.read_text() != text:
-        raise InputError(f"{path}: holds another camera; write sequences of another size to another root")
-    write_text(path, text)
+
+
+def _date_for(root: Path, seed: int, calibration: str) -> str:
+    """The date folder of this camera under ``root``: the first whose calibration is this camera's,
+    else the first without one. A seed already rendered there by another camera is refused (its
+    split file would be replaced)."""
+    free = None
+    for date in _DATES:
+        path = root / date / "calib_cam_to_cam.txt"
+        if not path.is_file():
+            free = free or date
+            continue
+        if path.read_text() == calibration:
+            return date
+        if (root / drive_folder(seed, date)).is_dir():
+            raise InputError(f"{root / drive_folder(seed, date)}: seed {seed} is rendered here with "
+                             "another camera; give another seed or another --out")  # fmt: skip
+    if free is None:
+        raise InputError(f"{root}: holds {len(_DATES)} cameras already; write to another --out")
+    return free
+
+
+def _png(path: Path, array: np.ndarray) -> None:
+    buffer = io.BytesIO()
+    Image.fromarray(array).save(buffer, format="PNG")
+    write_bytes(path, buffer.getvalue(), durable=False)
+
+
+def _write_calibration(date_dir: Path, calibration: str) -> None:
+    write_text(date_dir / "calib_cam_to_cam.txt", calibration)
     # The scanner sits at the camera (x forward, y left, z up in its own frame).
     write_text(date_dir / "calib_velo_to_cam.txt", "R: 0 -1 0 0 0 -1 1 0 0\nT: 0 0 0\n")
 
@@ -124,15 +155,20 @@ def write_sequence(
     """
     if frames < 1:
         raise InputError(f"frames must be >= 1, got {frames}")
-    K = None
     mount = (0.0, 0.0)
     if camera is not None:
         if camera.is_distorted:
             raise InputError(f"{camera.name}: the synthetic world renders pinhole cameras (no distortion)")
         shape, K, camera_height = camera.size, camera.K, camera.camera_height
         mount = (camera.pitch_deg, camera.roll_deg)
+    else:
+        K = intrinsics_from_normalized(MONODEPTH2_KITTI_K_NORMALIZED, tuple(shape))
+        H, W = shape
+        camera = Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], W, H, camera_height=camera_height)
     root = Path(root)
-    drive_dir = root / drive_folder(seed)
+    calibration = _calibration_text(K, tuple(shape))
+    date = _date_for(root, seed, calibration)
+    drive_dir = root / drive_folder(seed, date)
     workers = workers or os.cpu_count() or 1
     jobs = [(k, drive_dir, tuple(shape), K) for k in range(frames)]
     results = []
@@ -163,9 +199,10 @@ def write_sequence(
                 else:
                     os.environ[k] = v
     results.sort(key=lambda r: r[0])
-    _write_calibration(root / SYNTH_DATE, results[0][3], tuple(shape))
+    _write_calibration(root / date, calibration)
     write_text(drive_dir / "poses.txt", "".join(" ".join(f"{v:.9e}" for v in r[1]) + "\n" for r in results))
     write_text(drive_dir / "truth.jsonl", "".join(json.dumps(r[2]) + "\n" for r in results))
-    entries = [SplitEntry(drive_folder(seed), k, "l") for k in range(frames)]
+    write_camera_file(drive_dir / DRIVE_CAMERA_FILE, camera, comment=f"synthetic drive {seed}: nominal")
+    entries = [SplitEntry(drive_folder(seed, date), k, "l") for k in range(frames)]
     write_split_file(root / "splits" / f"synth_{seed:04d}.txt", entries)
     return entries

@@ -9,6 +9,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..networks.registry import ARCHITECTURES, RESNET_DEPTHS
 from ..validation import check_choice, check_number
+from .data import TRAIN_FRAMINGS
 
 __all__ = ["TrainConfig"]
 
@@ -22,12 +23,14 @@ _RANGES = {
     "scheduler_gamma": (0.0, 1.0, True), "batch_size": (1, 4096, False), "num_epochs": (1, 100000, False),
     "max_steps": (0, None, False), "max_minutes": (0.0, None, False), "num_workers": (0, 256, False),
     "seed": (0, 2**32 - 1, False), "log_frequency": (1, None, False), "save_frequency": (1, None, False),
+    "camera_height": (0.0, 100.0, True), "freeze_depth_epochs": (0, 100000, False),
 }  # fmt: skip
 _CHOICES = {
     "arch": ARCHITECTURES,
     "pose_layers": RESNET_DEPTHS,
     "val_crop": ("garg", ""),
     "device": ("auto", "cpu", "cuda"),
+    "framing": TRAIN_FRAMINGS,
 }
 
 
@@ -67,6 +70,15 @@ class TrainConfig:
     save_frequency: int = 1  # epochs
     val_crop: str = "garg"
     device: str = "auto"
+    # "squash": each image resized whole (Monodepth2's); "crop": the window `predict --framing crop`
+    # shows the network (the training aspect, placed by the horizon), so that drives of other
+    # cameras train as they are predicted. A drive's camera: its camera.yaml, else its calibration.
+    framing: str = "squash"
+    camera_height: float = 1.65  # for crop's placement, of drives without a camera.yaml
+    # A depth checkpoint folder (encoder.pth, depth.pth; the same arch, any size) to start the
+    # depth network from, e.g. to fine-tune on another camera's drives; "" trains from scratch.
+    init_depth: str = ""
+    freeze_depth_epochs: int = 0  # epochs at the start in which only the pose network learns
 
     @property
     def scales(self) -> tuple[int, ...]:

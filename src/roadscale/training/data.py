@@ -17,10 +17,16 @@ import torch
 from PIL import Image
 from torch.utils.data import Dataset
 
+from ..camera import Camera, FramedView, Framing, read_camera_file
 from ..io import InputError
 from ..kitti import KittiFrames, SplitEntry
+from ..synth.writer import DRIVE_CAMERA_FILE
 
-__all__ = ["MonoDataset", "ColorJitterParams", "color_jitter"]
+__all__ = ["MonoDataset", "ColorJitterParams", "color_jitter", "TRAIN_FRAMINGS", "drive_camera"]
+
+#: How training images are framed: the whole image resized (Monodepth2's), or the window
+#: ``predict --framing crop`` shows the network (the grid's aspect, placed by the horizon).
+TRAIN_FRAMINGS = ("squash", "crop")
 
 
 @dataclass(frozen=True)
@@ -78,6 +84,19 @@ def color_jitter(
     return out
 
 
+def drive_camera(frames: KittiFrames, index: int, camera_height: float = 1.65) -> Camera:
+    """The camera of frame ``index``'s drive: the drive folder's ``camera.yaml`` when it has one
+    (``roadscale synth`` writes it), else its calibration file's K and image size, level, at
+    ``camera_height`` metres."""
+    drive = frames.image_path(index).parents[2]
+    if (drive / DRIVE_CAMERA_FILE).is_file():
+        return read_camera_file(drive / DRIVE_CAMERA_FILE)
+    calibration = frames.calibration(index)
+    H, W = calibration.image_size
+    K = calibration.K
+    return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], W, H, camera_height=camera_height)
+
+
 class MonoDataset(Dataset):
     """Samples of (frame - 1, frame, frame + 1) from a split, resized to (height, width).
 
@@ -90,13 +109,24 @@ class MonoDataset(Dataset):
         augment: colour jitter and horizontal flip (training only).
         cache: keep every resized image in memory after its first read.
         seed: augmentation randomness (per sample index, so epochs differ yet runs repeat).
+        framing: "squash" (the whole image resized to the training size, Monodepth2's) or "crop"
+            (the window ``roadscale predict --framing crop`` shows the network, K shifted with
+            it: a camera of another aspect trains as it is predicted).
+        camera_height: the height of a drive without its own camera file (for crop's
+            placement of the near road).
     """
 
     frame_ids = (0, -1, 1)
 
     def __init__(self, entries: list[SplitEntry], raw_root: str | os.PathLike, height: int, width: int,
                  scales=(0, 1, 2, 3), augment: bool = True, cache: bool = True, seed: int = 0,
-                 jitter: ColorJitterParams = ColorJitterParams()):  # fmt: skip
+                 jitter: ColorJitterParams = ColorJitterParams(), framing: str = "squash",
+                 camera_height: float = 1.65):  # fmt: skip
+        if framing not in TRAIN_FRAMINGS:
+            raise InputError(f"training framing must be one of {', '.join(TRAIN_FRAMINGS)}, got {framing!r}")
+        self.framing = framing
+        self.camera_height = float(camera_height)
+        self._views: dict[str, FramedView] = {}
         self.frames = KittiFrames(entries, raw_root=raw_root)
         self.height, self.width = int(height), int(width)
         self.scales = tuple(scales)
@@ -133,20 +163,39 @@ class MonoDataset(Dataset):
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
 
-    def _image(self, path, scale: int) -> np.ndarray:
+    def camera(self, i: int) -> Camera:
+        """The camera of sample i's drive (``drive_camera``)."""
+        return drive_camera(self.frames, self.samples[i], self.camera_height)
+
+    def view(self, i: int) -> FramedView:
+        """Sample i's ``FramedView`` at the training size (one per drive)."""
+        drive = self.frames.entries[self.samples[i]].folder
+        if drive not in self._views:
+            self._views[drive] = Framing((self.height, self.width), self.framing).view(self.camera(i))
+        return self._views[drive]
+
+    def _image(self, path, scale: int, view=None) -> np.ndarray:
         key = (str(path), scale)
         if self._cache is not None and key in self._cache:
             return self._cache[key]
         h, w = self.height >> scale, self.width >> scale
         with Image.open(path) as im:
+            if view is not None and tuple(view.image_size) != im.size[::-1]:
+                raise InputError(f"{path}: {im.size[0]}x{im.size[1]}, its drive's camera is "
+                                 f"{view.image_size[1]}x{view.image_size[0]}")  # fmt: skip
+            if view is not None:
+                r0, r1, c0, c1 = view.part
+                im = im.crop((c0, r0, c1, r1))
             image = np.asarray(im.convert("RGB").resize((w, h), Image.LANCZOS))
         if self._cache is not None:
             self._cache[key] = image
         return image
 
     def K(self, i: int) -> np.ndarray:
-        """(3, 3) intrinsics of sample i at the training size."""
-        return self.frames.calibration(self.samples[i]).K_for((self.height, self.width))
+        """(3, 3) intrinsics of sample i at the training size (of its framed window)."""
+        if self.framing == "squash":
+            return self.frames.calibration(self.samples[i]).K_for((self.height, self.width))
+        return self.view(i).K.copy()
 
     def __getitem__(self, i: int) -> dict:
         rng = np.random.default_rng((self.seed, self.epoch, i))
@@ -166,9 +215,10 @@ class MonoDataset(Dataset):
             K4[:3, :3] = Ks
             sample[("K", s)] = torch.from_numpy(K4)
             sample[("inv_K", s)] = torch.from_numpy(np.linalg.inv(K4).astype(np.float32))
+        view = None if self.framing == "squash" else self.view(i)
         for frame_id, path in zip(self.frame_ids, paths, strict=True):
             for s in self.scales:
-                image = self._image(path, s)
+                image = self._image(path, s, view)
                 if flip:
                     image = image[:, ::-1]
                 sample[("color", frame_id, s)] = (

@@ -28,14 +28,22 @@ from torch.utils.data import DataLoader
 from torch.utils.data.distributed import DistributedSampler
 from tqdm import tqdm
 
+from ..camera import Framing
 from ..io import atomic_open, write_json
 from ..kitti import KittiFrames, read_split_file
 from ..metrics import evaluate_scaled, evaluation_mask, median_scale, resize_prediction
-from ..networks import DepthModel, build_depth_networks, new_pose_model, save_depth_model, save_pose_model
+from ..networks import (
+    DepthModel,
+    build_depth_networks,
+    load_depth_model,
+    new_pose_model,
+    save_depth_model,
+    save_pose_model,
+)  # fmt: skip
 from ..networks.checkpoint import check_state_dict, load_state_dict_file
 from ..networks.layers import disp_to_depth
 from .config import TrainConfig
-from .data import MonoDataset
+from .data import MonoDataset, drive_camera
 from .geometry import transformation_from_parameters, warp
 from .losses import min_reprojection_with_automask, smoothness_loss
 
@@ -120,6 +128,11 @@ class Trainer:
         torch.manual_seed(config.seed)
         self.out = Path(config.out)
         system = MonoDepthSystem(config.arch, config.pose_layers, config.pose_init_forward)
+        if config.init_depth:
+            # Any training size: the networks are convolutional (Monodepth2 fine-tunes 640x192 at 1024x320).
+            start = load_depth_model(config.init_depth, arch=config.arch)
+            system.depth_encoder.load_state_dict(start.encoder.state_dict())
+            system.depth_decoder.load_state_dict(start.decoder.state_dict())
         self.system = system.to(self.device)
         self.model = self.system
         if self.world_size > 1:
@@ -134,7 +147,13 @@ class Trainer:
         self.dataset = MonoDataset(
             entries, config.data_path, config.height, config.width, config.scales,
             augment=config.augment, cache=config.cache_images, seed=config.seed,
+            framing=config.framing, camera_height=config.camera_height,
         )  # fmt: skip
+        if config.val_split:
+            # Checked now, not after the first epoch's hours: every validation line needs its image.
+            val = KittiFrames(read_split_file(config.val_split), raw_root=config.data_path)
+            for i in range(len(val)):
+                val.image_path(i)
         self.sampler = (
             DistributedSampler(self.dataset, self.world_size, self.rank, shuffle=True, seed=config.seed)
             if self.world_size > 1 else None
@@ -205,10 +224,17 @@ class Trainer:
         self.system.eval()
         errors = []
         for i in range(len(frames)):
-            depth = model.predict_depth(frames.image(i))[0]
             gt, _ = frames.ground_truth(i)
-            pred = resize_prediction(depth, gt.shape)
             mask = evaluation_mask(gt, crop=self.config.val_crop or None)
+            if self.config.framing == "squash":
+                pred = resize_prediction(model.predict_depth(frames.image(i))[0], gt.shape)
+            else:  # as the network is trained and predicted: its window, the rest not evaluated
+                view = Framing((model.height, model.width), self.config.framing).view(
+                    drive_camera(frames, i, self.config.camera_height)
+                )
+                depth = model.predict_depth(view.to_grid(view.window(frames.image(i))))[0]
+                pred = 1.0 / view.to_image(1.0 / depth)  # NaN outside the window
+                mask &= np.isfinite(pred)
             if mask.any():
                 errors.append(evaluate_scaled(gt, pred, median_scale(gt, pred, mask), mask).abs_rel)
         self.system.train()
@@ -249,6 +275,9 @@ class Trainer:
         self.system.train()
         while self.epoch < c.num_epochs:
             self.dataset.set_epoch(self.epoch)
+            frozen = self.epoch < c.freeze_depth_epochs
+            for module in (self.system.depth_encoder, self.system.depth_decoder):
+                module.train(not frozen)  # a frozen ResNet's batch-norm statistics stay too
             if self.sampler is not None:
                 self.sampler.set_epoch(self.epoch)
             generator = torch.Generator().manual_seed(c.seed + self.epoch)
@@ -261,6 +290,12 @@ class Trainer:
                 losses = compute_losses(inputs, disparities, poses, c)
                 self.optimizer.zero_grad()
                 losses["loss"].backward()
+                if frozen:
+                    # No gradient, no Adam step (DDP still averages the rest): a fresh pose network
+                    # learns the motion on the trained depth network before it may change it.
+                    for module in (self.system.depth_encoder, self.system.depth_decoder):
+                        for p in module.parameters():
+                            p.grad = None
                 self.optimizer.step()
                 self.step += 1
                 loss = float(losses["loss"].detach())
@@ -275,11 +310,12 @@ class Trainer:
             self.scheduler.step()
             self.epoch += 1
             if main:
+                # Saved before validating: an epoch's training survives a validation that fails.
+                if self.epoch % c.save_frequency == 0 or self.epoch == c.num_epochs:
+                    self.save()
                 val = self.validate()
                 last.update(val_abs_rel=val, epoch=self.epoch, seconds=round(time.perf_counter() - start, 1))
                 self._log(last)
-                if self.epoch % c.save_frequency == 0 or self.epoch == c.num_epochs:
-                    self.save()
             if self._out_of_budget(start):
                 if main and self.epoch % c.save_frequency != 0:
                     self.save()
