@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import KITTI_RAW, requires_shared
 from PIL import Image
 
 from roadscale import RoadCalibrator
@@ -680,3 +681,29 @@ def test_the_scale_does_not_depend_on_the_depth_unit(ws, unit):
     assert cal.ok and reference.ok
     np.testing.assert_allclose(cal.scale * unit, reference.scale, rtol=1e-9)
     np.testing.assert_allclose(cal.pitch_deg, reference.pitch_deg, atol=1e-9)
+
+
+@requires_shared
+def test_a_blank_frame_gets_no_scale_and_a_real_one_does():
+    """A covered lens or a dead sensor: the depth network still draws its prior, a road-like ramp,
+    which the segmentation-free ground detector would fit a plane to; the frame is refused."""
+    from roadscale.camera import read_camera_file
+    from roadscale.io import read_rgb
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.pretrained import load_shipped_depth_model
+    from roadscale.road_sources import road_source_from_spec
+
+    drive = KITTI_RAW / "2011_09_26"
+    frame = read_rgb(drive / "2011_09_26_drive_0060_sync" / "image_02" / "data" / "0000000010.png")
+    camera = read_camera_file(drive / "calib_cam_to_cam.txt")
+    pipeline = MetricDepthPipeline(
+        load_shipped_depth_model(), road_source_from_spec("ground"), camera, "crop"
+    )
+    noise = np.random.default_rng(0).normal(0, 1.0, frame.shape)  # a sensor's noise floor, no scene
+    blank = [np.zeros_like(frame), np.full_like(frame, 255), np.clip(20 + noise, 0, 255).astype(np.uint8)]
+    dim = (frame * 0.12).astype(np.uint8)  # a dark frame still shows the scene
+    results = pipeline.run([frame, *blank, dim])
+    assert results[0].calibration.ok
+    assert [r.calibration.reason for r in results[1:4]] == ["blank_image"] * 3
+    assert all(not r.calibration.ok and r.metric_depth is None for r in results[1:4])
+    assert results[4].calibration.reason != "blank_image"

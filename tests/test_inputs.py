@@ -138,6 +138,17 @@ def test_a_phone_jpeg_is_read_upright_as_its_exif_orientation_says(tmp_path):
     assert read_rgb(tmp_path / "plain.jpg").shape == (48, 64, 3) == (*probe_image(tmp_path / "plain.jpg"), 3)
 
 
+def test_a_too_narrow_image_is_named_width_by_height(tmp_path):
+    from roadscale.errors import InputError
+    from roadscale.io import read_rgb
+    from roadscale.io.images import probe_image
+
+    Image.fromarray(np.zeros((375, 10, 3), np.uint8)).save(tmp_path / "strip.png")  # 10 wide, 375 tall
+    for read in (probe_image, read_rgb):
+        with pytest.raises(InputError, match="the image is 10x375; at least 16 pixels a side"):
+            read(tmp_path / "strip.png")
+
+
 def test_masks_with_the_road_in_any_channel_or_the_alpha(tmp_path):
     from roadscale.io import read_mask_png
 

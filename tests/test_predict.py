@@ -141,3 +141,21 @@ def test_a_folder_of_bmp_tiff_and_webp_frames_is_a_sequence(tmp_path, tiny_model
     rows = json.loads((tmp_path / "o" / "calibration.json").read_text())
     assert [r["frame"] for r in rows] == ["f0", "f1", "f2"]
     assert len({(r["ok"], r.get("scale")) for r in rows}) == 1  # the same pixels give the same row
+
+
+def test_depth_model_shipped_names_the_packages_network(tmp_path):
+    from roadscale.io.paths import files_sha256
+    from roadscale.pretrained import shipped_model_folder
+
+    image = tmp_path / "frame.png"
+    Image.fromarray(np.random.default_rng(0).integers(0, 255, (120, 360, 3), dtype=np.uint8)).save(image)
+    args = (image, "--depth-model", "shipped", "--intrinsics", "200,200,180,60", "--out", tmp_path / "o")
+    proc = _run(*args)
+    assert proc.returncode == 0, proc.stderr
+    manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    shipped = shipped_model_folder()
+    expected = files_sha256([shipped / "encoder.pth", shipped / "depth.pth"])
+    assert expected in json.dumps(manifest)
+    assert _run(*args, "--resume").returncode == 0
+    _one_line_error(_run(image, "--depth-model", "shiped", "--intrinsics", "200,200,180,60", "--out",
+                         tmp_path / "p"), "or shipped, the package's own")  # fmt: skip

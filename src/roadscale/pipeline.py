@@ -16,14 +16,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .calibration import Calibration, RoadCalibrator
+from .calibration import Calibration, Reason, RoadCalibrator
 from .calibration.floors import DEFAULT_FLOOR
 from .camera import Camera, FramedView, Framing, Undistorter
 from .errors import InputError
 from .networks.layers import disp_to_depth
 from .road_sources import RoadFrame, as_road_source
 
-__all__ = ["MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer"]
+__all__ = ["MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", "BLANK_IMAGE_STD", "is_blank"]
+
+#: Luminance standard deviation (8-bit levels) under which the network's input is blank: a
+#: covered lens, a dead sensor, a black or white frame. The depth network still predicts its prior
+#: (a road-like ramp), which a segmentation-free ground detector would take for a road.
+BLANK_IMAGE_STD = 2.0
+
+
+def is_blank(image: np.ndarray, valid: np.ndarray | None = None) -> bool:
+    """Whether an (h, w, 3) uint8 image (its ``valid`` pixels) has no content to predict depth from."""
+    luminance = image.astype(np.float32) @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
+    values = luminance[valid] if valid is not None else luminance
+    return values.size == 0 or float(values.std()) < BLANK_IMAGE_STD
 
 
 class StageTimer:
@@ -193,7 +205,10 @@ class MetricDepthPipeline:
                     mask = self.road_source.road_mask(frame)
             mask = (np.zeros(grid, dtype=bool) if mask is None else mask) & self._valid
             with timer("calibrate"):
-                cal = self.calibrator.calibrate(depth, mask, self.K)
+                if is_blank(small, self._valid):
+                    cal = Calibration.failed(getattr(self.calibrator, "name", "road"), Reason.BLANK_IMAGE)
+                else:
+                    cal = self.calibrator.calibrate(depth, mask, self.K)
             metric = cal.metric_depth(depth) if cal.ok else None
             if metric is not None and not self._valid.all():
                 metric = np.where(self._valid, metric, np.nan)

@@ -32,6 +32,7 @@ class Reason(StrEnum):
     NO_ROAD_MASK = "no_road_mask"
     NOT_FITTED = "not_fitted"
     NO_LIDAR = "no_lidar"
+    BLANK_IMAGE = "blank_image"
 
 
 class CalibrationFailed(RuntimeError):

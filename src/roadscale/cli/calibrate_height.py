@@ -65,7 +65,9 @@ def calibrate_height(
         ...,
         help="Speed: a CSV with time (s) and speed (m/s; or speed_kmh, speed_mph), or a KITTI OXTS folder.",
     ),
-    depth_model: str = typer.Option(..., help="Checkpoint folder or official release name."),
+    depth_model: str = typer.Option(
+        ..., help="Checkpoint folder, official release name, or shipped (the package's own)."
+    ),
     road_source: str = typer.Option("ground", help="'ground' or a road model KIND[:PATH[@HxW]]."),
     camera: Path = typer.Option(
         None, help="Camera file (its height is what is measured; K, size, mounting used)."

@@ -28,7 +28,8 @@ def predict(
     depth_model: str = typer.Option(
         ...,
         help="Monodepth2-style checkpoint folder (encoder.pth, depth.pth), or the name of an official "
-        "Monodepth2 release (e.g. mono_640x192: downloaded once, hash-checked, cached).",
+        "Monodepth2 release (e.g. mono_640x192: downloaded once, hash-checked, cached), or shipped "
+        "(the package's own network, trained on the synthetic world: for trying things out).",
     ),
     arch: str = typer.Option(None, help="Insist on an architecture (default: read from the checkpoint)."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),

@@ -73,7 +73,7 @@ def probe_image(path: str | os.PathLike) -> tuple[int, int]:
         size = (im.width, im.height) if _orientation(im) in _TRANSPOSING else (im.height, im.width)
     if min(size) < MIN_IMAGE_SIDE:
         raise InputError(
-            f"{path}: the image is {size[0]}x{size[1]}; at least {MIN_IMAGE_SIDE} pixels a side are needed"
+            f"{path}: the image is {size[1]}x{size[0]}; at least {MIN_IMAGE_SIDE} pixels a side are needed"
         )
     return size
 
@@ -140,7 +140,7 @@ def read_rgb(path: str | os.PathLike) -> np.ndarray:
             rgb = np.asarray(im.convert("RGB"))
     if min(rgb.shape[:2]) < MIN_IMAGE_SIDE:
         raise InputError(
-            f"{path}: the image is {rgb.shape[0]}x{rgb.shape[1]}; "
+            f"{path}: the image is {rgb.shape[1]}x{rgb.shape[0]}; "
             f"at least {MIN_IMAGE_SIDE} pixels a side are needed"
         )
     return np.ascontiguousarray(rgb)

@@ -5,7 +5,8 @@ mono+stereo_1024x320) are zips of ``encoder.pth`` and ``depth.pth`` (and the pos
 network's files). ``resolve_depth_model`` fetches one into
 ``$ROADSCALE_CACHE/depth/NAME/`` (the zip checked against the MD5 Monodepth2's own
 downloader pins, unpacked into a temporary folder renamed into place), prints the
-licence when it downloads, and returns the folder.
+licence when it downloads, and returns the folder. ``shipped`` names the network inside the
+package (``roadscale.pretrained``: trained here on the synthetic world, for trying things out).
 """
 
 from __future__ import annotations
@@ -19,9 +20,11 @@ from pathlib import Path
 from ..errors import InputError
 from .weights import DEPTH_RELEASES, KnownWeights, cache_dir, fetch_weights
 
-__all__ = ["resolve_depth_model", "depth_model_identity", "CHECKPOINT_FILES"]
+__all__ = ["resolve_depth_model", "depth_model_identity", "CHECKPOINT_FILES", "SHIPPED"]
 
 CHECKPOINT_FILES = ("encoder.pth", "depth.pth", "pose_encoder.pth", "pose.pth")
+#: ``--depth-model shipped``: the package's own network (no download).
+SHIPPED = "shipped"
 
 
 def depth_model_identity(spec: str) -> str | None:
@@ -50,12 +53,16 @@ def resolve_depth_model(
     path = Path(spec)
     if path.is_dir():
         return path
+    if spec == SHIPPED and known is None:
+        from ..pretrained import shipped_model_folder
+
+        return shipped_model_folder()
     if known is None:
         known = DEPTH_RELEASES.get(spec)
     if known is None:
         raise InputError(
             f"{option} {spec}: no such checkpoint folder, and not an official release "
-            f"(known: {', '.join(DEPTH_RELEASES)})"
+            f"(known: {', '.join(DEPTH_RELEASES)}; or {SHIPPED}, the package's own)"
         )
     root = (Path(cache) if cache is not None else cache_dir()) / "depth"
     folder = root / spec

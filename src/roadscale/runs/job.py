@@ -63,12 +63,12 @@ class PredictJob:
 
     def settings(self) -> dict:
         """What the run folder's manifest records (``--resume`` refuses other values)."""
-        from ..networks.downloads import depth_model_identity
+        from ..networks.downloads import depth_model_identity, resolve_depth_model
 
         release = depth_model_identity(self.depth_model)
-        folder = Path(self.depth_model)
+        folder = None if release else resolve_depth_model(self.depth_model, fetch=False)  # or shipped
         return {
-            "depth_model": release or files_sha256(folder / n for n in ("encoder.pth", "depth.pth")),
+            "depth_model": release or files_sha256(Path(folder) / n for n in ("encoder.pth", "depth.pth")),
             "arch": self.arch,
             "road_source": road_spec_fingerprint(self.road_source),
             "camera_file": file_sha256(self.camera_file) if self.camera_file else None,
