@@ -362,3 +362,30 @@ def test_a_start_past_the_end_of_a_video_is_refused_before_anything_is_written(d
     out = tmp_path / "out"
     proc = _run(drive_video, "--depth-model", SHIPPED, "-o", out, "--start", "60")
     _one_line_error(proc, "past the video's end", out)
+
+
+@pytest.mark.parametrize("rotation, band", [(-90, "right"), (90, "left"), (180, "bottom"), (0, "top")])
+def test_a_phone_video_is_read_upright_as_its_display_matrix_says(tmp_path, rotation, band):
+    """A phone stores its frames as the sensor sees them and a display matrix to turn them by (an
+    upright phone: -90, ffprobe's "rotation of -90.00 degrees"; upside down in a mount: 180)."""
+    from roadscale.io.video import iter_video_frames, probe_video
+
+    path = tmp_path / "phone.mp4"
+    container = av.open(str(path), "w")
+    stream = container.add_stream("libx264", rate=10)
+    stream.width, stream.height, stream.pix_fmt = 64, 48, "yuv420p"
+    stream.set_display_rotation(rotation)
+    stored = np.zeros((48, 64, 3), np.uint8)
+    stored[:8] = 255  # a white band along the stored frame's top
+    for _ in range(2):
+        container.mux(stream.encode(av.VideoFrame.from_ndarray(stored, format="rgb24")))
+    container.mux(stream.encode())
+    container.close()
+    turned = rotation % 180 != 0
+    info = probe_video(path)
+    assert (info.height, info.width) == ((64, 48) if turned else (48, 64))
+    frames = [image for *_, image in iter_video_frames(path)]
+    assert len(frames) == 2 and all(f.shape == (info.height, info.width, 3) for f in frames)
+    shown = frames[0]
+    edges = {"top": shown[:6], "bottom": shown[-6:], "left": shown[:, :6], "right": shown[:, -6:]}
+    assert {name for name, pixels in edges.items() if pixels.mean() > 200} == {band}

@@ -67,16 +67,24 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
         stream = container.streams.video[0]
         rate = stream.average_rate or stream.base_rate or Fraction(30)
         duration = float(stream.duration * stream.time_base) if stream.duration and stream.time_base else None
-        width, height = stream.codec_context.width, stream.codec_context.height
         frames = int(stream.frames or 0)
-        if not width or not height:  # the header does not say: decode the first frame
-            first = next(_decode(container, path), None)
-            if first is None:
-                raise InputError(f"{path}: the video has no frames")
-            height, width = first[2].shape[:2]
+        # The first frame, decoded: its size as shown (a display matrix may turn it; some headers
+        # give no size at all).
+        first = next(_decode(container, path), None)
+        if first is None:
+            raise InputError(f"{path}: the video has no frames")
+        height, width = first[2].shape[:2]
         return VideoInfo(int(height), int(width), float(rate), frames, duration)
     finally:
         container.close()
+
+
+def _upright(frame) -> np.ndarray:
+    """(H, W, 3) uint8 RGB of a decoded frame as a player shows it: turned by the stream's display
+    matrix (a phone held upside down or upright stores its frames turned, and says so there)."""
+    image = frame.to_ndarray(format="rgb24")
+    turns = round((getattr(frame, "rotation", 0) or 0) / 90) % 4  # counterclockwise quarter turns
+    return np.ascontiguousarray(np.rot90(image, turns)) if turns else image
 
 
 def _reason(exc: BaseException) -> str:
@@ -114,7 +122,7 @@ def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[i
                 time = index / rate
             first = time if first is None else first
             last = time
-            yield index, time, frame.to_ndarray(format="rgb24")
+            yield index, time, _upright(frame)
             index += 1
     except av.error.FFmpegError as exc:
         good_s = 0.0 if last is None or first is None else last - first + 1 / rate
