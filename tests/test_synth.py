@@ -188,3 +188,6 @@ def test_one_root_holds_several_cameras_a_date_folder_each(tmp_path):
     assert drive_camera.camera_height == 1.4
     with pytest.raises(Exception, match="seed 1 is rendered here with another camera"):
         write_sequence(tmp_path, seed=1, frames=1, camera=wide.resized((36, 64)), workers=1)
+    with pytest.raises(Exception, match="seed 3 is rendered here with another camera"):  # a later date's
+        write_sequence(tmp_path, seed=3, frames=1, shape=(32, 96), workers=1)
+    assert read_split_file(tmp_path / "splits" / "synth_0003.txt") == other

@@ -37,9 +37,12 @@ from ..errors import InputError
 from ..io import write_text
 from .model import Camera
 
-__all__ = ["read_camera_file", "write_camera_file", "CAMERA_FILE_EXTS"]
+__all__ = ["read_camera_file", "write_camera_file", "CAMERA_FILE_EXTS", "DRIVE_CAMERA_FILE"]
 
 CAMERA_FILE_EXTS = (".yaml", ".yml", ".xml", ".json", ".txt")
+#: The camera file a KITTI-layout drive folder may hold (``roadscale synth`` writes one for each
+#: drive; ``roadscale train --framing crop`` frames the drive by it).
+DRIVE_CAMERA_FILE = "camera.yaml"
 _OPTIONAL = ("camera_height", "pitch_deg", "roll_deg")
 _STANDARD_MODELS = ("plumb_bob", "rational_polynomial", "opencv", "radtan", "pinhole")
 _FISHEYE_MODELS = ("equidistant", "fisheye", "kannala_brandt")

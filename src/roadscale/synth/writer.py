@@ -28,15 +28,13 @@ import numpy as np
 from PIL import Image
 
 from ..camera import Camera, write_camera_file
+from ..camera.files import DRIVE_CAMERA_FILE
 from ..geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED, intrinsics_from_normalized
 from ..io import InputError, atomic_open, save_npy, write_bytes, write_text
 from ..kitti.split import SplitEntry, write_split_file
 from .world import SynthWorld
 
-__all__ = ["write_sequence", "SYNTH_DATE", "drive_folder", "DRIVE_CAMERA_FILE"]
-
-#: Each drive's nominal camera, in roadscale's camera file format.
-DRIVE_CAMERA_FILE = "camera.yaml"
+__all__ = ["write_sequence", "SYNTH_DATE", "drive_folder"]
 
 SYNTH_DATE = "2030_01_01"
 
@@ -67,20 +65,19 @@ def _date_for(root: Path, seed: int, calibration: str) -> str:
     """The date folder of this camera under ``root``: the first whose calibration is this camera's,
     else the first without one. A seed already rendered there by another camera is refused (its
     split file would be replaced)."""
-    free = None
+    mine = free = None
     for date in _DATES:
         path = root / date / "calib_cam_to_cam.txt"
         if not path.is_file():
             free = free or date
-            continue
-        if path.read_text() == calibration:
-            return date
-        if (root / drive_folder(seed, date)).is_dir():
+        elif path.read_text() == calibration:
+            mine = mine or date
+        elif (root / drive_folder(seed, date)).is_dir():
             raise InputError(f"{root / drive_folder(seed, date)}: seed {seed} is rendered here with "
                              "another camera; give another seed or another --out")  # fmt: skip
-    if free is None:
-        raise InputError(f"{root}: holds {len(_DATES)} cameras already; write to another --out")
-    return free
+    if mine or free:
+        return mine or free
+    raise InputError(f"{root}: holds {len(_DATES)} cameras already; write to another --out")
 
 
 def _png(path: Path, array: np.ndarray) -> None:

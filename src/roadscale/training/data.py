@@ -18,9 +18,9 @@ from PIL import Image
 from torch.utils.data import Dataset
 
 from ..camera import Camera, FramedView, Framing, read_camera_file
+from ..camera.files import DRIVE_CAMERA_FILE
 from ..io import InputError
 from ..kitti import KittiFrames, SplitEntry
-from ..synth.writer import DRIVE_CAMERA_FILE
 
 __all__ = ["MonoDataset", "ColorJitterParams", "color_jitter", "TRAIN_FRAMINGS", "drive_camera"]
 
