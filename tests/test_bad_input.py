@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import KITTI_RAW, requires_shared
-from PIL import Image
+from PIL import Image, ImageDraw
 
 from roadscale import RoadCalibrator
 from roadscale.cli import main
@@ -700,10 +700,15 @@ def test_a_blank_frame_gets_no_scale_and_a_real_one_does():
         load_shipped_depth_model(), road_source_from_spec("ground"), camera, "crop"
     )
     noise = np.random.default_rng(0).normal(0, 1.0, frame.shape)  # a sensor's noise floor, no scene
-    blank = [np.zeros_like(frame), np.full_like(frame, 255), np.clip(20 + noise, 0, 255).astype(np.uint8)]
+    overlay = Image.fromarray(np.zeros_like(frame))  # a dashcam's burnt-in date and speed on black
+    draw = ImageDraw.Draw(overlay)
+    draw.text((20, frame.shape[0] - 30), "2026/12/17 03:04:05  52 km/h", fill=(255, 255, 255))
+    draw.rectangle((frame.shape[1] - 140, 10, frame.shape[1] - 10, 40), fill=(255, 255, 255))
+    blank = [np.zeros_like(frame), np.full_like(frame, 255), np.clip(20 + noise, 0, 255).astype(np.uint8),
+             np.asarray(overlay)]  # fmt: skip
     dim = (frame * 0.12).astype(np.uint8)  # a dark frame still shows the scene
     results = pipeline.run([frame, *blank, dim])
     assert results[0].calibration.ok
-    assert [r.calibration.reason for r in results[1:4]] == ["blank_image"] * 3
-    assert all(not r.calibration.ok and r.metric_depth is None for r in results[1:4])
-    assert results[4].calibration.reason != "blank_image"
+    assert [r.calibration.reason for r in results[1:5]] == ["blank_image"] * 4
+    assert all(not r.calibration.ok and r.metric_depth is None for r in results[1:5])
+    assert results[5].calibration.reason != "blank_image"

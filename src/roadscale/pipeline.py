@@ -23,19 +23,24 @@ from .errors import InputError
 from .networks.layers import disp_to_depth
 from .road_sources import RoadFrame, as_road_source
 
-__all__ = ["MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", "BLANK_IMAGE_STD", "is_blank"]
+__all__ = ["MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", "BLANK_IMAGE_IQR", "is_blank"]
 
-#: Luminance standard deviation (8-bit levels) under which the network's input is blank: a
-#: covered lens, a dead sensor, a black or white frame. The depth network still predicts its prior
-#: (a road-like ramp), which a segmentation-free ground detector would take for a road.
-BLANK_IMAGE_STD = 2.0
+#: Interquartile range of the luminance (8-bit levels) under which the network's input is blank:
+#: a covered lens, a dead sensor, a black or white frame. The depth network still predicts its
+#: prior there (a road-like ramp), which a segmentation-free ground detector would take for a
+#: road. The quartiles, not the standard deviation: a dashcam's burnt-in date and speed must not
+#: make a black frame look like a scene (real frames at 4% of their brightness keep 2.7-4.7).
+BLANK_IMAGE_IQR = 2.0
 
 
 def is_blank(image: np.ndarray, valid: np.ndarray | None = None) -> bool:
     """Whether an (h, w, 3) uint8 image (its ``valid`` pixels) has no content to predict depth from."""
     luminance = image.astype(np.float32) @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
-    values = luminance[valid] if valid is not None else luminance
-    return values.size == 0 or float(values.std()) < BLANK_IMAGE_STD
+    values = luminance[valid] if valid is not None else luminance.ravel()
+    if values.size == 0:
+        return True
+    q1, q3 = np.percentile(values, [25, 75])
+    return float(q3 - q1) < BLANK_IMAGE_IQR
 
 
 class StageTimer:
