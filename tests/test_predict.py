@@ -116,11 +116,12 @@ def test_bad_inputs(tmp_path, tiny_model):
 
 def test_a_frame_without_road_is_a_row_not_a_crash(tmp_path, tiny_model):
     image = tmp_path / "sky.png"
-    Image.fromarray(np.full((120, 360, 3), 200, dtype=np.uint8)).save(image)
+    rows_of_sky = np.linspace(150, 230, 120, dtype=np.uint8)[:, None, None]  # a sky, not a blank frame
+    Image.fromarray(np.broadcast_to(rows_of_sky, (120, 360, 3)).copy()).save(image)
     proc = _run(image, "--depth-model", tiny_model, "--intrinsics", "200,200,180,60", "--out", tmp_path / "o")
     assert proc.returncode == 0, proc.stderr
     row = json.loads((tmp_path / "o" / "calibration.json").read_text())[0]
-    assert row["ok"] is False and row["reason"]
+    assert row["ok"] is False and row["reason"] not in ("", "blank_image")
     assert not (tmp_path / "o" / "depth" / "sky.npy").exists()
 
 

@@ -183,13 +183,14 @@ def test_resume_refuses_other_settings_and_overwrite_starts_clean(frames, tmp_pa
     assert len(list((out / "depth").glob("*.npy"))) > 12
     # --overwrite with one other image: the old run's per-frame files go, nothing of it is left.
     sky = tmp_path / "sky.png"
-    Image.fromarray(np.full((120, 360, 3), 200, np.uint8)).save(sky)
+    rows_of_sky = np.linspace(120, 230, 120, dtype=np.uint8)[:, None, None]  # not blank: a gradient
+    Image.fromarray(np.broadcast_to(rows_of_sky, (120, 360, 3)).copy()).save(sky)
     again = _run("predict", sky, "--depth-model", frames["model"], *CAM, "--out", out, "--overwrite")
     assert again.returncode == 0, again.stderr
     rows = json.loads((out / "calibration.json").read_text())
     assert [r["frame"] for r in rows] == ["sky"]
-    for sub in ("depth", "vis", "road"):
-        assert {p.stem for p in (out / sub).iterdir()} <= {"sky"}
+    for sub in ("depth", "vis", "road"):  # a folder no frame wrote to is not made
+        assert not (out / sub).exists() or {p.stem for p in (out / sub).iterdir()} <= {"sky"}
     assert sorted(p.name for p in (out / "vis").iterdir()) == ["sky.png"]
     assert len((out / "frames.jsonl").read_text().splitlines()) == 1
 
