@@ -712,3 +712,20 @@ def test_a_blank_frame_gets_no_scale_and_a_real_one_does():
     assert [r.calibration.reason for r in results[1:5]] == ["blank_image"] * 4
     assert all(not r.calibration.ok and r.metric_depth is None for r in results[1:5])
     assert results[5].calibration.reason != "blank_image"
+
+
+def test_evaluate_and_export_take_the_shipped_network_by_name(ws, tmp_path):
+    """Every verb with --depth-model reads a folder, a release name or ``shipped`` alike."""
+    from roadscale.pretrained import shipped_model_folder
+
+    out = tmp_path / "eval"
+    argv = ["evaluate", "--split", "@split", "--kitti-root", "@kitti", "--depth-model", "shipped",
+            "--road-source", "ground", "--out", str(out)]  # fmt: skip
+    assert main(_args(ws, argv)) == 0
+    gt_median = json.loads((out / "results.json").read_text())["table1"]["gt_median"]
+    assert gt_median["frames_used"] == gt_median["frames_total"] > 0
+    assert 0.0 < gt_median["abs_rel"] < 0.5  # the shipped network's depth of the workspace's drive
+    onnx = tmp_path / "shipped.onnx"
+    assert main(["export-onnx", "--depth-model", "shipped", "--out", str(onnx)]) == 0
+    assert onnx.stat().st_size > 1_000_000  # the shipped weights (2.5 MB in float16, float32 here)
+    assert (shipped_model_folder() / "encoder.pth").is_file()

@@ -50,8 +50,10 @@ def evaluate(
         None, help="(N, h, w) .npy in split order, or a folder of per-frame files."
     ),
     pred_kind: str = typer.Option(None, help="What the predictions hold: 'depth' or 'disparity'."),
-    depth_model: Path = typer.Option(
-        None, help="Instead of --predictions: a Monodepth2-style checkpoint folder run on the images."
+    depth_model: str = typer.Option(
+        None,
+        help="Instead of --predictions: a Monodepth2-style checkpoint folder run on the images, an official "
+        "Monodepth2 release's name (mono_640x192, ...: downloaded once) or shipped (the package's own).",
     ),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder for the report and the cache."),
     kitti_root: Path = typer.Option(None, help="KITTI raw root (holding 2011_09_26/...)."),
@@ -112,8 +114,10 @@ def evaluate(
         raise UserError("give --predictions (with --pred-kind) or --depth-model, one of them")
     if predictions is not None and pred_kind is None:
         raise UserError("say what the predictions hold: --pred-kind depth or --pred-kind disparity")
-    if depth_model is not None and not depth_model.is_dir():
-        raise UserError(f"--depth-model {depth_model}: no such checkpoint folder")
+    if depth_model is not None:
+        from ..networks.downloads import resolve_depth_model
+
+        resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a folder, a release or shipped
     if road_masks is not None and road_source is not None:
         raise UserError("give --road-masks or --road-source, not both")
     if road_source is not None:
@@ -121,6 +125,8 @@ def evaluate(
     if train_split is not None and (depth_model is None or train_scale is not None):
         raise UserError("--train-split needs --depth-model, and replaces --train-scale")
     check_output_folder(out, "--out")
+    if depth_model is not None:  # every option checked: a release may download now
+        depth_model = str(resolve_depth_model(depth_model, "--depth-model", fetch=True))
     from ..calibration.floors import resolve_interval
 
     interval_floor, jitter, note = resolve_interval(depth_model, interval_floor)

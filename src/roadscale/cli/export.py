@@ -12,23 +12,26 @@ from .common import UserError, console, reports_errors
 
 @reports_errors
 def export_onnx(
-    depth_model: Path = typer.Option(
-        ..., help="Monodepth2-style checkpoint folder (encoder.pth, depth.pth)."
+    depth_model: str = typer.Option(
+        ...,
+        help="Monodepth2-style checkpoint folder (encoder.pth, depth.pth), an official release's "
+        "name (downloaded once) or shipped (the package's own).",
     ),
     out: Path = typer.Option(..., "--out", "-o", help="The .onnx file to write."),
     arch: str = typer.Option(None, help="Insist on an architecture (default: read from the checkpoint)."),
     check: bool = typer.Option(True, help="Run the export with ONNX Runtime and compare it with torch."),
 ):
     """Export the depth network: input (B, 3, H, W) RGB in [0, 1], output (B, 1, H, W) sigmoid disparity."""
-    if not depth_model.is_dir():
-        raise UserError(f"--depth-model {depth_model}: no such checkpoint folder")
+    from ..networks.downloads import resolve_depth_model
+
+    resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a folder, a release or shipped
     check_output_file(out, "--out", suffixes=(".onnx",))
     import torch
 
     from ..networks import load_depth_model
     from ..networks.backends import export_onnx as export
 
-    model = load_depth_model(depth_model, arch=arch)
+    model = load_depth_model(resolve_depth_model(depth_model, "--depth-model", fetch=True), arch=arch)
     example = torch.rand(2, 3, model.height, model.width, generator=torch.Generator().manual_seed(0))
     export(model, example[:1], out, pick=lambda outputs: outputs[0])
     size = f"{model.height}, {model.width}"

@@ -123,4 +123,7 @@ def images_to_tensor(images: np.ndarray, size: tuple[int, int]) -> torch.Tensor:
     h, w = size
     if images.shape[1:3] != (h, w):
         images = np.stack([np.asarray(Image.fromarray(im).resize((w, h), Image.LANCZOS)) for im in images])
-    return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float().div_(255.0)
+    images = np.ascontiguousarray(images)
+    if not images.flags.writeable:  # a decoded image's buffer may be read-only; torch wants to own it
+        images = images.copy()
+    return torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
