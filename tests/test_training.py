@@ -327,3 +327,23 @@ def test_freeze_depth_epochs_train_the_pose_network_only(tiny_synth, tmp_path):
     depth_before = [p.detach().clone() for p in thawed.system.depth_decoder.parameters()]
     thawed.train()
     assert not _unchanged(depth_before, thawed.system.depth_decoder)
+
+
+def test_a_drive_camera_with_lens_distortion_is_refused(tiny_synth, tmp_path):
+    import shutil
+
+    from roadscale.camera import Camera, read_camera_file, write_camera_file
+    from roadscale.io import InputError
+    from roadscale.kitti import KittiFrames
+    from roadscale.training.data import drive_camera
+
+    copy = tmp_path / "copy"
+    shutil.copytree(tiny_synth, copy)
+    entries = read_split_file_of(copy, 9)
+    path = copy / entries[0].folder / "camera.yaml"
+    camera = read_camera_file(path)
+    K = camera.K
+    distorted = Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], 192, 64, distortion=(-0.1, 0.01, 0.0, 0.0))
+    write_camera_file(path, distorted)
+    with pytest.raises(InputError, match="the lens has distortion; training takes rectified frames"):
+        drive_camera(KittiFrames(entries, raw_root=copy), 0)

@@ -90,7 +90,13 @@ def drive_camera(frames: KittiFrames, index: int, camera_height: float = 1.65) -
     ``camera_height`` metres."""
     drive = frames.image_path(index).parents[2]
     if (drive / DRIVE_CAMERA_FILE).is_file():
-        return read_camera_file(drive / DRIVE_CAMERA_FILE)
+        camera = read_camera_file(drive / DRIVE_CAMERA_FILE)
+        if camera.is_distorted:  # the warp between frames is a pinhole's
+            raise InputError(
+                f"{drive / DRIVE_CAMERA_FILE}: the lens has distortion; training takes rectified "
+                "frames: undistort the drive's images and give their pinhole camera"
+            )
+        return camera
     calibration = frames.calibration(index)
     H, W = calibration.image_size
     K = calibration.K
