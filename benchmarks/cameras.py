@@ -54,6 +54,15 @@ def render(root: Path, seed: int, camera: Camera, frames: int) -> KittiFrames:
     return KittiFrames(read_split_file(split)[:frames], raw_root=root)
 
 
+def crop_window(grid: tuple[int, int], camera: Camera) -> np.ndarray:
+    """(H, W) bool: the pixels ``--framing crop`` shows a network of input size ``grid`` (every
+    framing predicts them: the pixels the benchmarks score)."""
+    r0, r1, c0, c1 = Framing(grid, "crop").view(camera).part
+    window = np.zeros(camera.size, dtype=bool)
+    window[r0:r1, c0:c1] = True
+    return window
+
+
 def score_frame(pipeline: MetricDepthPipeline, image: np.ndarray, gt: np.ndarray, window: np.ndarray) -> dict:
     """One frame through ``pipeline``, scored against ``gt`` (metres, 0 = none) on ``window``'s pixels:
     the GT-median scale and Abs Rel, and with a road scale, ours."""
@@ -106,9 +115,7 @@ def main() -> None:
         parser.error("--framings must start with crop (the one-KITTI-scale row is crop's)")
     results = {}
     for k, (name, camera) in enumerate(CAMERAS.items()):
-        view = Framing((model.height, model.width), "crop").view(camera)
-        window = np.zeros(camera.size, dtype=bool)
-        window[view.top : view.top + view.height, view.left : view.left + view.width] = True
+        window = crop_window((model.height, model.width), camera)
         results[name] = {framing: [] for framing in framings}
         for d in range(args.drives):
             seed = 320 + args.drives * k + d

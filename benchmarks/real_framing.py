@@ -21,9 +21,9 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from cameras import score_frame, summarise
+from cameras import crop_window, score_frame, summarise
 
-from roadscale.camera import Camera, Framing
+from roadscale.camera import Camera
 from roadscale.kitti import KittiFrames
 from roadscale.kitti.split import SplitEntry
 from roadscale.networks.checkpoint import load_depth_model
@@ -78,9 +78,7 @@ def main() -> None:
                 image, camera, gt = cut(frames, i, width)
                 if pipeline is None or pipeline.camera != camera:
                     pipeline = MetricDepthPipeline(model, road, camera, framing)
-                    view = Framing(grid, "crop").view(camera)
-                    window = np.zeros(camera.size, dtype=bool)
-                    window[view.top : view.top + view.height, view.left : view.left + view.width] = True
+                    window = crop_window(grid, camera)
                 rows.append(score_frame(pipeline, image, gt, window))
             print(f"| {name} | {framing} | {summarise(rows)} |", flush=True)
 

@@ -186,10 +186,10 @@ class MonoDataset(Dataset):
             return self._cache[key]
         h, w = self.height >> scale, self.width >> scale
         with Image.open(path) as im:
-            if view is not None and tuple(view.image_size) != im.size[::-1]:
-                raise InputError(f"{path}: {im.size[0]}x{im.size[1]}, its drive's camera is "
-                                 f"{view.image_size[1]}x{view.image_size[0]}")  # fmt: skip
             if view is not None:
+                if tuple(view.image_size) != im.size[::-1]:
+                    raise InputError(f"{path}: {im.size[0]}x{im.size[1]}, its drive's camera is "
+                                     f"{view.image_size[1]}x{view.image_size[0]}")  # fmt: skip
                 r0, r1, c0, c1 = view.part
                 im = im.crop((c0, r0, c1, r1))
             image = np.asarray(im.convert("RGB").resize((w, h), Image.LANCZOS))

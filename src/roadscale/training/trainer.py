@@ -223,15 +223,19 @@ class Trainer:
         model = self.depth_model()
         self.system.eval()
         errors = []
+        views: dict = {}  # one framing per drive, as in training
         for i in range(len(frames)):
             gt, _ = frames.ground_truth(i)
             mask = evaluation_mask(gt, crop=self.config.val_crop or None)
             if self.config.framing == "squash":
                 pred = resize_prediction(model.predict_depth(frames.image(i))[0], gt.shape)
             else:  # as the network is trained and predicted: its window, the rest not evaluated
-                view = Framing((model.height, model.width), self.config.framing).view(
-                    drive_camera(frames, i, self.config.camera_height)
-                )
+                drive = frames.entries[i].folder
+                if drive not in views:
+                    views[drive] = Framing((model.height, model.width), self.config.framing).view(
+                        drive_camera(frames, i, self.config.camera_height)
+                    )
+                view = views[drive]
                 depth = model.predict_depth(view.to_grid(view.window(frames.image(i))))[0]
                 pred = 1.0 / view.to_image(1.0 / depth)  # NaN outside the window
                 mask &= np.isfinite(pred)
