@@ -61,6 +61,10 @@ def test_ros_camera_info_both_layouts(tmp_path):
     )
     a, b = read_camera_file(parsers), read_camera_file(message)
     assert a == b and a.size == (1216, 1936) and a.fx == 2170.0 and a.distortion[0] == -0.05
+    # An uncalibrated camera's driver publishes K as nine zeros: say so, not "last row".
+    message.write_text("height: 1216\nwidth: 1936\nD: []\nK: [0, 0, 0, 0, 0, 0, 0, 0, 0]\n")
+    with pytest.raises(InputError, match="all zeros .an uncalibrated camera.; calibrate it"):
+        read_camera_file(message)
 
 
 def test_a_nested_camera_matrix_and_the_height_beside_it(tmp_path):

@@ -13,6 +13,7 @@ roadscale's camera file (``--camera cam.yaml``; README, "Your own camera")::
     roll_deg: 0.0          # > 0: right side lower (optional)
     distortion: [-0.05, 0.01, 0.0, 0.0, 0.0]   # OpenCV k1, k2, p1, p2[, k3...] (optional)
     fisheye: false         # true: distortion is OpenCV's fisheye model k1..k4 (optional)
+    bonnet_row: 790        # first row showing the car's own bonnet or dashboard (optional)
 
 ``read_camera_file`` also reads, by content: OpenCV ``cv::FileStorage`` YAML/XML
 (``camera_matrix``, ``distortion_coefficients``, ``image_width``, ``image_height``:
@@ -44,6 +45,8 @@ CAMERA_FILE_EXTS = (".yaml", ".yml", ".xml", ".json", ".txt")
 #: drive; ``roadscale train --framing crop`` frames the drive by it).
 DRIVE_CAMERA_FILE = "camera.yaml"
 _OPTIONAL = ("camera_height", "pitch_deg", "roll_deg")
+#: Optional in every format (no default: an image shows no bonnet unless told).
+_BONNET = "bonnet_row"
 _STANDARD_MODELS = ("plumb_bob", "rational_polynomial", "opencv", "radtan", "pinhole")
 _FISHEYE_MODELS = ("equidistant", "fisheye", "kannala_brandt")
 _K_KEYS = ("K", "k", "camera_intrinsic", "intrinsic_matrix")
@@ -154,7 +157,7 @@ def _read_yaml(path: Path, text: str, image_size=None) -> dict:
             f"{path}: missing {', '.join(missing)} (a camera file needs width, height, fx, fy, cx, cy; "
             "README, 'Your own camera')"
         )
-    unknown = sorted(set(data) - set(required) - set(_OPTIONAL) - {"distortion", "fisheye"})
+    unknown = sorted(set(data) - set(required) - set(_OPTIONAL) - {"distortion", "fisheye", _BONNET})
     if unknown:
         raise InputError(f"{path}: unknown field(s) {', '.join(map(str, unknown))}")
     fields = {k: _number(path, k, data[k]) for k in (*required, *(k for k in _OPTIONAL if k in data))}
@@ -163,6 +166,8 @@ def _read_yaml(path: Path, text: str, image_size=None) -> dict:
     if not isinstance(fisheye, bool):
         raise InputError(f"{path}: fisheye must be true or false, got {fisheye!r}")
     fields["fisheye"] = fisheye
+    if _BONNET in data:
+        fields[_BONNET] = _number(path, _BONNET, data[_BONNET])
     return fields
 
 
@@ -196,7 +201,7 @@ def _from_ros(path: Path, data: dict, image_size=None) -> dict:
     fields = _from_matrix(path, K, D, data[size_keys[0]], data[size_keys[1]]) | {"fisheye": fisheye}
     if "camera_intrinsic" in data and "translation" in data and "rotation" in data:
         fields |= _nuscenes_mount(path, data["translation"], data["rotation"])
-    return fields | {k: _number(path, k, data[k]) for k in _OPTIONAL if k in data}
+    return fields | {k: _number(path, k, data[k]) for k in (*_OPTIONAL, _BONNET) if k in data}
 
 
 def _nuscenes_mount(path: Path, translation, rotation) -> dict:
@@ -280,6 +285,9 @@ def _read_storage(path: Path, storage) -> dict:
     model = model_node.string() if model_node is not None and model_node.isString() else None
     D_values = [] if D is None else D
     fields = _from_matrix(path, K, D_values, width, height)
+    bonnet = first(_BONNET)
+    if bonnet is not None:
+        fields[_BONNET] = bonnet.real()
     return fields | {"fisheye": _is_fisheye(path, model, D_values)}
 
 
@@ -339,6 +347,11 @@ def _from_matrix(path: Path, K: list, D: list, width, height) -> dict:
     if len(K) != 9:
         raise InputError(f"{path}: the camera matrix must have 9 numbers, got {len(K)}")
     K_array = np.asarray(K, dtype=np.float64).reshape(3, 3)
+    if not K_array.any():  # what a ROS driver publishes for a camera nobody calibrated
+        raise InputError(
+            f"{path}: the camera matrix is all zeros (an uncalibrated camera); calibrate it (OpenCV's "
+            "calibrateCamera or ROS camera_calibration) and give that file"
+        )
     if not np.allclose(K_array[2], [0.0, 0.0, 1.0]) or abs(K_array[1, 0]) > 1e-9:
         raise InputError(f"{path}: the camera matrix's last row must be (0, 0, 1), got {K_array[2].tolist()}")
     if abs(K_array[0, 1]) > 1e-6 * max(abs(K_array[0, 0]), 1.0):

@@ -71,6 +71,10 @@ class FramedView:
         part: (r0, r1, c0, c1) the input pixels the network sees (the window inside the image).
         grid_part: (r0, r1, c0, c1) the grid pixels they are resized onto (the whole grid
             unless the window has padding).
+        bonnet_row: the input image's first row showing the car itself (``Camera.bonnet_row``),
+            or None. The network still sees those rows (measured: a network shown the bonnet
+            predicts the scene above it better than one shown the rows above alone,
+            benchmarks/bonnet.py); they are never road and have no depth.
     """
 
     top: int
@@ -82,6 +86,7 @@ class FramedView:
     camera: Camera
     part: tuple[int, int, int, int]
     grid_part: tuple[int, int, int, int]
+    bonnet_row: int | None = None
 
     @classmethod
     def of_window(cls, camera: Camera, top: int, left: int, height: int, width: int,
@@ -106,7 +111,7 @@ class FramedView:
         shown = camera.cropped(part[0], part[2], part[1] - part[0], part[3] - part[2])
         on_grid = shown.resized((grid_part[1] - grid_part[0], grid_part[3] - grid_part[2]))
         grid_camera = on_grid.cropped(-grid_part[0], -grid_part[2], h, w)
-        return cls(top, left, height, width, (H, W), (h, w), grid_camera, part, grid_part)
+        return cls(top, left, height, width, (H, W), (h, w), grid_camera, part, grid_part, camera.bonnet_row)
 
     @property
     def K(self) -> np.ndarray:
@@ -150,17 +155,20 @@ class FramedView:
         return out
 
     def valid_grid(self) -> np.ndarray:
-        """(h, w) bool: grid pixels that show the image (False on padding)."""
+        """(h, w) bool: grid pixels that show the scene (False on padding and on any grid row that
+        holds some of the car's bonnet)."""
         r0, r1, c0, c1 = self.grid_part
         out = np.zeros(self.grid, dtype=bool)
         out[r0:r1, c0:c1] = True
+        if self.camera.bonnet_row is not None:
+            out[self.camera.bonnet_row :] = False
         return out
 
     def to_image(self, values: np.ndarray, fill: float = np.nan) -> np.ndarray:
         """(h, w) grid values at the input image's resolution: bilinear onto the image part.
 
-        Pixels outside the window (cropped away) are ``fill``. Interpolate disparity, not
-        depth (Monodepth2's evaluation resizes the disparity).
+        Pixels outside the window (cropped away) and on the car's bonnet are ``fill``. Interpolate
+        disparity, not depth (Monodepth2's evaluation resizes the disparity).
         """
         import cv2
 
@@ -172,6 +180,8 @@ class FramedView:
         resized = cv2.resize(values[g0:g1, g2:g3], (c1 - c0, r1 - r0), interpolation=cv2.INTER_LINEAR)
         out = np.full(self.image_size, fill, dtype=np.float32)
         out[r0:r1, c0:c1] = resized
+        if self.bonnet_row is not None:
+            out[self.bonnet_row :] = fill
         return out
 
 

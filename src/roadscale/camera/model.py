@@ -44,6 +44,9 @@ class Camera:
             original lens, or () for a pinhole (rectified) image.
         fisheye: the distortion is OpenCV's fisheye (equidistant, Kannala-Brandt) model,
             exactly (k1, k2, k3, k4), as ``cv2.fisheye.calibrate`` and ROS ``equidistant`` give it.
+        bonnet_row: the first image row (0-based, from the top) that shows the car itself (its
+            bonnet or hood, the dashboard), or None when the image shows none of it. The rows
+            from it down are not scene: they are framed out, never road, and have no depth.
         name: where the camera came from (a file name), for messages.
         squashed: the camera of an image resized to another aspect ratio (``resized``; the
             ``squash`` framing), whose pixels need not be square: fx and fy may differ by any
@@ -61,6 +64,7 @@ class Camera:
     roll_deg: float = 0.0
     distortion: tuple[float, ...] = ()
     fisheye: bool = False
+    bonnet_row: int | None = None
     name: str = field(default="camera", compare=False)
     squashed: bool = field(default=False, compare=False, repr=False)
 
@@ -135,6 +139,16 @@ class Camera:
         object.__setattr__(self, "fisheye", bool(coefficients) and self.fisheye)
         if coefficients:
             _check_distortion(self, where)
+        if self.bonnet_row is not None:
+            number("bonnet_row", 1, self.height, integer=True)
+            if self.bonnet_row == self.height:
+                object.__setattr__(self, "bonnet_row", None)  # the bottom edge: no bonnet in view
+            elif self.bonnet_row <= self.horizon_row():
+                raise InputError(
+                    f"{where}bonnet_row={self.bonnet_row} is above the horizon (row "
+                    f"{self.horizon_row():.0f}): no road would be left. It is the first row, counted from "
+                    "the top, that shows the car's own bonnet or dashboard"
+                )
 
     # ---- construction -------------------------------------------------------------------------
 
@@ -185,8 +199,13 @@ class Camera:
         """The camera of this image resized to ``size`` (H, W) (pixel edges to pixel edges)."""
         K = rescale_intrinsics(self.K, self.size, size)
         aspect_changed = abs(size[1] * self.height - self.width * size[0]) > 0.005 * self.width * size[0]
+        bonnet = None
+        if self.bonnet_row is not None:
+            # The first resized row that holds any of the bonnet's; kept below the horizon's row.
+            s = size[0] / self.height
+            bonnet = max(math.floor(self.bonnet_row * s + 1e-9), math.floor(self.horizon_row() * s) + 1)
         return replace(self, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], width=size[1], height=size[0],
-                       squashed=self.squashed or aspect_changed)  # fmt: skip
+                       squashed=self.squashed or aspect_changed, bonnet_row=bonnet)  # fmt: skip
 
     def cropped(self, top: int, left: int, height: int, width: int) -> Camera:
         """The camera of the window [top, top + height) x [left, left + width) of this image.
@@ -196,11 +215,32 @@ class Camera:
         """
         if self.is_distorted:
             raise InputError(f"{self.name}: undistort the image before cropping it")
-        return replace(self, cx=self.cx - left, cy=self.cy - top, width=width, height=height)
+        bonnet = None
+        if self.bonnet_row is not None and self.bonnet_row - top < height:
+            bonnet = self.bonnet_row - top
+            if bonnet <= 0:
+                raise InputError(
+                    f"{self.name}: the window [{top}, {top + height}) shows only the car's bonnet"
+                )
+        return replace(
+            self, cx=self.cx - left, cy=self.cy - top, width=width, height=height, bonnet_row=bonnet
+        )
 
     def undistorted(self) -> Camera:
-        """The same camera after its image's distortion is undone (same K, a pinhole)."""
-        return replace(self, distortion=(), fisheye=False)
+        """The same camera after its image's distortion is undone (same K, a pinhole); the bonnet
+        starts at the first undistorted row that shows any of it."""
+        bonnet = self.bonnet_row
+        if bonnet is not None and self.is_distorted:
+            us = np.linspace(0.0, self.width - 1.0, 65)
+            vs = np.arange(self.height, dtype=np.float64)
+            grid = np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 2)
+            with np.errstate(all="ignore"):
+                source_rows = distorted_pixels(self, grid)[:, 1].reshape(len(vs), len(us))
+            hit = np.nonzero((np.nan_to_num(source_rows, nan=-1.0) >= bonnet - 0.5).any(axis=1))[0]
+            bonnet = int(hit[0]) if len(hit) else None
+            if bonnet is not None:
+                bonnet = max(bonnet, math.floor(self.horizon_row()) + 1)
+        return replace(self, distortion=(), fisheye=False, bonnet_row=bonnet)
 
     def for_image(self, size: tuple[int, int], source: str = "image") -> Camera:
         """This camera for an image of ``size`` (H, W): itself, or resized if the image is a scaled copy.
@@ -228,6 +268,8 @@ class Camera:
             out["distortion"] = list(self.distortion)
         if self.fisheye:
             out["fisheye"] = True
+        if self.bonnet_row is not None:
+            out["bonnet_row"] = self.bonnet_row
         return out
 
 

@@ -57,6 +57,11 @@ def predict(
     roll: float = typer.Option(
         None, help="Mounting roll, degrees, > 0 right side lower (default: the file's, else 0)."
     ),
+    bonnet_row: int = typer.Option(
+        None,
+        help="First image row (from the top) that shows your own car's bonnet or dashboard: the rows "
+        "from it down are left out (default: the camera file's, else none).",
+    ),
     framing: str = typer.Option(
         "auto",
         help="How an image meets the network's grid: 'focal' (resized to the network's training "
@@ -111,6 +116,7 @@ def predict(
         check_range("--camera-height", camera_height, MIN_CAMERA_HEIGHT, MAX_CAMERA_HEIGHT)
     check_range("--pitch", pitch, -45, 45, allow_none=True)
     check_range("--roll", roll, -45, 45, allow_none=True)
+    check_range("--bonnet-row", bonnet_row, 1, 100_000, allow_none=True)
     check_range("--batch-size", batch_size, 1, 1024)
     check_range("--cam", cam, 0, 3)
     check_range("--every", every, 1, 1_000_000)
@@ -157,7 +163,12 @@ def predict(
         kitti_calib=(str(kitti), cam)
         if kitti is not None and camera is None and intrinsics is None
         else None,
-        overrides={"camera_height": camera_height, "pitch_deg": pitch, "roll_deg": roll},
+        overrides={
+            "camera_height": camera_height,
+            "pitch_deg": pitch,
+            "roll_deg": roll,
+            "bonnet_row": bonnet_row,
+        },
         framing=framing,
         options=PredictOptions(
             output_grid, pointcloud_every if pointcloud else 0, video_out is not None, batch_size, temporal

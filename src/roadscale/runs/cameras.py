@@ -5,8 +5,8 @@ its folder; for a video ``drive.mp4``, ``drive.yaml`` (``.yml``/``.xml``; not ``
 dashcams write their telemetry to) beside it, else its folder's ``camera.yaml``. Otherwise the
 run's camera: a camera file (``--camera``), pixel intrinsics of the images as they are
 (``--intrinsics``), or a KITTI calibration (``--calib``, or the one beside a KITTI drive folder).
-Options given on the command line (camera height, mounting pitch and roll) override what the
-files say.
+Options given on the command line (camera height, mounting pitch and roll, the bonnet's row)
+override what the files say.
 """
 
 from __future__ import annotations
@@ -41,7 +41,8 @@ class CameraChooser:
         camera_file: the run's camera file (``--camera``), or None.
         K: (3, 3) pixel intrinsics of the images as they are (``--intrinsics``), or None.
         kitti_calib: a KITTI calibration file and camera index, or None.
-        overrides: camera_height / pitch_deg / roll_deg from the command line (None: keep the file's).
+        overrides: camera_height / pitch_deg / roll_deg / bonnet_row from the command line (None:
+            keep the file's).
         beside: look for a camera file beside each input.
     """
 
@@ -86,7 +87,11 @@ class CameraChooser:
                 f"{path}: no camera; give --camera FILE (README, 'Your own camera'), --intrinsics "
                 "fx,fy,cx,cy or --calib FILE, or put a camera.yaml beside the images"
             )
+        camera = camera.for_image(size, source=str(path))
         values = {k: v for k, v in self.overrides.items() if v is not None}
-        if values:
-            camera = replace(camera, **values)
-        return camera.for_image(size, source=str(path))
+        if values:  # after for_image: --bonnet-row is a row of the images as they are
+            try:
+                camera = replace(camera, **values)
+            except InputError as exc:
+                raise InputError(f"{path}: {exc}") from None
+        return camera

@@ -96,9 +96,11 @@ def estimate_camera_height(
     # adds pixels off the plane, and far road hardly moves. Inside the network's window the road
     # source's mask is intersected with it; outside (below it, in a tall image cropped to the
     # network's aspect), where the near road moves the most and no road source looks, the window
-    # alone is taken as road: an image that shows the car's own bonnet should be cropped above it.
+    # alone is taken as road, down to the car's own bonnet (Camera.bonnet_row).
     lane = RoadWindow(camera.camera_height, pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg)
     prior = lane.mask(camera.K, camera.size)
+    if camera.bonnet_row is not None:
+        prior[camera.bonnet_row :] = False
     use_depth = pose_model is None and motion == "pnp"
     use_road = pose_model is None and motion == "homography"
     previous = None

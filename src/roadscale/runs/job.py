@@ -30,7 +30,8 @@ class PredictJob:
         road_source: ``ground`` or ``KIND[:PATH[@HxW]]``.
         camera_file, intrinsics, kitti_calib: the run's camera (one of them, or none when every
             input has its own camera file); ``intrinsics`` as fx, fy, cx, cy.
-        overrides: camera_height / pitch_deg / roll_deg from the command line (None: the file's).
+        overrides: camera_height / pitch_deg / roll_deg / bonnet_row from the command line (None:
+            the file's).
         interval_floor: the scale intervals' floor (None: the depth network's measured one,
             ``calibration.floors``).
     """
@@ -85,6 +86,8 @@ class PredictJob:
             "backend": self.backend,
             "interval_floor": self.interval_floor,
             **self.options.settings(),
+            # only when given: manifests written before the option existed still resume
+            **({"bonnet_row": self.overrides["bonnet_row"]} if self.overrides.get("bonnet_row") else {}),
         }  # cameras are in each frame's key; --temporal only adds columns, recomputed from the rows
 
 
