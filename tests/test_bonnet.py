@@ -16,9 +16,11 @@ from conftest import KITTI_RAW, MODELS, requires_shared
 from PIL import Image
 
 from roadscale.camera import Camera, Framing, read_camera_file, write_camera_file
+from roadscale.camera.bonnet import StaticBottomBand
 from roadscale.camera.model import distorted_pixels
 from roadscale.errors import InputError
 from roadscale.io import read_rgb
+from roadscale.synth import SynthWorld
 
 DASHCAM = Camera(700.0, 700.0, 639.5, 359.5, 1280, 720, camera_height=1.3, pitch_deg=3.0, bonnet_row=610)
 
@@ -98,10 +100,11 @@ def _paint_bonnet(image: np.ndarray) -> tuple[np.ndarray, int]:
 def test_a_dashcam_bonnet_on_real_frames_no_longer_moves_the_scale(tmp_path):
     drive = KITTI_RAW / "2011_09_26" / "2011_09_26_drive_0023_sync" / "image_02" / "data"
     kitti = read_camera_file(KITTI_RAW / "2011_09_26" / "calib_cam_to_cam.txt")
-    frames = {f"000000000{i}.png": read_rgb(drive / f"000000000{i}.png") for i in (3, 5)}
+    drive_frames = {f"000000000{i}.png": read_rgb(drive / f"000000000{i}.png") for i in range(7)}
+    frames = {name: drive_frames[name] for name in ("0000000003.png", "0000000005.png")}
     top = _paint_bonnet(next(iter(frames.values())))[1]
     # One run of three folders: clean frames and painted ones with the bonnet's row in the camera
-    # file, and the painted ones without it.
+    # file, and the whole drive painted without it.
     cameras = {
         "clean": replace(kitti, bonnet_row=top),
         "painted": replace(kitti, bonnet_row=top),
@@ -110,7 +113,7 @@ def test_a_dashcam_bonnet_on_real_frames_no_longer_moves_the_scale(tmp_path):
     for folder, camera in cameras.items():
         (tmp_path / folder).mkdir()
         write_camera_file(tmp_path / folder / "camera.yaml", camera)
-        for name, rgb in frames.items():
+        for name, rgb in (drive_frames if folder == "plain" else frames).items():
             Image.fromarray(rgb if folder == "clean" else _paint_bonnet(rgb)[0]).save(
                 tmp_path / folder / name
             )
@@ -123,7 +126,7 @@ def test_a_dashcam_bonnet_on_real_frames_no_longer_moves_the_scale(tmp_path):
     assert proc.returncode == 0, proc.stderr
     with open(out / "calibration.csv") as f:
         rows = {(r["image"].split(os.sep)[-2], r["image"].split(os.sep)[-1]): r for r in csv.DictReader(f)}
-    assert len(rows) == 6 and all(r["ok"] == "True" for r in rows.values())
+    assert len(rows) == 11 and all(r["ok"] == "True" for r in rows.values())
     for name in frames:
         clean, painted, plain = (float(rows[(f, name)]["scale"]) for f in cameras)
         # The network still sees the bonnet, but the road and the scale come from above it.
@@ -138,6 +141,41 @@ def test_a_dashcam_bonnet_on_real_frames_no_longer_moves_the_scale(tmp_path):
         abs(float(rows[("plain", n)]["scale"]) / float(rows[("clean", n)]["scale"]) - 1) for n in frames
     )
     assert moved > 0.04, moved
+    # and the run says so: the painted drive's bottom rows never changed while its road moved.
+    warnings = [line for line in proc.stdout.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and f"{os.sep}plain:" in warnings[0], proc.stdout
+    said = " ".join(proc.stdout.split())  # the console wraps long lines
+    suggested = int(said.split("--bonnet-row ")[1].split(" ")[0])
+    assert top - 16 <= suggested <= top, (suggested, top)
+
+
+def _drive(seed: int, frames: int = 10) -> list[np.ndarray]:
+    camera = Camera(300.0, 300.0, 239.5, 134.5, 480, 270, camera_height=1.4, pitch_deg=2.0)
+    world = SynthWorld(seed=seed, mount_pitch_deg=2.0, camera_height=1.4)
+    return [world.render(k, camera.size, camera.K, lidar=False).rgb for k in range(frames)]
+
+
+def _band(frames) -> int | None:
+    band = StaticBottomBand()
+    for rgb in frames:
+        band.update(rgb)
+    return band.row()
+
+
+def test_a_band_that_never_changes_along_the_bottom_of_a_drive_is_found_and_nothing_else_is():
+    drive = _drive(305)
+    painted = [_paint_bonnet(rgb) for rgb in drive]
+    top = painted[0][1]
+    row = _band([rgb for rgb, _ in painted])
+    assert row is not None and top - 2 * 270 / 90 <= row <= top, (row, top)  # a thumbnail row or two
+    assert _band(drive) is None  # the road moves down to the bottom edge
+    assert _band([painted[0][0]] * 10) is None  # a car standing still: nothing moves at all
+    assert _band([rgb for rgb, _ in painted[:4]]) is None  # too few frames to tell
+    # A dashcam's burnt-in date and speed in one corner is not a bonnet.
+    stamped = [rgb.copy() for rgb in drive]
+    for rgb in stamped:
+        rgb[240:, :120] = 255
+    assert _band(stamped) is None
 
 
 def test_a_bonnet_row_above_the_horizon_is_one_line_and_nothing_written(tmp_path):

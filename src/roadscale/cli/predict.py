@@ -207,6 +207,13 @@ def predict(
         markup=False,
         highlight=False,
     )
+    for group, row in result.static_bands.items():
+        say(
+            f"warning: {group}: the rows from {row} down hardly change from frame to frame while the road "
+            f"above them does: your own car's bonnet or dashboard? If so, run again with --bonnet-row {row} "
+            f"(or bonnet_row: {row} in its camera file): without it the bonnet may be taken for road "
+            "(README, 'Your own camera')"
+        )
 
 
 __all__ = ["predict"]

@@ -32,7 +32,7 @@ __all__ = ["run_on_ray", "evaluate_on_ray"]
 
 def _task(job: PredictJob, file: InputFile, folder: str, name: str, resume: bool, overwrite: bool):
     result = run_job(job, [file], folder, resume=resume, overwrite=overwrite, names=[name])
-    return result.rows, result.computed
+    return result.rows, result.computed, result.static_bands
 
 
 @contextlib.contextmanager
@@ -93,10 +93,11 @@ def run_on_ray(
         remote = ray.remote(num_cpus=cpus_per_task, num_gpus=gpus)(_task)
         results = _gather(ray, [remote.remote(job, file, str(out / "inputs" / name), name, resume, overwrite)
                                 for file, name in zip(files, names, strict=True)])  # fmt: skip
-        rows = [row for task_rows, _ in results for row in task_rows]
-        computed = sum(c for _, c in results)
+        rows = [row for task_rows, _, _ in results for row in task_rows]
+        computed = sum(c for _, c, _ in results)
+        static = {group: row for _, _, bands in results for group, row in bands.items()}
         write_tables(out, rows)
-    return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed)
+    return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed, static_bands=static)
 
 
 def _fill(job, indices):

@@ -22,13 +22,14 @@ import io
 import queue
 import threading
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..calibration.floors import DEFAULT_JITTER
 from ..camera import Camera
+from ..camera.bonnet import StaticBottomBand
 from ..errors import InputError
 from ..io import colorize, save_npy, write_bytes, write_depth_png16, write_json, write_png, write_text
 from ..io.run_folder import RunFolder
@@ -85,11 +86,17 @@ class PredictOptions:
 
 @dataclass
 class PredictOutputs:
-    """What ``run_predict`` did: one row per frame (input order), and how many frames it computed."""
+    """What ``run_predict`` did: one row per frame (input order), and how many frames it computed.
+
+    ``static_bands``: per sequence (a folder's images, a video) whose camera has no
+    ``bonnet_row``, the row where a band along the bottom of its frames hardly changed while the
+    road above it did (``camera.bonnet.StaticBottomBand``: the car's own bonnet, most likely).
+    """
 
     rows: list[dict]
     computed: int
     reused: int
+    static_bands: dict[str, int] = field(default_factory=dict)
 
 
 def _frame_row(item: FrameItem, result) -> dict:
@@ -229,6 +236,8 @@ def run_predict(
         with lock:
             return pipeline_for(camera)
 
+    bands: dict[str, StaticBottomBand] = {}  # per sequence, its first frames (a resumed batch: none)
+    cameras_of: dict[str, Camera] = {}
     stop = threading.Event()
     work: queue.Queue = queue.Queue(maxsize=2)
     writes: queue.Queue = queue.Queue(maxsize=8)
@@ -268,6 +277,11 @@ def run_predict(
                             for camera, members in by_camera.items()
                         }
                 for item in batch:
+                    if item.rgb is not None and item.camera.bonnet_row is None:
+                        band = bands.setdefault(item.group, StaticBottomBand())
+                        cameras_of.setdefault(item.group, item.camera)
+                        if band.pairs < band.max_pairs:
+                            band.update(item.rgb)
                     item.rgb = None  # bounded memory: the prepared windows are all a batch keeps
                 if not put(work, (batch, prepared)):
                     return
@@ -337,7 +351,12 @@ def run_predict(
     if options.temporal != "none":
         rows = add_fused_scales(rows, groups, options.temporal, options.fused_jitter)
     write_tables(run.path, rows)
-    return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed)
+    static = {}
+    for group, band in bands.items():
+        row = band.row()
+        if row is not None and row > cameras_of[group].horizon_row():
+            static[group] = row
+    return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed, static_bands=static)
 
 
 def write_video(out: Path, rows: list[dict], video_path: Path, fps: float) -> int:
