@@ -46,7 +46,8 @@ class Camera:
             exactly (k1, k2, k3, k4), as ``cv2.fisheye.calibrate`` and ROS ``equidistant`` give it.
         bonnet_row: the first image row (0-based, from the top) that shows the car itself (its
             bonnet or hood, the dashboard), or None when the image shows none of it. The rows
-            from it down are not scene: they are framed out, never road, and have no depth.
+            from it down are not scene: the network is still shown them, but they are never
+            road and have no depth.
         name: where the camera came from (a file name), for messages.
         squashed: the camera of an image resized to another aspect ratio (``resized``; the
             ``squash`` framing), whose pixels need not be square: fx and fy may differ by any

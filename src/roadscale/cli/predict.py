@@ -60,7 +60,7 @@ def predict(
     bonnet_row: int = typer.Option(
         None,
         help="First image row (from the top) that shows your own car's bonnet or dashboard: the rows "
-        "from it down are left out (default: the camera file's, else none).",
+        "from it down are never road and get no depth (default: the camera file's, else none).",
     ),
     framing: str = typer.Option(
         "auto",
