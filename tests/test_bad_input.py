@@ -704,14 +704,19 @@ def test_a_blank_frame_gets_no_scale_and_a_real_one_does():
     draw = ImageDraw.Draw(overlay)
     draw.text((20, frame.shape[0] - 30), "2026/12/17 03:04:05  52 km/h", fill=(255, 255, 255))
     draw.rectangle((frame.shape[1] - 140, 10, frame.shape[1] - 10, 40), fill=(255, 255, 255))
+    # A covered lens at night with the gain turned up: all noise, no scene (the ground detector
+    # gave it a confident scale before).
+    gain = np.random.default_rng(1).normal(90, 35, frame.shape)
     blank = [np.zeros_like(frame), np.full_like(frame, 255), np.clip(20 + noise, 0, 255).astype(np.uint8),
-             np.asarray(overlay)]  # fmt: skip
-    dim = (frame * 0.12).astype(np.uint8)  # a dark frame still shows the scene
+             np.asarray(overlay), np.clip(gain, 0, 255).astype(np.uint8),
+             np.random.default_rng(2).integers(0, 256, frame.shape, dtype=np.uint8)]  # fmt: skip
+    # A dark frame still shows the scene, with its sensor's noise too.
+    dim = np.clip(frame * 0.1 + np.random.default_rng(3).normal(0, 6, frame.shape), 0, 255).astype(np.uint8)
     results = pipeline.run([frame, *blank, dim])
     assert results[0].calibration.ok
-    assert [r.calibration.reason for r in results[1:5]] == ["blank_image"] * 4
-    assert all(not r.calibration.ok and r.metric_depth is None for r in results[1:5])
-    assert results[5].calibration.reason != "blank_image"
+    assert [r.calibration.reason for r in results[1:7]] == ["blank_image"] * 6
+    assert all(not r.calibration.ok and r.metric_depth is None for r in results[1:7])
+    assert results[7].calibration.reason != "blank_image"
 
 
 def test_evaluate_and_export_take_the_shipped_network_by_name(ws, tmp_path):

@@ -23,7 +23,10 @@ from .errors import InputError
 from .networks.layers import disp_to_depth
 from .road_sources import RoadFrame, as_road_source
 
-__all__ = ["MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", "BLANK_IMAGE_IQR", "is_blank"]
+__all__ = [
+    "MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", "BLANK_IMAGE_IQR",
+    "NOISE_CORRELATION", "is_blank",
+]  # fmt: skip
 
 #: Interquartile range of the luminance (8-bit levels) under which the network's input is blank:
 #: a covered lens, a dead sensor, a black or white frame. The depth network still predicts its
@@ -31,16 +34,42 @@ __all__ = ["MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", 
 #: road. The quartiles, not the standard deviation: a dashcam's burnt-in date and speed must not
 #: make a black frame look like a scene (real frames at 4% of their brightness keep 2.7-4.7).
 BLANK_IMAGE_IQR = 2.0
+#: Neighbouring pixels' luminance correlation (the smaller of across and down) under which the
+#: network's input is noise, not a scene: a covered lens at night with the gain turned up, a dead
+#: sensor's noise. Measured on the network's input (Lanczos to 64x192 and 192x640): the 56 real
+#: KITTI frames in ../shared 0.836-0.96, the same at 4-10% brightness with sensor noise 0.83-0.89,
+#: uniform and Gaussian noise of any size 0.10-0.18.
+NOISE_CORRELATION = 0.5
 
 
 def is_blank(image: np.ndarray, valid: np.ndarray | None = None) -> bool:
-    """Whether an (h, w, 3) uint8 image (its ``valid`` pixels) has no content to predict depth from."""
+    """Whether an (h, w, 3) uint8 image (its ``valid`` pixels) has no content to predict depth from:
+    nearly uniform (``BLANK_IMAGE_IQR``) or noise with no spatial structure (``NOISE_CORRELATION``)."""
     luminance = image.astype(np.float32) @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
     values = luminance[valid] if valid is not None else luminance.ravel()
     if values.size == 0:
         return True
     q1, q3 = np.percentile(values, [25, 75])
-    return float(q3 - q1) < BLANK_IMAGE_IQR
+    if float(q3 - q1) < BLANK_IMAGE_IQR:
+        return True
+    return _neighbour_correlation(luminance, valid) < NOISE_CORRELATION
+
+
+def _neighbour_correlation(luminance: np.ndarray, valid: np.ndarray | None) -> float:
+    """The smaller of the correlations of horizontally and of vertically adjacent pixels (both valid)."""
+    ok = np.ones(luminance.shape, dtype=bool) if valid is None else valid
+    correlations = []
+    for a, b, both in (
+        (luminance[:, :-1], luminance[:, 1:], ok[:, :-1] & ok[:, 1:]),
+        (luminance[:-1], luminance[1:], ok[:-1] & ok[1:]),
+    ):
+        x, y = a[both].astype(np.float64), b[both].astype(np.float64)
+        if x.size < 2:
+            continue
+        x, y = x - x.mean(), y - y.mean()
+        norm = float(np.sqrt((x * x).sum() * (y * y).sum()))
+        correlations.append(float((x * y).sum()) / norm if norm > 0 else 1.0)
+    return min(correlations, default=1.0)
 
 
 class StageTimer:
