@@ -37,8 +37,8 @@ BLANK_IMAGE_IQR = 2.0
 #: Neighbouring pixels' luminance correlation (the smaller of across and down) under which the
 #: network's input is noise, not a scene: a covered lens at night with the gain turned up, a dead
 #: sensor's noise. Measured on the network's input (Lanczos to 64x192 and 192x640): the 56 real
-#: KITTI frames in ../shared 0.836-0.96, the same at 4-10% brightness with sensor noise 0.83-0.89,
-#: uniform and Gaussian noise of any size 0.10-0.18.
+#: KITTI frames in ../shared 0.836 and up (median 0.89 at 64x192), the same at 4-10% brightness
+#: with sensor noise 0.827 and up, uniform and Gaussian noise of several sizes 0.10-0.18.
 NOISE_CORRELATION = 0.5
 
 
