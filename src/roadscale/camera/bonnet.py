@@ -41,6 +41,7 @@ class StaticBottomBand:
         self._previous: np.ndarray | None = None
         self._profiles: list[np.ndarray] = []
         self._size: tuple[int, int] | None = None
+        self._edges = np.linspace(0, width, blocks + 1).astype(int)  # the column blocks' bounds
 
     @property
     def pairs(self) -> int:
@@ -62,10 +63,8 @@ class StaticBottomBand:
                           interpolation=cv2.INTER_AREA).astype(np.float32)  # fmt: skip
         if self._previous is not None:
             change = np.abs(grey - self._previous)
-            edges = np.linspace(0, self.width, self.blocks + 1).astype(int)
-            self._profiles.append(
-                np.stack([change[:, a:b].mean(axis=1) for a, b in zip(edges[:-1], edges[1:], strict=True)], 1)
-            )
+            blocks = zip(self._edges[:-1], self._edges[1:], strict=True)
+            self._profiles.append(np.stack([change[:, a:b].mean(axis=1) for a, b in blocks], 1))
         self._previous = grey
 
     def row(self) -> int | None:

@@ -236,8 +236,8 @@ def run_predict(
         with lock:
             return pipeline_for(camera)
 
-    bands: dict[str, StaticBottomBand] = {}  # per sequence, its first frames (a resumed batch: none)
-    cameras_of: dict[str, Camera] = {}
+    # Per sequence, its camera and its first frames' static-band finder (a reused batch adds none).
+    bands: dict[str, tuple[Camera, StaticBottomBand]] = {}
     stop = threading.Event()
     work: queue.Queue = queue.Queue(maxsize=2)
     writes: queue.Queue = queue.Queue(maxsize=8)
@@ -278,8 +278,7 @@ def run_predict(
                         }
                 for item in batch:
                     if item.rgb is not None and item.camera.bonnet_row is None:
-                        band = bands.setdefault(item.group, StaticBottomBand())
-                        cameras_of.setdefault(item.group, item.camera)
+                        band = bands.setdefault(item.group, (item.camera, StaticBottomBand()))[1]
                         if band.pairs < band.max_pairs:
                             band.update(item.rgb)
                     item.rgb = None  # bounded memory: the prepared windows are all a batch keeps
@@ -352,9 +351,9 @@ def run_predict(
         rows = add_fused_scales(rows, groups, options.temporal, options.fused_jitter)
     write_tables(run.path, rows)
     static = {}
-    for group, band in bands.items():
+    for group, (camera, band) in bands.items():
         row = band.row()
-        if row is not None and row > cameras_of[group].horizon_row():
+        if row is not None and row > camera.horizon_row():
             static[group] = row
     return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed, static_bands=static)
 

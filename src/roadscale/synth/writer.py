@@ -160,8 +160,7 @@ def write_sequence(
         mount = (camera.pitch_deg, camera.roll_deg)
     else:
         K = intrinsics_from_normalized(MONODEPTH2_KITTI_K_NORMALIZED, tuple(shape))
-        H, W = shape
-        camera = Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], W, H, camera_height=camera_height)
+        camera = Camera.from_K(K, tuple(shape), camera_height=camera_height)
     root = Path(root)
     calibration = _calibration_text(K, tuple(shape))
     date = _date_for(root, seed, calibration)

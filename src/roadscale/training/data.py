@@ -98,9 +98,7 @@ def drive_camera(frames: KittiFrames, index: int, camera_height: float = 1.65) -
             )
         return camera
     calibration = frames.calibration(index)
-    H, W = calibration.image_size
-    K = calibration.K
-    return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], W, H, camera_height=camera_height)
+    return Camera.from_K(calibration.K, calibration.image_size, camera_height=camera_height)
 
 
 class MonoDataset(Dataset):
