@@ -14,3 +14,22 @@ def angle_deg(a, b):
     a = a / np.linalg.norm(a)
     b = b / np.linalg.norm(b)
     return float(np.degrees(np.arccos(np.clip(abs(a @ b), -1.0, 1.0))))
+
+
+def tree_digests(root):
+    """{relative path: SHA-256 of the file, or "dir"} of everything under ``root``."""
+    import hashlib
+
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir"
+        for p in sorted(root.rglob("*"))
+    }
+
+
+def assert_one_line_refusal(captured, fragment):
+    """A refused command's output (pytest's capfd): one ``error:`` line with ``fragment``, no traceback."""
+    lines = captured.err.strip().splitlines()
+    assert "Traceback" not in captured.err + captured.out
+    assert len(lines) == 1 and lines[0].startswith("error: "), captured.err
+    assert fragment in lines[0], lines[0]
+    assert "internal error" not in lines[0]

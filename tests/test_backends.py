@@ -80,3 +80,24 @@ def test_export_onnx_writes_a_file_any_runtime_loads(tmp_path):
     x = images_to_tensor(image[None], (192, 640)).numpy()
     onnx_out = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"]).run(None, {"input": x})[0]
     assert np.abs(onnx_out[:, 0] - model.predict_disparity(image[None])).max() < 1e-4
+
+
+@pytest.mark.parametrize("backend", ["onnx", "openvino"])
+def test_a_damaged_cache_entry_is_converted_again_and_gives_the_same_depth(backend, tmp_path, monkeypatch):
+    """A conversion cut short by a full disk (or changed since) must not break every later run."""
+    from roadscale.pretrained import load_shipped_depth_model
+
+    monkeypatch.setenv("ROADSCALE_CACHE", str(tmp_path / "cache"))
+    images = np.random.default_rng(0).integers(0, 255, (2, 64, 192, 3), dtype=np.uint8)
+    reference = compile_depth_model(load_shipped_depth_model(), backend).predict_disparity(images)
+    weights = [p for p in (tmp_path / "cache").rglob("*") if p.suffix in (".onnx", ".bin")]
+    assert len(weights) == 1
+    weights[0].write_bytes(weights[0].read_bytes()[:1000])  # cut off
+    said = []
+    model = compile_depth_model(load_shipped_depth_model(), backend, say=said.append)
+    assert len(said) == 1 and "failed its check" in said[0] and "converting the network again" in said[0]
+    np.testing.assert_array_equal(model.predict_disparity(images), reference)
+    assert weights[0].stat().st_size > 1000  # rebuilt whole
+    said.clear()
+    compile_depth_model(load_shipped_depth_model(), backend, say=said.append)
+    assert said == []  # a sound entry is used as it is

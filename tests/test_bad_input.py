@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import KITTI_RAW, requires_shared
+from helpers import assert_one_line_refusal
 from PIL import Image, ImageDraw
 
 from roadscale import RoadCalibrator
@@ -378,11 +379,13 @@ CLI_CASES = [
                              "@a_file/out"], 2, "a_file"),
     ("pred-out-unwritable", ["predict", "@images_a_png", "--depth-model", "@model", *CAM, "-o",
                              "/proc/roadscale-out"], 2, "--out"),
-    ("pred-out-not-empty", ["predict", "@images_a_png", "--depth-model", "@model", *CAM, "-o", "@images"], 2,
+    ("pred-out-not-empty", ["predict", "@images_a_png", "--depth-model", "@model", *CAM, "-o", "@kitti"], 2,
      "--overwrite"),
+    ("pred-out-holds-input", ["predict", "@images_a_png", "--depth-model", "@model", *CAM, "-o", "@images"], 2,
+     "holds one (a.png)"),
     ("pred-both-flags", ["predict", "@images_a_png", "--depth-model", "@model", *CAM, "-o", "@images",
                          "--overwrite", "--resume"], 2, "--overwrite"),
-    ("pred-resume-foreign", ["predict", "@images_a_png", "--depth-model", "@model", *CAM, "-o", "@images",
+    ("pred-resume-foreign", ["predict", "@images_a_png", "--depth-model", "@model", *CAM, "-o", "@kitti",
                              "--resume"], 2, "manifest.json"),
     # evaluate
     ("ev-on-failure", ["evaluate", "--split", "@split", "--kitti-root", "@kitti", "--predictions", "@preds3_npy",
@@ -532,12 +535,7 @@ CLI_CASES = [
 def test_command_line_bad_input(ws, capfd, argv, code, fragment):
     before = _tree(ws["root"])
     assert main(_args(ws, argv)) == code
-    captured = capfd.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert "Traceback" not in captured.err + captured.out
-    assert len(lines) == 1 and lines[0].startswith("error: "), captured.err
-    assert fragment in lines[0], lines[0]
-    assert "internal error" not in lines[0]
+    assert_one_line_refusal(capfd.readouterr(), fragment)
     assert _tree(ws["root"]) == before, "a refused command changed the workspace"
 
 

@@ -94,6 +94,17 @@ def test_camera_height_from_speed_on_a_synthetic_drive_is_within_two_percent(tmp
     # still runs on request; with this network's depth it lands far off (docs/evaluation.md).
     pnp, pnp_rows = estimate_camera_height(pipeline, drive, speed, motion="pnp")
     assert pnp.pairs_used >= 7 and all(r.plane_offset != 1.0 for r in pnp_rows if not r.reason)
+    # Each interval holds the method's error measured on the benchmark drives, not only the pairs'
+    # spread: PnP's lands far from the truth and its interval still holds it.
+    from roadscale.runs.height import MOTIONS
+
+    for result, name in ((estimate, "homography"), (pnp, "pnp")):
+        e_low, e_high = MOTIONS[name].measured_error
+        assert result.method_error == (e_low, e_high)
+        assert result.low == pytest.approx(result.sampling_low / (1 + e_high))
+        assert result.high == pytest.approx(result.sampling_high / (1 + e_low))
+        assert result.low < result.sampling_low <= result.camera_height <= result.sampling_high < result.high
+        assert result.low <= truth <= result.high, (name, result.low, truth, result.high)
     with pytest.raises(ValueError, match="motion"):
         estimate_camera_height(pipeline, [], speed, motion="flow")
 
@@ -124,6 +135,7 @@ def test_calibrate_height_on_a_video_with_a_speed_csv_writes_the_measured_camera
     proc = calibrate_height("speed.csv")
     assert proc.returncode == 0, proc.stderr
     assert "frame pairs" in proc.stdout
+    assert "the interval includes homography's error on six synthetic drives and KITTI 0023" in proc.stdout
     assert "pairs: frames 1 apart, about 1.00 m of driving a pair at the median 10.0 m/s\n" in proc.stdout
     measured = read_camera_file(out)
     assert measured.camera_height == pytest.approx(truth, rel=0.03)  # the default guess was 1.65 m

@@ -145,7 +145,7 @@ def test_a_too_narrow_image_is_named_width_by_height(tmp_path):
 
     Image.fromarray(np.zeros((375, 10, 3), np.uint8)).save(tmp_path / "strip.png")  # 10 wide, 375 tall
     for read in (probe_image, read_rgb):
-        with pytest.raises(InputError, match="the image is 10x375; at least 16 pixels a side"):
+        with pytest.raises(InputError, match="the image is 10x375; at least 32 pixels a side"):
             read(tmp_path / "strip.png")
 
 
@@ -172,3 +172,45 @@ def test_masks_with_the_road_in_any_channel_or_the_alpha(tmp_path):
     np.testing.assert_array_equal(read_mask_png(tmp_path / "labels.png", road_class=7), road)
     with pytest.raises(InputError, match="one channel"):
         read_mask_png(tmp_path / "green.png", road_class=7)
+
+
+def test_a_cut_mkv_is_refused_before_any_output_and_its_end_takes_what_is_there(tmp_path):
+    """Matroska and WebM give only the container's duration: a cut file must not pass for a short drive."""
+    import re
+    import subprocess
+    import sys
+
+    import av
+
+    from roadscale.camera import Camera, write_camera_file
+    from roadscale.pretrained import shipped_model_folder
+    from roadscale.synth import SynthWorld
+
+    camera = Camera(200.0, 200.0, 159.5, 47.5, 320, 96, camera_height=1.6)
+    world = SynthWorld(seed=321, camera_height=1.6)
+    frames = [world.render(k, camera.size, camera.K, lidar=False).rgb for k in range(30)]
+    whole = tmp_path / "whole.mkv"
+    container = av.open(str(whole), "w", format="matroska")
+    stream = container.add_stream("libx264", rate=10)
+    stream.height, stream.width, stream.pix_fmt = 96, 320, "yuv420p"
+    for rgb in frames:
+        container.mux(stream.encode(av.VideoFrame.from_ndarray(rgb, format="rgb24")))
+    container.mux(stream.encode())
+    container.close()
+    cut = tmp_path / "drive.mkv"
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
+    write_camera_file(tmp_path / "drive.yaml", camera)
+
+    def predict(*extra):
+        command = [sys.executable, "-m", "roadscale", "predict", str(cut), "--depth-model",
+                   str(shipped_model_folder()), "-o", str(tmp_path / "out"), *extra]  # fmt: skip
+        return subprocess.run(command, capture_output=True, text=True, timeout=300)
+
+    refused = predict()
+    assert refused.returncode == 2 and "cut off" in refused.stderr, refused.stderr
+    assert not (tmp_path / "out").exists()
+    end = re.search(r"--end (\d+\.\d\d)", refused.stderr).group(1)
+    taken = predict("--end", end)
+    assert taken.returncode == 0, taken.stderr
+    rows = (tmp_path / "out" / "calibration.csv").read_text().splitlines()[1:]
+    assert 8 <= len(rows) < 30  # what the cut file holds, and every frame of it up to --end

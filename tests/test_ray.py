@@ -38,6 +38,12 @@ def test_two_videos_on_two_ray_workers_give_the_single_process_rows(tmp_path):
     common = ["--depth-model", shipped_model_folder(), "--temporal", "offline", "--batch-size", "2"]
     single = _run(*videos, *common, "-o", tmp_path / "single")
     assert single.returncode == 0, single.stderr
+    # A folder holding another run: --ray obeys a plain run's rules (its tables are not rewritten).
+    tables = (tmp_path / "single" / "calibration.csv").read_bytes()
+    refused = _run(*videos, *common, "-o", tmp_path / "single", "--ray", "local", "--camera-height", "3.3")
+    assert refused.returncode == 2 and "--overwrite" in refused.stderr, refused.stderr
+    assert (tmp_path / "single" / "calibration.csv").read_bytes() == tables
+    assert not (tmp_path / "single" / "inputs").exists()
     distributed = _run(*videos, *common, "-o", tmp_path / "ray", "--ray", "local", "--ray-workers", "2")
     assert distributed.returncode == 0, distributed.stderr
     merged = (tmp_path / "ray" / "calibration.csv").read_text()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -163,11 +164,23 @@ def test_a_cut_off_log_line_and_a_stray_temporary_file_are_mended(frames, refere
     log = out / "frames.jsonl"
     lines = log.read_text().splitlines()
     log.write_text("\n".join(lines[:7]) + "\n" + lines[7][: len(lines[7]) // 2])  # killed mid-line
-    (out / "depth" / ".0000000002.npy.abc.tmp").write_bytes(b"half a file")
+    run_id = json.loads((out / "manifest.json").read_text())["run_id"]
+    # What an interrupted atomic write of this run leaves (io.atomic names it with the run's id) ...
+    (out / "depth" / f".0000000002.npy.rs-{run_id}.k2j4h1x0.tmp").write_bytes(b"half a file")
+    # ... and temporary files that are not this run's: a user's, another run's, in a folder it did not make.
+    theirs = [out / "depth" / ".0000000002.npy.abc.tmp", out / ".notes.tmp",
+              out / "mine" / f".x.rs-{run_id}.y.tmp", out / "depth" / ".x.rs-0123456789ab.y.tmp"]  # fmt: skip
+    for path in theirs:
+        path.parent.mkdir(exist_ok=True)
+        path.write_bytes(b"not roadscale's to delete")
     (out / "calibration.csv").unlink()
     resumed = _run(*_predict_args(frames, out, "--resume"))
     assert resumed.returncode == 0, resumed.stderr
     assert "reused" in resumed.stdout
+    for path in theirs:
+        assert path.read_bytes() == b"not roadscale's to delete"
+        path.unlink()
+    (out / "mine").rmdir()
     assert _tree(out) == _tree(reference)
 
 
@@ -185,8 +198,12 @@ def test_resume_refuses_other_settings_and_overwrite_starts_clean(frames, tmp_pa
     sky = tmp_path / "sky.png"
     rows_of_sky = np.linspace(120, 230, 120, dtype=np.uint8)[:, None, None]  # not blank: a gradient
     Image.fromarray(np.broadcast_to(rows_of_sky, (120, 360, 3)).copy()).save(sky)
+    (out / "notes.txt").write_text("the user's notes beside the run")  # not the run's: kept
+    (out / "depth" / "mine").mkdir()
     again = _run("predict", sky, "--depth-model", frames["model"], *CAM, "--out", out, "--overwrite")
     assert again.returncode == 0, again.stderr
+    assert (out / "notes.txt").read_text() == "the user's notes beside the run"
+    (out / "notes.txt").unlink()
     rows = json.loads((out / "calibration.json").read_text())
     assert [r["frame"] for r in rows] == ["sky"]
     for sub in ("depth", "vis", "road"):  # a folder no frame wrote to is not made
@@ -279,3 +296,49 @@ def test_predict_temporal_adds_a_scale_for_every_frame(frames, tmp_path):
     assert all(r["scale_low"] < r["scale"] < r["scale_high"] for r in ok)
     header = (out / "calibration.csv").read_text().splitlines()[0]
     assert header.endswith("fused_scale,fused_scale_low,fused_scale_high,fused_flag")
+
+
+def test_overwrite_never_deletes_a_folder_that_was_not_a_run(frames, tmp_path):
+    """A folder with no manifest is not a run: --overwrite refuses it and its files stay as they were."""
+    out = tmp_path / "thesis"
+    (out / "depth").mkdir(parents=True)
+    (out / "depth" / "results.npy").write_bytes(b"a year of work")
+    (out / ".draft.tmp").write_text("a temporary file of the user's")
+    before = _tree(out)
+    for flag in ("--overwrite", "--resume"):
+        _one_line_error(_run(*_predict_args(frames, out, flag)), "not a roadscale run")
+        assert _tree(out) == before
+
+
+def _mount_small_disk(path: Path, size: str) -> bool:
+    path.mkdir()
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True
+    )
+    return done.returncode == 0
+
+
+def test_a_full_disk_names_the_file_keeps_what_was_written_and_resumes(frames, reference, tmp_path):
+    disk = tmp_path / "disk"
+    if not _mount_small_disk(disk, "1500k"):
+        pytest.skip("mounting a small tmpfs needs root (CI and this project's machines run as root)")
+    try:
+        out = disk / "out"
+        proc = _run(*_predict_args(frames, out))
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+        assert "no space left on the device" in lines[0] and f"{out}/" in lines[0] and "--resume" in lines[0]
+        logged = [json.loads(line)["key"] for line in (out / "frames.jsonl").read_text().splitlines()]
+        assert 0 < len(logged) < 20
+        kept = _tree(out)
+        for name, digest in kept.items():  # every finished frame's files are whole, as in the full run
+            if name.startswith(("depth/", "vis/", "road/")):
+                assert digest == _tree(reference)[name], name
+        assert not list(out.rglob("*.tmp"))
+        copy = tmp_path / "resumed"
+        shutil.copytree(out, copy)  # the same run on a disk with room
+    finally:
+        subprocess.run(["umount", str(disk)], check=True)
+    resumed = _run(*_predict_args(frames, copy, "--resume"))
+    assert resumed.returncode == 0, resumed.stderr
+    assert _tree(copy) == _tree(reference)

@@ -228,6 +228,7 @@ def test_a_fisheye_camera_is_undistorted_before_the_network_on_real_frames(tmp_p
         assert undone < 0.04 and ignored > 3 * undone, (undone, ignored)
 
 
+@requires_shared
 def test_an_official_release_is_fetched_checked_cached_and_used(tmp_path):
     from roadscale.networks.downloads import resolve_depth_model
     from roadscale.networks.weights import DEPTH_RELEASES, KnownWeights
@@ -338,24 +339,23 @@ def _cut_off_video(source: Path, path: Path, keep: float) -> None:
 
 
 def test_a_cut_off_video_is_an_error_naming_where_it_ends_and_end_takes_what_is_left(drive_video, tmp_path):
-    """Its header says 12 frames; the threaded decoder stops quietly where the bytes end."""
+    """Its header says 12 frames (1.2 s); the threaded decoder stops quietly where the bytes end. The
+    end is checked before the first frame (a seek near it), so nothing is written."""
     cut = tmp_path / "cut.mp4"
     _cut_off_video(drive_video, cut, keep=0.6)
     out = tmp_path / "out"
     proc = _run(cut, "--camera", drive_video.with_suffix(".yaml"), "--depth-model", SHIPPED, "-o", out,
                 "--batch-size", "1")  # fmt: skip
-    found = re.search(
-        r"cut off: it decodes to (\d+) frames .* of the 12 frames .* with --end ([\d.]+)", proc.stderr
-    )
+    found = re.search(r"cut off: it decodes to ([\d.]+) s of the 1.2 s .* with --end ([\d.]+)", proc.stderr)
     assert found, proc.stderr
-    decoded, end = int(found.group(1)), found.group(2)
-    assert 0 < decoded < 12
-    _one_line_error(proc, "cut.mp4: the video is cut off", out, written=True, logged=decoded)
-    # The remedy the message gives: --end takes the readable part as a whole run.
+    decoded_s, end = float(found.group(1)), found.group(2)
+    assert 0 < decoded_s < 1.2
+    _one_line_error(proc, "cut.mp4: the video is cut off", out, written=False)
+    # The remedy the message gives: --end takes the readable part as a whole run, every frame of it.
     proc = _run(cut, "--camera", drive_video.with_suffix(".yaml"), "--depth-model", SHIPPED, "-o",
                 tmp_path / "taken", "--end", end)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    assert len(_rows(tmp_path / "taken")) == decoded
+    assert len(_rows(tmp_path / "taken")) == round(float(end) * 10)  # 10 frames/s
 
 
 def test_a_start_past_the_end_of_a_video_is_refused_before_anything_is_written(drive_video, tmp_path):

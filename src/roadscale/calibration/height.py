@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["HeightEstimate", "camera_height_from_motion"]
+__all__ = ["HeightEstimate", "camera_height_from_motion", "with_method_error"]
 
 
 @dataclass(frozen=True)
@@ -25,9 +25,13 @@ class HeightEstimate:
 
     Attributes:
         camera_height: metres (median over the pairs used).
-        low, high: its ``level`` interval (bootstrap of the median), metres.
+        low, high: its ``level`` interval, metres: the bootstrap of the median, widened by the
+            method's systematic error where it was measured (``with_method_error``).
         heights: (P,) each usable pair's height, metres.
         pairs_used, pairs: pairs with a height, and all pairs.
+        sampling_low, sampling_high: the bootstrap interval alone (the pairs' spread), metres.
+        method_error: (most under, most over) relative error of the method the interval includes
+            (``(0, 0)``: none measured, the interval is the pairs' spread only).
     """
 
     camera_height: float
@@ -36,6 +40,34 @@ class HeightEstimate:
     heights: np.ndarray
     pairs_used: int
     pairs: int
+    sampling_low: float = float("nan")
+    sampling_high: float = float("nan")
+    method_error: tuple[float, float] = (0.0, 0.0)
+
+
+def with_method_error(estimate: HeightEstimate, error: tuple[float, float]) -> HeightEstimate:
+    """``estimate`` with its interval widened by a method's measured relative error.
+
+    A method that measured ``h_est = h_true (1 + e)`` with ``e`` in ``error = (e_low, e_high)`` on a
+    benchmark puts the true height in ``[h / (1 + e_high), h / (1 + e_low)]``; the bootstrap
+    interval (sampling alone) is widened by that on each side. The bootstrap cannot see a bias that
+    every pair shares (the road's curvature, the depth network's unit), so without this the truth
+    fell outside the interval on five of six benchmark drives.
+    """
+    e_low, e_high = error
+    if not (-1 < e_low <= 0 <= e_high):
+        raise InputError(f"a method error range must hold 0 and lie above -1, got {error}")
+    return HeightEstimate(
+        estimate.camera_height,
+        estimate.sampling_low / (1 + e_high),
+        estimate.sampling_high / (1 + e_low),
+        estimate.heights,
+        estimate.pairs_used,
+        estimate.pairs,
+        estimate.sampling_low,
+        estimate.sampling_high,
+        (float(e_low), float(e_high)),
+    )
 
 
 def camera_height_from_motion(
@@ -74,4 +106,5 @@ def camera_height_from_motion(
     rng = np.random.default_rng(seed)
     medians = np.median(h[rng.integers(0, len(h), size=(resamples, len(h)))], axis=1)
     low, high = np.percentile(medians, [50 * (1 - level), 50 * (1 + level)])
-    return HeightEstimate(float(np.median(h)), float(low), float(high), h, int(usable.sum()), len(D))
+    low, high = float(low), float(high)
+    return HeightEstimate(float(np.median(h)), low, high, h, int(usable.sum()), len(D), low, high)

@@ -53,6 +53,23 @@ _K_KEYS = ("K", "k", "camera_intrinsic", "intrinsic_matrix")
 _MAX_BYTES = 1 << 20
 
 
+#: Brackets deeper than this are no camera file's (a 3x3 list of lists inside a record is 3 deep);
+#: YAML parsers take seconds to reach their recursion limit on a small file nested thousands deep.
+_MAX_NESTING = 32
+
+
+def _bracket_depth(text: str) -> int:
+    """The deepest nesting of [ ] and { } in ``text`` (quotes ignored: a camera file has none)."""
+    depth = deepest = 0
+    for char in text:
+        if char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
 def read_camera_file(
     path: str | os.PathLike,
     *,
@@ -82,6 +99,8 @@ def read_camera_file(
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a text file; give a camera file (YAML, XML or KITTI .txt)") from None
+    if _bracket_depth(text) > _MAX_NESTING:
+        raise InputError(f"{path}: nested too deeply to be a camera file (a few flat fields are)")
     defaults = {k: v for k, v in (defaults or {}).items() if v is not None}
     head = text.lstrip()[:200]
     try:
@@ -94,6 +113,8 @@ def read_camera_file(
     except InputError as exc:
         message = str(exc)
         raise InputError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+    except RecursionError:  # the parsers recurse once a level: a file nested thousands deep
+        raise InputError(f"{path}: nested too deeply to be a camera file (a few flat fields are)") from None
     for key in _OPTIONAL:
         fields.setdefault(key, defaults.get(key, 1.65 if key == "camera_height" else 0.0))
     _check_principal_point(path, fields)
@@ -141,6 +162,8 @@ def _read_yaml(path: Path, text: str, image_size=None) -> dict:
         where = getattr(exc, "problem_mark", None)
         line = f" (line {where.line + 1})" if where is not None else ""
         raise InputError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+    except ValueError as exc:  # a constructor's own: an integer of over 4,300 digits, a bad date
+        raise InputError(f"{path}: a value that is no camera's ({_first_line(exc)[:80]})") from None
     if isinstance(data, list) and any(isinstance(item, dict) and "camera_intrinsic" in item for item in data):
         raise InputError(
             f"{path}: a list of {len(data)} sensor records (nuScenes' calibrated_sensor.json); "
@@ -152,12 +175,16 @@ def _read_yaml(path: Path, text: str, image_size=None) -> dict:
         return _from_ros(path, data, image_size)
     required = ("width", "height", "fx", "fy", "cx", "cy")
     missing = [k for k in required if k not in data]
+    unknown = sorted(
+        map(str, set(data) - set(required) - set(_OPTIONAL) - {"distortion", "fisheye", _BONNET})
+    )
     if missing:
+        typos = f"; unknown field(s) {', '.join(unknown)}: a typo?" if unknown else ""
         raise InputError(
-            f"{path}: missing {', '.join(missing)} (a camera file needs width, height, fx, fy, cx, cy; "
+            f"{path}: missing {', '.join(missing)}{typos} (a camera file needs width, height, fx, fy, cx, "
+            "cy; "
             "README, 'Your own camera')"
         )
-    unknown = sorted(set(data) - set(required) - set(_OPTIONAL) - {"distortion", "fisheye", _BONNET})
     if unknown:
         raise InputError(f"{path}: unknown field(s) {', '.join(map(str, unknown))}")
     fields = {k: _number(path, k, data[k]) for k in (*required, *(k for k in _OPTIONAL if k in data))}
@@ -369,12 +396,33 @@ def _matrix_data(path: Path, key: str, node) -> list:
     return _numbers(path, key, node["data"])
 
 
+#: Larger numbers are no camera's (and a 400-digit integer overflows a float).
+_MAX_MAGNITUDE = 1e12
+
+
 def _number(path: Path, key: str, value):
     if isinstance(value, str):
         value = _yaml_float(value)  # YAML 1.1 reads 1e3 (no dot) as a string
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise InputError(f"{path}: {key} must be a finite number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(f"{path}: {key} must be a finite number, got {_shown(value)}")
+    if (
+        isinstance(value, int)
+        and value.bit_length() > 60
+        or not math.isfinite(value)
+        or abs(value) > _MAX_MAGNITUDE
+    ):
+        raise InputError(
+            f"{path}: {key} must be a finite number under {_MAX_MAGNITUDE:g}, got {_shown(value)}"
+        )
     return value
+
+
+def _shown(value) -> str:
+    """A value for a message, cut to 40 characters (a file may hold anything)."""
+    if isinstance(value, int) and value.bit_length() > 60:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _yaml_float(text: str):

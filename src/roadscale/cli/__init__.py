@@ -8,7 +8,14 @@ import typer
 
 from .calibrate import calibrate
 from .calibrate_height import calibrate_height
-from .common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, error_line, set_debug
+from .common import (
+    CLICK_EXCEPTION,
+    CLICK_USAGE_ERROR,
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    error_line,
+    set_debug,
+)
 from .demo import demo
 from .evaluate import evaluate, export_gt
 from .export import export_onnx
@@ -50,14 +57,9 @@ app.command("export-gt")(export_gt)
 app.command("export-onnx")(export_onnx)
 
 
-def _click_class(name: str) -> type:
-    # typer may vendor click (typer._click) or use it; its BadParameter derives from both classes.
-    return next(c for c in typer.BadParameter.__mro__ if c.__name__ == name)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; usage errors are one line too (``error: ...``, exit 2)."""
-    usage_error, click_exception = _click_class("UsageError"), _click_class("ClickException")
+    usage_error, click_exception = CLICK_USAGE_ERROR, CLICK_EXCEPTION
     command = typer.main.get_command(app)
     try:
         code = command.main(args=argv, prog_name="roadscale", standalone_mode=False)

@@ -21,6 +21,13 @@ def _frame_times(files, fps: float | None) -> list[float] | None:
     stamps = files[0].path.parent.parent / "timestamps.txt"
     if files[0].path.parent.name == "data" and stamps.is_file():
         times = read_kitti_timestamps(stamps)
+        unnumbered = [f.path.name for f in files if not f.path.stem.isdecimal()]
+        if unnumbered:
+            raise UserError(
+                f"{unnumbered[0]}: not a KITTI frame number, so it cannot be matched to a line of {stamps}; "
+                "name the frames 0000000000.png, 0000000001.png, ... or give a folder without timestamps.txt "
+                "and --fps"
+            )
         index = [int(f.path.stem) for f in files]
         if max(index) >= len(times):
             raise UserError(f"{stamps}: has {len(times)} timestamps, frame {max(index)} needs more")
@@ -84,7 +91,8 @@ def calibrate_height(
     motion: str = typer.Option(
         "homography",
         help="homography: the road's image motion gives the translation over the camera height "
-        "(the depth network only finds the road); pnp: PnP on the predicted depth.",
+        "(the depth network only finds the road); pnp: PnP on the predicted depth (measured -8% to "
+        "+36% off on the benchmark drives; its interval includes that).",
     ),
     pose_model: Path = typer.Option(
         None,
@@ -95,10 +103,11 @@ def calibrate_height(
 ):
     """Measure the camera's height: speed x time over the camera's translation in units of its
     height (the road's homography between frames), the median over the drive with a 90% interval."""
-    from ..runs.height import MOTIONS
+    from ..runs.height import MOTIONS, POSE_NETWORK
 
     if motion not in MOTIONS:
         raise UserError(f"--motion must be one of {', '.join(MOTIONS)}, got {motion!r}")
+    method = POSE_NETWORK if pose_model is not None else MOTIONS[motion]
     if motion != "homography" and pose_model is not None:
         raise UserError("give --motion pnp or --pose-model, not both")
     check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
@@ -108,7 +117,7 @@ def calibrate_height(
     if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
         raise UserError("give one of --camera, --calib and --intrinsics")
     if out is not None:
-        check_output_file(out, "--out", suffixes=(".yaml", ".yml"))
+        check_output_file(out, "--out", inputs=[input, speed, camera, calib], suffixes=(".yaml", ".yml"))
     from ..networks.downloads import resolve_depth_model
     from ..odometry import read_speed
     from ..runs.cameras import CameraChooser
@@ -119,7 +128,7 @@ def calibrate_height(
         raise UserError(f"--pose-model {pose_model}: no such checkpoint folder")
     track = read_speed(speed)
     files, drive_calib = discover_inputs([input])
-    sizes = check_inputs(files)
+    sizes = check_inputs(files, end)
     kitti = calib or drive_calib
     chooser = CameraChooser(
         camera, parse_intrinsics(intrinsics) if intrinsics else None,
@@ -196,8 +205,8 @@ def calibrate_height(
         )
     console.print(
         f"camera height {estimate.camera_height:.3f} m (90% interval {estimate.low:.3f}-{estimate.high:.3f}) "
-        f"from {estimate.pairs_used} of {estimate.pairs} frame pairs; the interval is the pairs' spread: on "
-        "30 s synthetic drives the error was up to 1.8% (docs/evaluation.md)",
+        f"from {estimate.pairs_used} of {estimate.pairs} frame pairs; {method.describe_error()} "
+        "(docs/evaluation.md)",
         markup=False,
         highlight=False,
     )

@@ -35,6 +35,16 @@ EXIT_INTERRUPTED = 130
 _debug = {"on": os.environ.get("ROADSCALE_DEBUG", "") not in ("", "0")}
 
 
+def click_class(name: str) -> type:
+    """click's ``name`` class as typer uses it: recent typer vendors click (``typer._click``) and
+    installs no ``click``, older typer depends on it; ``typer.BadParameter`` derives from both."""
+    return next(c for c in typer.BadParameter.__mro__ if c.__name__ == name)
+
+
+CLICK_EXCEPTION = click_class("ClickException")
+CLICK_USAGE_ERROR = click_class("UsageError")
+
+
 def set_debug(on: bool) -> None:
     _debug["on"] = _debug["on"] or on
 
@@ -87,9 +97,7 @@ def reports_errors(fn):
             error_line("interrupted; finished outputs are kept, rerun with --resume to continue")
             raise typer.Exit(EXIT_INTERRUPTED) from None
         except Exception as exc:
-            import click
-
-            if isinstance(exc, click.ClickException):
+            if isinstance(exc, CLICK_EXCEPTION):
                 raise
             message = describe_expected(exc)
             if message is not None:

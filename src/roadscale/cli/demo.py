@@ -64,7 +64,7 @@ def demo(
     check_range("--seed", seed, 0, 2**31 - 1, allow_none=True)
     check_range("--workers", workers, 0, 1024)
     shape = parse_size(size)
-    check_output_folder(out, "--out")
+    check_output_folder(out, "--out", inputs=[kitti_root, depth_model, split])
     if kitti_root is not None and not kitti_root.is_dir():
         raise UserError(f"--kitti-root {kitti_root}: KITTI raw root folder not found")
     if road_model is not None:

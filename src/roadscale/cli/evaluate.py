@@ -124,7 +124,8 @@ def evaluate(
         parse_road_spec(road_source)
     if train_split is not None and (depth_model is None or train_scale is not None):
         raise UserError("--train-split needs --depth-model, and replaces --train-scale")
-    check_output_folder(out, "--out")
+    inputs = [split, kitti_root, object_root, predictions, road_masks, gt_file, train_split, depth_model]
+    check_output_folder(out, "--out", inputs=inputs, outputs=("cache",))
     if depth_model is not None:  # every option checked: a release may download now
         depth_model = str(resolve_depth_model(depth_model, "--depth-model", fetch=True))
     from ..calibration.floors import resolve_interval

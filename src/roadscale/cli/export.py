@@ -22,10 +22,13 @@ def export_onnx(
     check: bool = typer.Option(True, help="Run the export with ONNX Runtime and compare it with torch."),
 ):
     """Export the depth network: input (B, 3, H, W) RGB in [0, 1], output (B, 1, H, W) sigmoid disparity."""
+    from ..networks.backends import require_packages
     from ..networks.downloads import resolve_depth_model
 
-    resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a folder, a release or shipped
-    check_output_file(out, "--out", suffixes=(".onnx",))
+    folder = resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a folder, a release or shipped
+    inputs = [folder / name for name in ("encoder.pth", "depth.pth")] if folder is not None else []
+    check_output_file(out, "--out", inputs=inputs, suffixes=(".onnx",))
+    require_packages("export-onnx", ("onnx",) + (("onnxruntime",) if check else ()), "onnx")
     import torch
 
     from ..networks import load_depth_model

@@ -139,7 +139,7 @@ def predict(
 
     resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a path or a known release
     files, drive_calib = discover_inputs(inputs, cam)
-    sizes = check_inputs(files)
+    sizes = check_inputs(files, end)
     if start > 0:
         from ..io.video import probe_video
 

@@ -61,7 +61,7 @@ def synth(
             )
         if cam.width * cam.height > 8_000_000:
             raise UserError(f"--camera {camera}: at most 8 Mpixel a frame (got {cam.width}x{cam.height})")
-    check_output_folder(out, "--out")
+    check_output_folder(out, "--out", inputs=[camera])
     with lock_folder(out, "--out"):
         for seed in seed_list:
             bar = lambda it, n, s=seed: tqdm(it, total=n, desc=f"synth seed {s}", unit="frame")  # noqa: E731

@@ -48,7 +48,7 @@ def train(
     from ..training import TrainConfig, Trainer
 
     if out is not None:
-        check_output_folder(out, "--out")
+        check_output_folder(out, "--out", inputs=[data_path, split, val_split, init_depth, config])
 
     overrides = {
         "data_path": str(data_path) if data_path else None, "split": str(split) if split else None,

@@ -2,11 +2,17 @@
 
 A reader (or an interrupted run) never sees half a file: the target either
 keeps its old content or has the complete new one.
+
+Temporary files are named ``.NAME.TAG.RANDOM.tmp``. Inside a run folder
+(``run_temp_tag``, set by ``io.run_folder``) the tag carries that run's id, so a
+resumed run removes the temporary files its own interrupted run left and never
+a file of anyone else's; elsewhere the tag is ``roadscale``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import tempfile
@@ -16,7 +22,42 @@ from typing import IO
 
 import numpy as np
 
-__all__ = ["atomic_open", "write_json", "write_text", "save_npy", "write_bytes"]
+from ..errors import OutputError
+
+__all__ = [
+    "atomic_open", "write_json", "write_text", "save_npy", "write_bytes", "run_temp_tag", "temp_tag_for",
+    "temp_file_pattern", "write_failure",
+]  # fmt: skip
+
+#: Absolute run folder -> the tag of its temporary files (``run_temp_tag``).
+_RUN_TAGS: dict[Path, str] = {}
+_DEFAULT_TAG = "roadscale"
+
+
+def temp_file_pattern(run_id: str) -> str:
+    """The glob of the temporary files a run with ``run_id`` writes (in any folder)."""
+    return f".*.rs-{run_id}.*.tmp"
+
+
+@contextlib.contextmanager
+def run_temp_tag(folder: str | os.PathLike, run_id: str) -> Iterator[None]:
+    """Within the block, temporary files under ``folder`` carry ``run_id`` in their names."""
+    key = Path(os.path.abspath(folder))
+    _RUN_TAGS[key] = f"rs-{run_id}"
+    try:
+        yield
+    finally:
+        _RUN_TAGS.pop(key, None)
+
+
+def temp_tag_for(path: str | os.PathLike) -> str:
+    """The tag of a temporary file written for ``path``: its run folder's, else ``roadscale``."""
+    if _RUN_TAGS:
+        for parent in Path(os.path.abspath(path)).parents:
+            tag = _RUN_TAGS.get(parent)
+            if tag is not None:
+                return tag
+    return _DEFAULT_TAG
 
 
 def _default_mode() -> int:
@@ -39,7 +80,7 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", durable: bool = True) 
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{temp_tag_for(path)}.", suffix=".tmp", dir=path.parent)
     try:
         os.fchmod(fd, _FILE_MODE)
         with os.fdopen(fd, mode) as handle:
@@ -48,10 +89,24 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", durable: bool = True) 
             if durable:
                 os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, FileNotFoundError | PermissionError):
+            raise write_failure(path, exc) from None
         raise
+
+
+def write_failure(path: str | os.PathLike, exc: OSError) -> OutputError:
+    """The one-line error of a write that failed part-way (a full disk, a quota, an I/O error):
+    it names the file (numpy and the OS do not) and says that what was written before stays valid."""
+    reason = exc.strerror or " ".join(str(exc).split()) or exc.__class__.__name__
+    if exc.errno == errno.ENOSPC or "requested and" in str(exc):  # numpy's words for a short write
+        reason = "no space left on the device"
+    return OutputError(
+        f"{path}: could not be written ({reason}); the files finished before it are complete: free some "
+        "space (or choose another place) and rerun with --resume"
+    )
 
 
 def write_bytes(path: str | os.PathLike, data: bytes, durable: bool = True) -> None:

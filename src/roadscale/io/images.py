@@ -32,8 +32,20 @@ __all__ = [
 KITTI_PNG_DEPTH_SCALE = 256.0
 
 
-#: Images smaller than this a side cannot hold a road a network can see.
-MIN_IMAGE_SIDE = 16
+#: Frames (images and video frames alike) smaller than this a side cannot hold a road a network
+#: can see: 52x16 video frames got scales 1.6-2x off with intervals that excluded the truth.
+MIN_IMAGE_SIDE = 32
+
+
+def check_frame_size(path: str | os.PathLike, height: int, width: int, what: str = "image") -> None:
+    """InputError naming ``path`` when a frame of (height, width) is under ``MIN_IMAGE_SIDE`` a side."""
+    if min(height, width) < MIN_IMAGE_SIDE:
+        raise InputError(
+            f"{path}: the {what} is {width}x{height}; at least {MIN_IMAGE_SIDE} pixels a side are needed "
+            "to see a road (use a larger recording)"
+        )
+
+
 #: Larger images are refused before decoding (a PNG header can claim any size).
 MAX_IMAGE_PIXELS = 100_000_000
 
@@ -71,10 +83,7 @@ def probe_image(path: str | os.PathLike) -> tuple[int, int]:
     path = Path(path)
     with _open_image(path, "image", decode=False) as im:
         size = (im.width, im.height) if _orientation(im) in _TRANSPOSING else (im.height, im.width)
-    if min(size) < MIN_IMAGE_SIDE:
-        raise InputError(
-            f"{path}: the image is {size[1]}x{size[0]}; at least {MIN_IMAGE_SIDE} pixels a side are needed"
-        )
+    check_frame_size(path, *size)
     return size
 
 
@@ -138,11 +147,7 @@ def read_rgb(path: str | os.PathLike) -> np.ndarray:
             rgb = np.asarray(im)
         else:
             rgb = np.asarray(im.convert("RGB"))
-    if min(rgb.shape[:2]) < MIN_IMAGE_SIDE:
-        raise InputError(
-            f"{path}: the image is {rgb.shape[1]}x{rgb.shape[0]}; "
-            f"at least {MIN_IMAGE_SIDE} pixels a side are needed"
-        )
+    check_frame_size(path, *rgb.shape[:2])
     return np.ascontiguousarray(rgb)
 
 

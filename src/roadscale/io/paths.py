@@ -83,11 +83,45 @@ def check_output_file(
     return path
 
 
-def check_output_folder(path: str | os.PathLike, option: str) -> Path:
-    """Check that ``path`` is (or can be created as) a writable folder."""
+def _inside(path: Path, folder: Path) -> bool:
+    try:
+        Path(os.path.realpath(path)).relative_to(os.path.realpath(folder))
+    except ValueError:
+        return False
+    return True
+
+
+def check_output_folder(
+    path: str | os.PathLike,
+    option: str,
+    inputs: Iterable[str | os.PathLike | None] = (),
+    outputs: Iterable[str] = (),
+) -> Path:
+    """Check that ``path`` is (or can be created as) a writable folder that no input needs.
+
+    Raises:
+        OutputError: ``path`` is a file, cannot be written, is one of ``inputs``, or holds an
+            input inside one of the folders the run writes (``outputs``, names in ``path``),
+            where ``--overwrite`` would remove it.
+    """
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputError(f"{option} {path}: is a file; give a folder (it is created if missing)")
+    outputs = tuple(outputs)
+    for item in inputs:
+        if item is None:
+            continue
+        if same_file(path, item) or Path(item).is_file() and same_file(path, Path(item).parent):
+            raise OutputError(
+                f"{option} {path}: is also an input, or holds one ({Path(item).name}); give the outputs a "
+                "folder of their own"
+            )
+        for name in outputs:
+            if (path / name).exists() and _inside(Path(item), path / name):
+                raise OutputError(
+                    f"{option} {path}: the input {item} lies in {path / name}, which this run writes; "
+                    "give the outputs another folder"
+                )
     _check_writable_folder(_nearest_existing(path), option, path)
     return path
 
@@ -126,11 +160,25 @@ def road_spec_fingerprint(spec: str | None) -> str:
     return f"{kind}@{size}:{files_sha256(files)}"
 
 
-def remove_stray_temp_files(folder: str | os.PathLike) -> int:
-    """Delete the temporary files an interrupted atomic write left under ``folder``; returns how many."""
+def remove_stray_temp_files(folder: str | os.PathLike, run_id: str, own: Iterable[str] = ()) -> int:
+    """Delete the temporary files that run ``run_id``'s interrupted atomic writes left; how many.
+
+    Only files named with that run's tag (``io.atomic.temp_file_pattern``) are touched: in
+    ``folder`` itself, and recursively only inside the run's own output folders ``own`` (names in
+    ``folder``), never in anything else under it.
+    """
+    from .atomic import temp_file_pattern
+
+    pattern = temp_file_pattern(run_id)
+    folder = Path(folder)
+    candidates = list(folder.glob(pattern))
+    for name in own:
+        sub = folder / name
+        if sub.is_dir() and not sub.is_symlink():
+            candidates += sub.rglob(pattern)
     removed = 0
-    for path in Path(folder).rglob(".*.tmp"):
-        if path.is_file():
+    for path in candidates:
+        if path.is_file() and not path.is_symlink():
             path.unlink(missing_ok=True)
             removed += 1
     return removed

@@ -1,32 +1,39 @@
 """Output folders you can trust: one process at a time, a manifest of the run, resumable frames.
 
 ``lock_folder`` gives a process the folder for the run's duration (a second
-process gets ``RunLockedError`` and changes nothing) and removes the
-temporary files an interrupted run left. ``RunFolder`` adds what ``predict``
+process gets ``RunLockedError`` and changes nothing) and tags the temporary
+files written under it with the run's id. ``RunFolder`` adds what ``predict``
 needs on top: a ``manifest.json`` of everything that changes a number (so
-``--resume`` refuses a run made with other options or models), a
-``frames.jsonl`` log of finished frames keyed by their input (a cut-off last
-line is dropped and that frame redone), and ``--overwrite`` that removes the
-previous run's outputs before anything new is written. A run that fails before
-it logs a frame leaves nothing behind: what it wrote is removed, and the folder too
-when the run created it.
+``--resume`` refuses a run made with other options or models), with the run's id
+and the names of its outputs; a ``frames.jsonl`` log of finished frames keyed by
+their input (a cut-off last line is dropped and that frame redone); and
+``--overwrite`` that removes what the previous run's manifest lists before
+anything new is written. A resumed run removes the temporary files its own
+interrupted run left (named with its id) and no other file.
+
+roadscale never deletes a file it did not write: a non-empty folder with no
+manifest is not a run, and ``--overwrite`` refuses it. A run that fails before
+it logs a frame leaves nothing behind: what it wrote is removed, and the folder
+too when the run created it.
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import hashlib
 import json
 import os
 import shutil
+import uuid
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from ..errors import OutputError, ResumeError, RunLockedError
-from .atomic import write_json, write_text
+from .atomic import run_temp_tag, write_json, write_text
 from .paths import check_output_folder, remove_stray_temp_files
 
-__all__ = ["lock_folder", "check_not_locked", "RunFolder", "MANIFEST_NAME", "LOG_NAME"]
+__all__ = ["lock_folder", "check_not_locked", "RunFolder", "MANIFEST_NAME", "LOG_NAME", "new_run_id"]
 
 MANIFEST_NAME = "manifest.json"
 LOG_NAME = "frames.jsonl"
@@ -55,20 +62,40 @@ def check_not_locked(path: str | os.PathLike, option: str = "--out") -> None:
         os.close(fd)  # closing the descriptor releases the probe's lock
 
 
+def new_run_id(command: str | None = None, settings: dict | None = None) -> str:
+    """A run id: 12 hex digits, in the manifest and in the run's temporary file names.
+
+    A run of ``command`` with ``settings`` gets the digest of both, so the same run (resumed,
+    or run again) has the same id and its files are byte-identical whether it was interrupted
+    or not; without them, a random one.
+    """
+    if command is None:
+        return uuid.uuid4().hex[:12]
+    text = json.dumps({"command": command, "settings": settings}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
 @contextlib.contextmanager
-def lock_folder(path: str | os.PathLike, option: str = "--out") -> Iterator[Path]:
+def lock_folder(
+    path: str | os.PathLike, option: str = "--out", run_id: str | None = None, own: Iterable[str] = ()
+) -> Iterator[Path]:
     """Create ``path`` if needed and hold an exclusive lock on it until the block exits.
 
     The lock is the kernel's (``flock`` on the folder itself): it goes with the
-    process, so a killed run never leaves a stale lock behind.
+    process, so a killed run never leaves a stale lock behind. Temporary files
+    written under ``path`` meanwhile carry ``run_id`` (a fresh one if None); those
+    an earlier, interrupted run with the same id left (in ``path`` and in its own
+    output folders ``own``) are removed first, and nothing else.
     """
     path = check_output_folder(path, option)
     path.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
     try:
         _lock(fd, path, option)
-        remove_stray_temp_files(path)
-        yield path
+        if run_id is not None:
+            remove_stray_temp_files(path, run_id, own)
+        with run_temp_tag(path, run_id or new_run_id()):
+            yield path
     finally:
         os.close(fd)
 
@@ -95,6 +122,10 @@ class RunFolder:
         outputs: names (files or folders) the run writes inside ``path``;
             ``overwrite`` removes them first.
         overwrite / resume: what to do with a non-empty folder (neither: refuse).
+        inputs: the run's input files; an output folder that is one of them, or holds one
+            inside its outputs, is refused.
+        remove_on_failure: remove what the run wrote when it fails before logging a frame (a
+            run whose work is logged elsewhere, such as ``--ray``'s per-input folders, says False).
 
     Use as a context manager; ``finished()`` gives the logged frames, ``record``
     logs one more.
@@ -109,6 +140,8 @@ class RunFolder:
         overwrite: bool = False,
         resume: bool = False,
         option: str = "--out",
+        inputs: Iterable[str | os.PathLike] = (),
+        remove_on_failure: bool = True,
     ):
         if overwrite and resume:
             raise OutputError("give --overwrite or --resume, not both")
@@ -119,6 +152,9 @@ class RunFolder:
         self.overwrite = overwrite
         self.resume = resume
         self.option = option
+        self.inputs = tuple(inputs)
+        self.remove_on_failure = remove_on_failure
+        self.run_id = new_run_id(command, self.settings)
         self._lock = None
         self._log = None
         self._finished: dict[str, dict] = {}
@@ -126,18 +162,30 @@ class RunFolder:
 
     def check(self) -> None:
         """What can be checked without touching the folder (before any model loads)."""
-        path = check_output_folder(self.path, self.option)
+        path = check_output_folder(self.path, self.option, self.inputs, self.outputs)
         check_not_locked(path, self.option)
-        if path.is_dir() and any(path.iterdir()) and not (self.overwrite or self.resume):
+        if not path.is_dir() or not any(path.iterdir()):
+            return
+        if not (self.overwrite or self.resume):
             raise OutputError(
                 f"{self.option} {path}: folder exists and is not empty; add --overwrite to replace the "
                 "previous run's outputs, or --resume to continue it"
+            )
+        old = self._read_manifest(path / MANIFEST_NAME)
+        if old.get("command") != self.command or old.get("roadscale_run") != _FORMAT:
+            raise ResumeError(
+                f"{self.option} {path}: holds a '{old.get('command')}' run, not '{self.command}'; "
+                "choose another folder"
             )
 
     def __enter__(self) -> RunFolder:
         self.check()
         self._created = not self.path.exists()
-        self._lock = lock_folder(self.path, self.option)
+        old = self._read_manifest(self.path / MANIFEST_NAME) if self._has_content() else None
+        own_id = old.get("run_id") if old is not None and self.resume else None
+        if isinstance(own_id, str) and own_id.isalnum():
+            self.run_id = own_id  # a resumed run is the same run: it cleans its own temporary files
+        self._lock = lock_folder(self.path, self.option, self.run_id, self._own_outputs(old))
         self._lock.__enter__()
         try:
             self._prepare()
@@ -151,10 +199,23 @@ class RunFolder:
         if self._log is not None:
             self._log.close()
         try:
-            if exc[0] is not None and not self._finished:
+            if exc[0] is not None and not self._finished and self.remove_on_failure:
                 self._remove_own_files()
         finally:
             self._lock.__exit__(*exc)
+
+    def _has_content(self) -> bool:
+        return self.path.is_dir() and any(self.path.iterdir())
+
+    def _own_outputs(self, manifest: dict | None) -> tuple[str, ...]:
+        """The names a run's manifest says it wrote (manifests before the list: this command's)."""
+        listed = manifest.get("outputs") if manifest is not None else None
+        if isinstance(listed, list) and all(isinstance(n, str) for n in listed):
+            names = listed
+        else:
+            names = list(self.outputs)
+        # Only plain names inside the folder: a damaged manifest must not point elsewhere.
+        return tuple(n for n in names if n and n == Path(n).name and n not in (".", ".."))
 
     def _remove_own_files(self) -> None:
         """After a failure before any frame was logged: the folder as it was before the run."""
@@ -170,15 +231,13 @@ class RunFolder:
 
     def _prepare(self) -> None:
         manifest_path = self.path / MANIFEST_NAME
-        manifest = {"roadscale_run": _FORMAT, "command": self.command, "settings": self.settings}
-        has_content = any(self.path.iterdir())
+        manifest = {
+            "roadscale_run": _FORMAT, "command": self.command, "run_id": self.run_id,
+            "outputs": list(self.outputs), "settings": self.settings,
+        }  # fmt: skip
+        has_content = self._has_content()
         if self.resume and has_content:
             old = self._read_manifest(manifest_path)
-            if old.get("command") != self.command or old.get("roadscale_run") != _FORMAT:
-                raise ResumeError(
-                    f"{self.option} {self.path}: holds a '{old.get('command')}' run, not '{self.command}'; "
-                    "use --overwrite or another folder"
-                )
             changed = _differences(old.get("settings", {}), self.settings)
             if changed:
                 raise ResumeError(
@@ -187,9 +246,15 @@ class RunFolder:
                     "use the same options, or --overwrite to start again"
                 )
             self._finished = self._read_log()
+            if old.get("run_id") != self.run_id:  # a run of a version before run ids
+                write_json(manifest_path, {**old, "run_id": self.run_id, "outputs": list(self.outputs)})
             return
-        if self.overwrite:
-            for name in (*self.outputs, LOG_NAME, MANIFEST_NAME):
+        if self.overwrite and has_content:
+            old = self._read_manifest(manifest_path)
+            old_id = old.get("run_id")
+            if isinstance(old_id, str) and old_id.isalnum():
+                remove_stray_temp_files(self.path, old_id, self._own_outputs(old))
+            for name in (*self._own_outputs(old), LOG_NAME, MANIFEST_NAME):
                 target = self.path / name
                 if target.is_dir() and not target.is_symlink():
                     shutil.rmtree(target)
@@ -199,16 +264,20 @@ class RunFolder:
 
     def _read_manifest(self, path: Path) -> dict:
         if not path.is_file():
-            raise ResumeError(
-                f"{self.option} {self.path}: has no {MANIFEST_NAME}, so it is not a run this version can "
-                "resume; use --overwrite or another folder"
+            held = sorted(p.name for p in self.path.iterdir())
+            shown = ", ".join(held[:4]) + (f" and {len(held) - 4} more" if len(held) > 4 else "")
+            raise OutputError(
+                f"{self.option} {self.path}: holds {shown} but no {MANIFEST_NAME}, so it is not a roadscale "
+                "run; --overwrite and --resume only replace or continue a run's own outputs: choose "
+                "another folder"
             )
+        damaged = f"{path}: damaged, or not a roadscale manifest; choose another folder"
         try:
             data = json.loads(path.read_text())
-        except (ValueError, UnicodeDecodeError):
-            raise ResumeError(f"{path}: damaged manifest; use --overwrite to start again") from None
+        except (ValueError, UnicodeDecodeError, RecursionError):
+            raise ResumeError(damaged) from None
         if not isinstance(data, dict):
-            raise ResumeError(f"{path}: damaged manifest; use --overwrite to start again")
+            raise ResumeError(damaged)
         return data
 
     def _read_log(self) -> dict[str, dict]:

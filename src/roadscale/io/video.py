@@ -19,9 +19,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, OutputError
-from .atomic import _FILE_MODE
+from .atomic import _FILE_MODE, temp_tag_for, write_failure
+from .images import check_frame_size
 
-__all__ = ["VIDEO_EXTS", "VideoInfo", "is_video", "probe_video", "iter_video_frames", "write_mp4"]
+__all__ = [
+    "VIDEO_EXTS", "VideoInfo", "is_video", "probe_video", "check_video_complete", "iter_video_frames",
+    "write_mp4",
+]  # fmt: skip
 
 VIDEO_EXTS = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".ts")
 
@@ -57,6 +61,27 @@ def _open(path: Path):
     return container
 
 
+def _header_duration(container, stream) -> float | None:
+    """Seconds the file says it holds: the stream's duration, else the container's (Matroska and
+    WebM give only the container's), else None."""
+    return _durations(container, stream)[0]
+
+
+def _durations(container, stream) -> tuple[float | None, float]:
+    """(seconds the file says it holds, the slack a complete file may fall short of it by).
+
+    The stream's own duration may be short by edit lists (two frames); the container's also
+    covers its other streams (audio may run half a second past the last frame)."""
+    rate = float(stream.average_rate or stream.base_rate or 30)
+    if stream.duration and stream.time_base:
+        seconds = float(stream.duration * stream.time_base)
+        return seconds, max(2 / rate, 0.05 * seconds)
+    if container.duration:
+        seconds = float(container.duration) / 1_000_000  # FFmpeg's AV_TIME_BASE: microseconds
+        return seconds, max(0.5, 0.05 * seconds)
+    return None, 0.0
+
+
 def probe_video(path: str | os.PathLike) -> VideoInfo:
     """The header of a video file; raises InputError when it cannot be decoded or has no frame."""
     path = Path(path)
@@ -66,7 +91,7 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
     try:
         stream = container.streams.video[0]
         rate = stream.average_rate or stream.base_rate or Fraction(30)
-        duration = float(stream.duration * stream.time_base) if stream.duration and stream.time_base else None
+        duration = _header_duration(container, stream)
         frames = int(stream.frames or 0)
         # The first frame, decoded: its size as shown (a display matrix may turn it; some headers
         # give no size at all).
@@ -74,7 +99,68 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
         if first is None:
             raise InputError(f"{path}: the video has no frames")
         height, width = first[2].shape[:2]
+        check_frame_size(path, height, width, "video's frame")
         return VideoInfo(int(height), int(width), float(rate), frames, duration)
+    finally:
+        container.close()
+
+
+def _frames_after(container, stream, seconds: float, limit: int) -> list[float]:
+    """Times (s) of up to ``limit`` frames decoded from a seek to ``seconds``; [] where none decodes."""
+    import av
+
+    container.seek(int(seconds / stream.time_base), stream=stream, backward=True)
+    times = []
+    try:
+        for frame in container.decode(stream):
+            if frame.pts is not None:
+                times.append(float(frame.pts * frame.time_base))
+            if len(times) >= limit:
+                break
+    except av.error.FFmpegError:
+        pass
+    return times
+
+
+def check_video_complete(path: str | os.PathLike, end: float | None = None) -> None:
+    """InputError when a video holds less than its header says (cut off), before any frame is used.
+
+    The header's duration (the stream's, else the container's) against the last frame that
+    decodes: found by a seek near the end, and where the data stops earlier, by halving the seek
+    until frames decode. ``end`` (seconds, as ``--end``): a cut after it is not an error. The same
+    check runs again as the frames are decoded (``_decode``), for files that give no duration.
+    """
+    path = Path(path)
+    container = _open(path)
+    try:
+        stream = container.streams.video[0]
+        header_s, slack_s = _durations(container, stream)
+        if header_s is None or stream.time_base is None:
+            return
+        rate = float(stream.average_rate or stream.base_rate or 30)
+        first = _frames_after(container, stream, 0.0, 1)
+        if not first:
+            return  # probe_video says what is wrong with a video whose first frame does not decode
+        t0 = first[0]
+        wanted = header_s if end is None else min(header_s, end)
+        low, high = 0.0, max(0.0, t0 + header_s - 1.0)
+        tail = _frames_after(container, stream, high, 10_000)
+        if not tail:  # the data stops before the last second: the last seek that still decodes
+            for _ in range(12):
+                middle = (low + high) / 2
+                if _frames_after(container, stream, middle, 1):
+                    low = middle
+                else:
+                    high = middle
+            tail = _frames_after(container, stream, low, 10_000)
+        decoded_s = (max(tail) if tail else t0) - t0 + 1 / rate
+        if decoded_s >= wanted - 1e-6 or decoded_s >= header_s - slack_s:
+            return
+        raise InputError(
+            f"{path}: the video is cut off: it decodes to {decoded_s:.1f} s of the {header_s:.1f} s its "
+            f"header gives (a recording interrupted, or a copy not finished); run again with --end "
+            f"{_floor_cs(decoded_s):.2f} to take it as it is"
+        )
     finally:
         container.close()
 
@@ -133,12 +219,15 @@ def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[i
     if index == 0 or last is None or first is None:
         return
     expected = int(stream.frames or 0)
-    header_s = float(stream.duration * stream.time_base) if stream.duration and stream.time_base else None
+    header_s, slack_s = _durations(container, stream)
     decoded_s = last - first + 1 / rate
     if end is not None and decoded_s >= end - 1e-6:
         return
-    # One frame of slack for edit lists; the duration only where the header has no count (MKV, TS).
-    short = index < expected - 1 if expected else header_s is not None and decoded_s < 0.95 * header_s - 1
+    # One frame of slack for edit lists; every count and duration the file gives is checked (MKV and
+    # WebM give only the container's duration; TS may give none).
+    short_count = bool(expected) and index < expected - 1
+    short_time = header_s is not None and decoded_s < header_s - slack_s
+    short = short_count or short_time
     if short:
         of = f"{expected} frames" if expected else f"{header_s:.1f} s"
         raise InputError(
@@ -200,7 +289,8 @@ def write_mp4(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float,
     import av
 
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{temp_tag_for(path)}.", suffix=".tmp")
     os.fchmod(fd, _FILE_MODE)
     os.close(fd)
     count = 0
@@ -224,6 +314,10 @@ def write_mp4(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float,
         finally:
             container.close()
         os.replace(tmp, path)
+    except OSError as exc:  # PyAV's FFmpeg errors are OSErrors: a full disk while encoding
+        if isinstance(exc, FileNotFoundError | PermissionError):
+            raise
+        raise write_failure(path, exc) from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -37,12 +37,20 @@ __all__ = [
     "default_backend",
     "export_onnx",
     "module_identity",
+    "require_packages",
 ]
 
 BACKENDS = ("torch", "onnx", "openvino")
 #: Fastest first, as measured on CPU (module docstring).
 _CPU_PREFERENCE = ("openvino", "onnx", "torch")
 _PACKAGES = {"onnx": ("onnx", "onnxruntime"), "openvino": ("openvino",), "torch": ("torch",)}
+
+
+def require_packages(what: str, packages: tuple[str, ...], extra: str) -> None:
+    """InputError naming the extra to install when one of ``packages`` is not installed."""
+    missing = [p for p in packages if importlib.util.find_spec(p) is None]
+    if missing:
+        raise InputError(f"{what} needs {' and '.join(missing)}: pip install 'roadscale[{extra}]'")
 
 
 def available_backends() -> tuple[str, ...]:
@@ -100,6 +108,8 @@ def export_onnx(module: nn.Module, example: torch.Tensor, path: str | os.PathLik
     """
     from ..io import write_bytes
 
+    if importlib.util.find_spec("onnx") is None:
+        raise InputError("exporting ONNX needs the onnx package: pip install 'roadscale[onnx]'")
     wrapped = _FirstOutput(module, pick or (lambda out: out)).eval().cpu()
     buffer = io.BytesIO()
     with warnings.catch_warnings(), torch.no_grad():
@@ -117,14 +127,56 @@ def _cache_key(module: nn.Module, example: torch.Tensor, tag: str) -> str:
     return f"{tag}-{hashlib.sha256(text.encode()).hexdigest()[:24]}"
 
 
-def _cached_export(module: nn.Module, example: torch.Tensor, pick, tag: str) -> Path:
+# A cached conversion is verified before use: a file cut short by a full disk, or changed by
+# anything else, would otherwise fail every later run (OpenVINO is the default on CPU). Each entry
+# carries the SHA-256 of its files, written after them; an entry that does not match, or that its
+# runtime cannot load, is converted again (and said so).
+_DIGEST_SUFFIX = ".sha256"
+
+
+def _digest_of(files: list[Path]) -> str:
+    from ..io.paths import files_sha256
+
+    return files_sha256(files)
+
+
+def _entry_is_sound(files: list[Path], digest_file: Path) -> bool:
+    if not (all(f.is_file() for f in files) and digest_file.is_file()):
+        return False
+    try:
+        return digest_file.read_text().strip() == _digest_of(files)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _discard(paths: list[Path], say) -> None:
+    import shutil
+
+    for path in paths:
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        elif path.exists():
+            path.unlink(missing_ok=True)
+    say(
+        f"cache: {paths[0]} failed its check (damaged, or written by an older roadscale); converting the "
+        "network again"
+    )
+
+
+def _cached_export(module: nn.Module, example: torch.Tensor, pick, tag: str, say) -> Path:
+    from ..io import write_text
+
     path = cache_dir() / "onnx" / f"{_cache_key(module, example, tag)}.onnx"
+    digest = path.with_name(path.name + _DIGEST_SUFFIX)
+    if path.exists() and not _entry_is_sound([path], digest):
+        _discard([path, digest], say)
     if not path.is_file():
         export_onnx(module, example, path, pick)
+        write_text(digest, _digest_of([path]) + "\n")
     return path
 
 
-def _cached_openvino(module: nn.Module, example: torch.Tensor, pick, tag: str):
+def _cached_openvino(module: nn.Module, example: torch.Tensor, pick, tag: str, say):
     """The module as an OpenVINO model, converted from torch once and cached as IR (.xml + .bin).
 
     OpenVINO converts the torch module itself (it needs no ONNX export, which some networks'
@@ -133,9 +185,11 @@ def _cached_openvino(module: nn.Module, example: torch.Tensor, pick, tag: str):
     import openvino as ov
 
     folder = cache_dir() / "openvino" / _cache_key(module, example, tag)
-    xml = folder / "model.xml"
-    if xml.is_file() and (folder / "model.bin").is_file():
-        return ov.Core().read_model(str(xml))
+    xml, weights, digest = folder / "model.xml", folder / "model.bin", folder / f"model{_DIGEST_SUFFIX}"
+    if folder.exists():
+        if _entry_is_sound([xml, weights], digest):
+            return ov.Core().read_model(str(xml))
+        _discard([folder], say)
     wrapped = _FirstOutput(module, pick).eval().cpu()
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")
@@ -144,6 +198,7 @@ def _cached_openvino(module: nn.Module, example: torch.Tensor, pick, tag: str):
     tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.", suffix=".tmp"))
     try:
         ov.save_model(model, str(tmp / "model.xml"), compress_to_fp16=False)
+        (tmp / digest.name).write_text(_digest_of([tmp / "model.xml", tmp / "model.bin"]) + "\n")
         if not folder.exists():
             os.replace(tmp, folder)
     finally:
@@ -166,11 +221,14 @@ class BackendNetwork:
         pick: selects the output tensor from the module's outputs (torch and export alike).
         tag: a name for the cached export file.
         threads: CPU threads of the runtime (0: its default, every core).
+        say: told when a damaged cache entry is converted again (default: stderr).
     """
 
     def __init__(
-        self, module: nn.Module, example: torch.Tensor, backend: str, pick=None, tag="net", threads=0
-    ):
+        self, module: nn.Module, example: torch.Tensor, backend: str, pick=None, tag="net", threads=0,
+        say=None,
+    ):  # fmt: skip
+        say = say or _to_stderr
         self.backend = check_backend(backend, "cpu" if backend != "torch" else str(example.device.type))
         self.pick = pick or (lambda out: out)
         self.module = module
@@ -180,7 +238,9 @@ class BackendNetwork:
             import onnxruntime as ort
 
             try:
-                onnx_path = _cached_export(module, example, self.pick, tag)
+                onnx_path = _cached_export(module, example, self.pick, tag, say)
+            except InputError:
+                raise
             except Exception as exc:  # the exporter's many error types: a network it cannot trace
                 raise InputError(
                     f"{tag}: the ONNX exporter cannot export this network ({exc.__class__.__name__}); "
@@ -196,7 +256,7 @@ class BackendNetwork:
             config: dict = {"INFERENCE_NUM_THREADS": threads} if threads else {}
             # f32 inference: keeps outputs within 1e-4 of torch (bf16 would not).
             config["INFERENCE_PRECISION_HINT"] = "f32"
-            model = _cached_openvino(module, example, self.pick, tag)
+            model = _cached_openvino(module, example, self.pick, tag, say)
             self._compiled = ov.Core().compile_model(model, "CPU", config)
             self._request = self._compiled.create_infer_request()
 
@@ -212,13 +272,19 @@ class BackendNetwork:
         return torch.from_numpy(np.array(out, copy=True))
 
 
-def compile_depth_model(model, backend: str, threads: int = 0):
+def _to_stderr(text: str) -> None:
+    import sys
+
+    sys.stderr.write(text + "\n")
+
+
+def compile_depth_model(model, backend: str, threads: int = 0, say=None):
     """``model`` (a ``DepthModel``) with its inference on ``backend``; the same object for "torch"."""
     backend = check_backend(backend, str(model.device.type))
     if backend == "torch":
         return model
     example = torch.zeros(1, 3, model.height, model.width)
     net = BackendNetwork(model.cpu().eval(), example, backend, pick=lambda out: out[0], tag=model.arch,
-                         threads=threads)  # fmt: skip
+                         threads=threads, say=say)  # fmt: skip
     model.set_runtime(net)
     return model

@@ -21,13 +21,15 @@ import contextlib
 from pathlib import Path
 
 from ..errors import InputError, RoadscaleError
-from ..io.paths import check_output_folder
-from ..io.run_folder import RunFolder, lock_folder
+from ..io.run_folder import RunFolder
 from .inputs import InputFile, input_names
 from .job import PredictJob, run_job
 from .predict import PREDICT_OUTPUTS, PredictOutputs, write_tables
 
-__all__ = ["run_on_ray", "evaluate_on_ray"]
+__all__ = ["run_on_ray", "evaluate_on_ray", "RAY_OUTPUTS"]
+
+#: What a ``--ray`` run writes in its folder: a run folder per input, the merged tables.
+RAY_OUTPUTS = ("inputs", "calibration.csv", "calibration.json")
 
 
 def _task(job: PredictJob, file: InputFile, folder: str, name: str, resume: bool, overwrite: bool):
@@ -81,14 +83,20 @@ def run_on_ray(
     ``address``: "local" starts Ray on this machine (``workers`` CPUs, default all), anything
     else is a running cluster's address (``ray.init(address=...)``).
     """
-    out = check_output_folder(out, "--out")
+    out = Path(out)
     names = input_names([f.path for f in files])
     gpus = 1 if job.device == "cuda" else 0
     settings = job.settings()
-    for name in names:  # every input's folder is checked before Ray starts
-        RunFolder(out / "inputs" / name, "predict", settings, PREDICT_OUTPUTS, overwrite=overwrite,
-                  resume=resume, option="--out").check()  # fmt: skip
-    with _ray_session(address, workers) as ray, lock_folder(out, "--out"):
+    # The driver's folder obeys a plain run's rules (not empty: --overwrite or --resume, and only
+    # a run's own outputs are replaced); its inputs' folders keep their own logs, so a failure
+    # keeps what finished.
+    top = RunFolder(out, "predict", {**settings, "distributed": "ray"}, RAY_OUTPUTS, overwrite=overwrite,
+                    resume=resume, inputs=[f.path for f in files], remove_on_failure=False)  # fmt: skip
+    top.check()
+    if not overwrite:  # every input's folder is checked before Ray starts (--overwrite replaces them)
+        for name in names:
+            RunFolder(out / "inputs" / name, "predict", settings, PREDICT_OUTPUTS, resume=resume).check()
+    with _ray_session(address, workers) as ray, top:
         say(f"ray: {len(files)} inputs over {ray.cluster_resources().get('CPU', 0):g} CPUs")
         remote = ray.remote(num_cpus=cpus_per_task, num_gpus=gpus)(_task)
         results = _gather(ray, [remote.remote(job, file, str(out / "inputs" / name), name, resume, overwrite)

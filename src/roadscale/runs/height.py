@@ -20,15 +20,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..calibration.height import HeightEstimate, camera_height_from_motion
+from ..calibration.height import HeightEstimate, camera_height_from_motion, with_method_error
 from ..geometry.road_prior import RoadWindow
 from ..networks.layers import disp_to_depth
 from ..odometry import SpeedTrack, depth_pnp_translation, road_plane_motion
 
-__all__ = ["PairRow", "estimate_camera_height", "pose_translation", "MOTIONS"]
+__all__ = ["PairRow", "estimate_camera_height", "pose_translation", "MOTIONS", "MotionMethod", "POSE_NETWORK"]
 
-#: The ways ``estimate_camera_height`` measures the motion (a pose model replaces them).
-MOTIONS = ("homography", "pnp")
+
+@dataclass(frozen=True)
+class MotionMethod:
+    """One way to the camera's motion between frames, with what the benchmarks measured of it.
+
+    Attributes:
+        name: the ``--motion`` value.
+        measured_error: (most under, most over) relative error of the height on the benchmark
+            drives (docs/evaluation.md, "Camera height from vehicle speed"), or None where it was
+            never measured; the printed interval includes it (``with_method_error``).
+        where: the drives that error was measured on, for the message.
+    """
+
+    name: str
+    measured_error: tuple[float, float] | None
+    where: str
+
+    def describe_error(self) -> str:
+        if self.measured_error is None:
+            return f"{self.name}: its error was never measured, so the interval is the pairs' spread only"
+        low, high = self.measured_error
+        return (
+            f"the interval includes {self.name}'s error on {self.where} ({100 * low:+.1f}% to "
+            f"{100 * high:+.1f}%), not only the pairs' spread"
+        )
+
+
+#: The ways ``estimate_camera_height`` measures the motion, by ``--motion`` name. The errors are
+#: docs/evaluation.md's tables: six 30 s synthetic drives against the height under the car, and
+#: KITTI drive 0023 against the LiDAR's 1.666 m (homography -2.1%, PnP +4.1%).
+MOTIONS: dict[str, MotionMethod] = {
+    "homography": MotionMethod("homography", (-0.021, 0.018), "six synthetic drives and KITTI 0023"),
+    "pnp": MotionMethod("pnp", (-0.077, 0.357), "six synthetic drives and KITTI 0023"),
+}
+#: A pose checkpoint's translation in place of a measured motion (``--pose-model``).
+POSE_NETWORK = MotionMethod("pose network", None, "")
 
 
 def pose_translation(pose_model, image_t: np.ndarray, image_next: np.ndarray) -> float:
@@ -86,7 +120,7 @@ def estimate_camera_height(
     """
 
     if motion not in MOTIONS:
-        raise ValueError(f"motion must be one of {MOTIONS}, got {motion!r}")
+        raise ValueError(f"motion must be one of {tuple(MOTIONS)}, got {motion!r}")
     view = pipeline.view
     camera = pipeline.camera.undistorted()
     r0, r1, c0, c1 = view.part  # the image part the network sees (its window without padding)
@@ -144,4 +178,7 @@ def estimate_camera_height(
             progress(1)
     estimate = camera_height_from_motion([r.distance_m for r in rows], [r.translation for r in rows],
                                          [r.plane_offset for r in rows], level=level)  # fmt: skip
+    method = POSE_NETWORK if pose_model is not None else MOTIONS[motion]
+    if method.measured_error is not None:
+        estimate = with_method_error(estimate, method.measured_error)
     return estimate, rows

@@ -24,7 +24,7 @@ from ..errors import InputError
 from ..io import read_rgb
 from ..io.images import probe_image
 from ..io.paths import file_sha256
-from ..io.video import VIDEO_EXTS, is_video, iter_video_frames, probe_video
+from ..io.video import VIDEO_EXTS, check_video_complete, is_video, iter_video_frames, probe_video
 
 __all__ = [
     "IMAGE_EXTS",
@@ -118,8 +118,9 @@ def discover_inputs(inputs: list[str], cam: int = 2) -> tuple[list[InputFile], P
     return [InputFile(p, "video" if is_video(p) else "image") for p in unique.values()], calib
 
 
-def check_inputs(files: list[InputFile]) -> dict[Path, tuple]:
-    """Read every input's header (a bad file fails the run before anything is written).
+def check_inputs(files: list[InputFile], end: float | None = None) -> dict[Path, tuple]:
+    """Read every input's header (a bad file fails the run before anything is written); a video
+    also has its end checked (``io.video.check_video_complete``; ``end``: --end, seconds).
 
     Returns {path: (height, width)} of every input (a video's frame size).
     """
@@ -127,6 +128,7 @@ def check_inputs(files: list[InputFile]) -> dict[Path, tuple]:
     for file in files:
         if file.kind == "video":
             info = probe_video(file.path)
+            check_video_complete(file.path, end)
             sizes[file.path] = (info.height, info.width)
         else:
             sizes[file.path] = probe_image(file.path)

@@ -8,6 +8,7 @@ default). ``load_road_model("espnetv2:PATH")`` builds one from a spec string.
 from __future__ import annotations
 
 import os
+import pickle
 import warnings
 from pathlib import Path
 
@@ -217,7 +218,19 @@ class SegFormerRoad:
         folder = Path(folder)
         if not (folder / "config.json").is_file():
             raise InputError(f"{folder}: not a Hugging Face model folder (no config.json)")
-        self.model = SegformerForSemanticSegmentation.from_pretrained(str(folder), local_files_only=True)
+        try:
+            self.model = SegformerForSemanticSegmentation.from_pretrained(str(folder), local_files_only=True)
+        except pickle.UnpicklingError:
+            # torch.load(weights_only=True) refuses a pickle that builds anything but tensors: a
+            # payload, or a damaged file; nothing of it was executed.
+            raise InputError(
+                f"{folder}: its weights are not a plain tensor file (a pickle that would run code, or a "
+                "damaged file), so they were not loaded; give a folder saved with save_pretrained "
+                "(model.safetensors)"
+            ) from None
+        except (OSError, ValueError, KeyError, RuntimeError) as exc:
+            reason = " ".join(str(exc).split())[:160]
+            raise InputError(f"{folder}: transformers cannot load this SegFormer folder ({reason})") from None
         self.model.to(device).eval()
         self.device = device
         labels = {int(k): str(v) for k, v in self.model.config.id2label.items()}
