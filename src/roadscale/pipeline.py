@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,7 +22,10 @@ from .calibration.floors import DEFAULT_FLOOR
 from .camera import Camera, FramedView, Framing, Undistorter
 from .errors import InputError
 from .networks.layers import disp_to_depth
-from .road_sources import RoadFrame, as_road_source
+from .road_sources import ImageRoadSource, RoadFrame, as_road_source
+
+if TYPE_CHECKING:
+    import torch
 
 __all__ = [
     "MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", "BLANK_IMAGE_IQR",
@@ -97,7 +101,7 @@ class PreparedBatch:
     padding) and the (B, 3, h, w) tensor."""
 
     windows: list
-    tensor: object
+    tensor: torch.Tensor
     road_masks: list | None = None
 
 
@@ -208,7 +212,7 @@ class MetricDepthPipeline:
         batch = PreparedBatch(
             windows, images_to_tensor(np.stack([self.view.to_grid(w) for w in windows]), grid)
         )
-        if callable(getattr(self.road_source, "image_mask", None)):
+        if isinstance(self.road_source, ImageRoadSource):
             # A road source that looks at the image alone runs here, beside the depth network of
             # the previous batch when a reader thread prepares batches (runs.predict). It sees the
             # image part only: padding would take its input pixels from the road.

@@ -12,6 +12,14 @@ Each returns an (h, w) bool mask on the depth's grid, or None when it has nothin
 the frame (its ``missing_reason`` says why, e.g. ``no_lidar``), and has an ``identity``
 that changes when its weights or files change (evaluation caches key on it).
 ``road_source_from_spec`` reads the ``--road-source`` option of every verb.
+
+Optional abilities are declared, each by a protocol of its own that a source subclasses (the
+pipeline and the evaluation ask ``isinstance``, never probe for a method):
+
+| protocol | method | what it allows | sources |
+| --- | --- | --- | --- |
+| ``ImageRoadSource`` | ``image_mask(image, grid)`` | runs beside the depth network | ``SegmenterRoad`` |
+| ``PerFrameFiles`` | ``frame_file(index)`` | caches hash the frame's file | ``MaskFolderRoad`` |
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ import numpy as np
 
 from .calibration.result import Reason
 from .imaging import resize_mask
+from .nominal import NOMINAL_CAMERA_HEIGHT
 
 if TYPE_CHECKING:
     from .camera import Camera
@@ -34,6 +43,8 @@ if TYPE_CHECKING:
 __all__ = [
     "RoadFrame",
     "RoadSource",
+    "ImageRoadSource",
+    "PerFrameFiles",
     "SegmenterRoad",
     "GroundRoad",
     "LidarRoad",
@@ -64,6 +75,12 @@ class RoadFrame:
     index: int | None = None
     camera: Camera | None = None
 
+    def in_data_set(self) -> tuple[KittiFrames, int]:
+        """(frames, index) of a frame of a data set: what file-based sources read from."""
+        if self.frames is None or self.index is None:
+            raise ValueError("this road source needs the frame's data set (frames and index)")
+        return self.frames, self.index
+
     def rgb(self) -> np.ndarray:
         if self.image is None:
             if self.frames is None or self.index is None:
@@ -77,12 +94,30 @@ class RoadSource(Protocol):
     """Anything that gives a frame's road pixels."""
 
     identity: str
-    missing_reason: str
+
+    @property
+    def missing_reason(self) -> str:
+        """The ``Reason`` of a frame it has no mask for."""
+        ...
 
     def road_mask(self, frame: RoadFrame) -> np.ndarray | None: ...
 
 
-class SegmenterRoad:
+@runtime_checkable
+class ImageRoadSource(RoadSource, Protocol):
+    """A road source that needs the image alone (no depth), so it can run before the depth network."""
+
+    def image_mask(self, image: np.ndarray, grid: tuple[int, int]) -> np.ndarray: ...
+
+
+@runtime_checkable
+class PerFrameFiles(Protocol):
+    """Anything whose answer for frame ``index`` comes from a file of its own (or None)."""
+
+    def frame_file(self, index: int) -> Path | None: ...
+
+
+class SegmenterRoad(ImageRoadSource):
     """A road segmentation network (anything with ``road_mask(image) -> (H, W) bool``) on the image."""
 
     missing_reason = Reason.NO_ROAD_MASK
@@ -140,16 +175,17 @@ class LidarRoad:
     def road_mask(self, frame: RoadFrame) -> np.ndarray | None:
         from .kitti import lidar_ground
 
-        frames, i = frame.frames, frame.index
-        if frames is None or not frames.has_velodyne(i):
+        if frame.frames is None or frame.index is None:
             return None  # a failed frame of its own: Reason.NO_LIDAR
-        ground = lidar_ground(
-            frames.velodyne(i), frames.calibration(i), ground_tolerance=self.ground_tolerance
-        )
+        frames, i = frame.in_data_set()
+        scan = frames.velodyne(i) if frames.has_velodyne(i) else None
+        if scan is None:
+            return None
+        ground = lidar_ground(scan, frames.calibration(i), ground_tolerance=self.ground_tolerance)
         return resize_mask(ground.ground_mask, frame.depth.shape)
 
 
-class MaskFolderRoad:
+class MaskFolderRoad(RoadSource, PerFrameFiles):
     """Road masks from files named like the frames (``MaskFolder``); their content keys the cache."""
 
     missing_reason = Reason.NO_ROAD_MASK
@@ -159,7 +195,7 @@ class MaskFolderRoad:
         self.identity = f"masks:{folder.road_class}"
 
     def road_mask(self, frame: RoadFrame) -> np.ndarray:
-        mask = self.mask_folder.mask(frame.index)
+        mask = self.mask_folder.mask(frame.in_data_set()[1])
         return mask if mask.shape == frame.depth.shape else resize_mask(mask, frame.depth.shape)
 
     def frame_file(self, index: int) -> Path | None:
@@ -178,7 +214,8 @@ class LabelRoad:
     def road_mask(self, frame: RoadFrame) -> np.ndarray:
         from .synth import read_road_mask
 
-        return resize_mask(read_road_mask(self.root, frame.frames.entries[frame.index]), frame.depth.shape)
+        frames, index = frame.in_data_set()
+        return resize_mask(read_road_mask(self.root, frames.entries[index]), frame.depth.shape)
 
 
 def as_road_source(source) -> RoadSource:
@@ -196,7 +233,11 @@ def as_road_source(source) -> RoadSource:
 
 
 def road_source_from_spec(
-    spec: str, camera_height: float = 1.65, device: str = "cpu", say=None, backend: str = "torch"
+    spec: str,
+    camera_height: float = NOMINAL_CAMERA_HEIGHT,
+    device: str = "cpu",
+    say=None,
+    backend: str = "torch",
 ) -> RoadSource:
     """The road source an option names: ``ground``, ``lidar``, a network ``KIND:PATH[@HxW]``, or a bare
     downloadable ``KIND`` (``say`` is told the weights' licence when they are downloaded)."""

@@ -35,7 +35,16 @@ import numpy as np
 from .calibration.floors import DEFAULT_JITTER
 from .validation import check_number
 
-__all__ = ["FusedScale", "ScaleTracker", "smooth_scales", "fuse_groups", "MEASURED", "FILLED", "GATED"]
+__all__ = [
+    "FusedScale",
+    "ScaleTracker",
+    "smooth_scales",
+    "fuse_groups",
+    "MEASURED",
+    "FILLED",
+    "GATED",
+    "SEQUENCE_MODES",
+]
 
 MEASURED = "measured"
 FILLED = "filled"
@@ -59,6 +68,11 @@ class FusedScale:
     scale_low: float
     scale_high: float
     flag: str
+
+
+#: How a sequence's scales are fused (``fuse_groups``): "online" (causal, a ``ScaleTracker``, what a
+#: car can do live) or "offline" (the whole sequence, ``smooth_scales``).
+SEQUENCE_MODES = ("online", "offline")
 
 
 def _measurement_variance(scale: float, low: float, high: float, floor: float, level_z: float) -> float:
@@ -242,8 +256,8 @@ def fuse_groups(
     ok count as having no scale. ``jitter``: as ``ScaleTracker``'s (the depth network's,
     ``calibration.floors``).
     """
-    if mode not in ("offline", "online"):
-        raise ValueError(f"mode must be 'offline' or 'online', got {mode!r}")
+    if mode not in SEQUENCE_MODES:
+        raise ValueError(f"mode must be one of {SEQUENCE_MODES}, got {mode!r}")
 
     def value(cal: dict, key: str) -> float:
         v = cal.get(key)

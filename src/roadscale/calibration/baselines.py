@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.road_prior import RoadWindow, level_road_scale
 from ..metrics import evaluation_mask, median_scale, resize_prediction
+from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..validation import check_number
 from .frame import Frame
 from .result import Calibration, Reason
@@ -105,9 +106,9 @@ class FixedRoadPlane:
 
     def __init__(
         self,
-        camera_height: float = 1.65,
-        max_distance: float = 30.0,
-        max_lateral: float = 3.0,
+        camera_height: float = NOMINAL_CAMERA_HEIGHT,
+        max_distance: float = ROAD_MAX_DISTANCE,
+        max_lateral: float = ROAD_MAX_LATERAL,
         min_points: int = 100,
     ):
         self.window = RoadWindow(camera_height, max_distance, max_lateral)

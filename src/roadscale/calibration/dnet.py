@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..geometry.backproject import pixel_rays
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..validation import check_fields
 from .frame import Frame
 from .result import Calibration, Reason
@@ -76,7 +77,7 @@ class DNetScale:
         min_points: fewer ground pixels than this -> ok=False, "too_few_points".
     """
 
-    camera_height: float = 1.65
+    camera_height: float = NOMINAL_CAMERA_HEIGHT
     max_angle_deg: float = 5.0
     step: int = 1
     min_points: int = 100

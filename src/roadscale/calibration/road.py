@@ -12,6 +12,13 @@ from ..geometry.backproject import backproject, backproject_pixels
 from ..geometry.intrinsics import MIN_FOCAL_FRACTION, as_intrinsics
 from ..geometry.orientation import normal_from_pitch_roll, pitch_roll_from_normal
 from ..geometry.road_prior import RoadWindow, level_road_scale
+from ..nominal import (
+    CAMERA_HEIGHT_RANGE,
+    MOUNTING_LIMIT_DEG,
+    NOMINAL_CAMERA_HEIGHT,
+    ROAD_MAX_DISTANCE,
+    ROAD_MAX_LATERAL,
+)
 from ..plane import DegenerateFitError, fit_plane
 from ..validation import check_choice, check_fields
 from .confidence import block_ids, scale_interval
@@ -24,13 +31,13 @@ __all__ = ["RoadCalibrator"]
 
 FIT_METHODS = ("lmeds", "ransac", "lstsq")
 _FIELD_RANGES = (
-    ("camera_height", 0.0, 100.0, True, False),
+    ("camera_height", *CAMERA_HEIGHT_RANGE, False, False),
     ("max_distance", 0.0, None, True, False),
     ("max_lateral", 0.0, None, True, False),
     ("min_points", 3, None, False, True),
     ("max_tilt_deg", 0.0, 90.0, True, False),
-    ("expected_pitch_deg", -90.0, 90.0, False, False),
-    ("expected_roll_deg", -90.0, 90.0, False, False),
+    ("expected_pitch_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG, False, False),
+    ("expected_roll_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG, False, False),
     ("max_flat_ratio", 1.0, None, False, False),
     ("min_inlier_ratio", 0.0, 1.0, False, False),
     ("max_relative_residual", 0.0, None, True, False),
@@ -86,9 +93,9 @@ class RoadCalibrator:
             never on training or evaluation frames).
     """
 
-    camera_height: float = 1.65
-    max_distance: float = 30.0
-    max_lateral: float = 3.0
+    camera_height: float = NOMINAL_CAMERA_HEIGHT
+    max_distance: float = ROAD_MAX_DISTANCE
+    max_lateral: float = ROAD_MAX_LATERAL
     method: str = "lmeds"
     min_points: int = 100
     max_tilt_deg: float = 10.0

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import write_text
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 from .model import Camera
 
 __all__ = ["read_camera_file", "write_camera_file", "CAMERA_FILE_EXTS", "DRIVE_CAMERA_FILE"]
@@ -116,7 +117,7 @@ def read_camera_file(
     except RecursionError:  # the parsers recurse once a level: a file nested thousands deep
         raise InputError(f"{path}: nested too deeply to be a camera file (a few flat fields are)") from None
     for key in _OPTIONAL:
-        fields.setdefault(key, defaults.get(key, 1.65 if key == "camera_height" else 0.0))
+        fields.setdefault(key, defaults.get(key, NOMINAL_CAMERA_HEIGHT if key == "camera_height" else 0.0))
     _check_principal_point(path, fields)
     return Camera(**fields, name=str(path))
 
@@ -147,7 +148,7 @@ def _read_kitti(path: Path, cam: int, image_size, defaults) -> Camera:
     size = size or image_size
     if size is None:
         raise InputError(f"{path}: this KITTI calibration does not store the image size; give the images too")
-    fields = {k: defaults.get(k, 1.65 if k == "camera_height" else 0.0) for k in _OPTIONAL}
+    fields = {k: defaults.get(k, NOMINAL_CAMERA_HEIGHT if k == "camera_height" else 0.0) for k in _OPTIONAL}
     return Camera.from_K(K, size, **fields, name=str(path))
 
 

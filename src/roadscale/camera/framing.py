@@ -231,41 +231,65 @@ class Framing:
         """The window of ``camera``'s (undistorted) images and the network grid's camera."""
         if camera.is_distorted:
             raise InputError(f"{camera.name}: frame undistorted images (camera.undistorted())")
-        h, w = self.grid
-        H, W = camera.size
-        if self.mode == "squash":
-            top, left, height, width = 0, 0, H, W
-        elif self.mode == "focal":
-            # The window a training image of the grid's size would span at this camera's focal.
-            width = max(1, round(camera.fx / self.training_focal[0]))
-            height = max(1, round(camera.fy / self.training_focal[1]))
-            left = round(camera.cx + 0.5 - self.training_centre[0] * width)
-            top = round(camera.horizon_row() + 0.5 - self.training_centre[1] * height)
-            # Within 1% of the image's own extent and place: the image's (KITTI's own frames are
-            # shown whole, with no black line on an edge the network never saw; the focal and the
-            # placement move by under 1%).
-            if abs(width - W) <= 0.01 * W and abs(left) <= 0.01 * W:
-                width, left = W, 0
-            if abs(height - H) <= 0.01 * H and abs(top) <= 0.01 * H:
-                height, top = H, 0
-        else:
-            aspect = w / h
-            wide = W / H > aspect
-            if (self.mode == "crop") == wide:  # full height; the window's width from the aspect
-                height, width, top = H, max(1, round(H * aspect)), 0
-                left = round(camera.cx + 0.5 - width / 2)
-                left = _clamp(left, 0, W - width) if self.mode == "crop" else _clamp(left, W - width, 0)
-            else:  # full width; rows from the aspect, placed by the horizon
-                width, height, left = W, max(1, round(W / aspect)), 0
-                wanted = camera.horizon_row() + 0.5 - self.horizon_fraction * height
-                if self.mode == "crop":
-                    near = camera.road_row(self.near_road_m)
-                    if math.isfinite(near):
-                        wanted = max(wanted, near + 1.0 - height)
-                    top = _clamp(round(wanted), 0, H - height)
-                else:
-                    top = _clamp(round(wanted), H - height, 0)
-        return FramedView.of_window(camera, top, left, height, width, (h, w))
+        top, left, height, width = _WINDOWS[self.mode](self, camera)
+        return FramedView.of_window(camera, top, left, height, width, self.grid)
+
+
+# Each framing is a function of the framing's settings and the camera that gives the window
+# (top, left, height, width) of the image the network is shown; ``_WINDOWS`` is their one
+# registry (adding a framing: a function and an entry, and its name in ``FRAMINGS``).
+
+
+def _squash_window(framing: Framing, camera: Camera) -> tuple[int, int, int, int]:
+    H, W = camera.size
+    return 0, 0, H, W
+
+
+def _focal_window(framing: Framing, camera: Camera) -> tuple[int, int, int, int]:
+    """The window a training image of the grid's size would span at this camera's focal."""
+    H, W = camera.size
+    width = max(1, round(camera.fx / framing.training_focal[0]))
+    height = max(1, round(camera.fy / framing.training_focal[1]))
+    left = round(camera.cx + 0.5 - framing.training_centre[0] * width)
+    top = round(camera.horizon_row() + 0.5 - framing.training_centre[1] * height)
+    # Within 1% of the image's own extent and place: the image's (KITTI's own frames are shown
+    # whole, with no black line on an edge the network never saw; the focal and the placement
+    # move by under 1%).
+    if abs(width - W) <= 0.01 * W and abs(left) <= 0.01 * W:
+        width, left = W, 0
+    if abs(height - H) <= 0.01 * H and abs(top) <= 0.01 * H:
+        height, top = H, 0
+    return top, left, height, width
+
+
+def _aspect_window(framing: Framing, camera: Camera, inside: bool) -> tuple[int, int, int, int]:
+    """The grid's aspect: inside the image (crop: the horizon and the near road kept in view) or
+    around it (pad: the whole image, black beyond it)."""
+    h, w = framing.grid
+    H, W = camera.size
+    aspect = w / h
+    wide = W / H > aspect
+    if inside == wide:  # full height; the window's width from the aspect
+        height, width, top = H, max(1, round(H * aspect)), 0
+        left = round(camera.cx + 0.5 - width / 2)
+        left = _clamp(left, 0, W - width) if inside else _clamp(left, W - width, 0)
+        return top, left, height, width
+    width, height, left = W, max(1, round(W / aspect)), 0  # full width; rows placed by the horizon
+    wanted = camera.horizon_row() + 0.5 - framing.horizon_fraction * height
+    if not inside:
+        return _clamp(round(wanted), H - height, 0), left, height, width
+    near = camera.road_row(framing.near_road_m)
+    if math.isfinite(near):
+        wanted = max(wanted, near + 1.0 - height)
+    return _clamp(round(wanted), 0, H - height), left, height, width
+
+
+_WINDOWS = {
+    "squash": _squash_window,
+    "focal": _focal_window,
+    "crop": lambda framing, camera: _aspect_window(framing, camera, inside=True),
+    "pad": lambda framing, camera: _aspect_window(framing, camera, inside=False),
+}
 
 
 def _clamp(value: float, low: int, high: int) -> int:

@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry import as_intrinsics, rescale_intrinsics
 from ..geometry.intrinsics import MIN_FOCAL_FRACTION
+from ..nominal import CAMERA_HEIGHT_RANGE, MOUNTING_LIMIT_DEG, NOMINAL_CAMERA_HEIGHT
 from ..validation import check_number
 
 __all__ = ["Camera", "DISTORTION_LENGTHS", "MIN_FOCAL_FRACTION", "distorted_pixels"]
@@ -26,7 +27,7 @@ DISTORTION_LENGTHS = (4, 5, 8, 12, 14)
 MAX_FOCAL_FRACTION = 50.0
 MAX_SIDE = 100_000
 #: A road camera's height above the road, metres: a small robot's to a mining truck's.
-MIN_CAMERA_HEIGHT, MAX_CAMERA_HEIGHT = 0.05, 10.0
+MIN_CAMERA_HEIGHT, MAX_CAMERA_HEIGHT = CAMERA_HEIGHT_RANGE
 
 
 @dataclass(frozen=True)
@@ -60,7 +61,7 @@ class Camera:
     cy: float
     width: int
     height: int
-    camera_height: float = 1.65
+    camera_height: float = NOMINAL_CAMERA_HEIGHT
     pitch_deg: float = 0.0
     roll_deg: float = 0.0
     distortion: tuple[float, ...] = ()
@@ -92,8 +93,8 @@ class Camera:
                 f"{where}camera_height={self.camera_height:g} m: a road camera sits {MIN_CAMERA_HEIGHT:g}-"
                 f"{MAX_CAMERA_HEIGHT:g} m above the road; give it in metres (165 cm is 1.65)"
             )
-        number("pitch_deg", -45.0, 45.0)
-        number("roll_deg", -45.0, 45.0)
+        number("pitch_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG)
+        number("roll_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG)
         for key, side in (("fx", self.width), ("fy", self.height)):
             focal = getattr(self, key)
             if focal > MAX_FOCAL_FRACTION * side:

@@ -13,6 +13,7 @@ from ..calibration.road import FIT_METHODS
 from ..geometry import rescale_intrinsics
 from ..io import depth_from_disparity, read_depth_file, read_mask_png, save_npy, write_json
 from ..io.paths import check_output_file
+from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..synth import plane_scene
 from ..validation import check_choice
 from .common import (
@@ -63,9 +64,9 @@ def calibrate(
     disparity: bool = typer.Option(
         False, "--disparity", help="The file holds disparity (1/depth), not depth."
     ),
-    camera_height: float = typer.Option(1.65, help="Camera height above the road, metres."),
-    max_distance: float = typer.Option(30.0, help="Flat-road window: max Z, metres."),
-    max_lateral: float = typer.Option(3.0, help="Flat-road window: max |X|, metres."),
+    camera_height: float = typer.Option(NOMINAL_CAMERA_HEIGHT, help="Camera height above the road, metres."),
+    max_distance: float = typer.Option(ROAD_MAX_DISTANCE, help="Flat-road window: max Z, metres."),
+    max_lateral: float = typer.Option(ROAD_MAX_LATERAL, help="Flat-road window: max |X|, metres."),
     method: str = typer.Option("lmeds", help="Plane fit: lmeds, ransac or lstsq."),
     output: Path = typer.Option(None, "--output", "-o", help="Write the metric depth (.npy)."),
     json_out: Path = typer.Option(None, "--json", help="Write the calibration as JSON."),

@@ -20,6 +20,7 @@ import typer
 from rich.console import Console
 
 from ..errors import InputError, RoadscaleError
+from ..nominal import CAMERA_HEIGHT_RANGE
 from ..validation import check_number
 
 console = Console(markup=False)  # messages print verbatim: "[openvino]" is text, not markup
@@ -140,8 +141,9 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
 
 
 def check_height(value: float) -> float:
-    if not np.isfinite(value) or value <= 0 or value > 100:
-        raise UserError(f"--camera-height must be a positive number of metres (at most 100), got {value}")
+    low, high = CAMERA_HEIGHT_RANGE
+    if not np.isfinite(value) or not low <= value <= high:
+        raise UserError(f"--camera-height must be {low:g}-{high:g} metres above the road, got {value}")
     return value
 
 

@@ -10,6 +10,7 @@ from tqdm import tqdm
 
 from ..io.paths import check_output_folder
 from ..io.run_folder import lock_folder
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..road_spec import parse_road_spec
 from .common import (
     UserError,
@@ -49,7 +50,7 @@ def demo(
     depth_model: Path = typer.Option(
         None, help="A Monodepth2-style checkpoint folder instead of the shipped one."
     ),
-    camera_height: float = typer.Option(1.65, help="Camera height above the road, metres."),
+    camera_height: float = typer.Option(NOMINAL_CAMERA_HEIGHT, help="Camera height above the road, metres."),
     workers: int = typer.Option(0, help="Rendering processes (0: every core)."),
 ):
     """Render a held-out synthetic drive, predict, calibrate on the road, evaluate; write a report."""

@@ -18,6 +18,7 @@ from ..io.paths import check_output_file, check_output_folder
 from ..io.run_folder import lock_folder
 from ..kitti import KittiFrames, read_split_file
 from ..kitti.dataset import GT_KINDS
+from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..road_spec import parse_road_spec
 from ..validation import check_choice
 from .common import (
@@ -68,9 +69,9 @@ def evaluate(
     road_class: int = typer.Option(None, help="Road masks are label images: this id is road."),
     gt_file: Path = typer.Option(None, help="Ground truth from `roadscale export-gt` (else from the scans)."),
     gt_kind: str = typer.Option("forward", help="Velodyne depth: 'forward' (Monodepth2) or 'camera_z'."),
-    camera_height: float = typer.Option(1.65, help="Camera height above the road, metres."),
-    max_distance: float = typer.Option(30.0, help="Flat-road window: max Z, metres."),
-    max_lateral: float = typer.Option(3.0, help="Flat-road window: max |X|, metres."),
+    camera_height: float = typer.Option(NOMINAL_CAMERA_HEIGHT, help="Camera height above the road, metres."),
+    max_distance: float = typer.Option(ROAD_MAX_DISTANCE, help="Flat-road window: max Z, metres."),
+    max_lateral: float = typer.Option(ROAD_MAX_LATERAL, help="Flat-road window: max |X|, metres."),
     train_scale: float = typer.Option(None, help="Row (a): the GT single scale of a training set."),
     train_split: Path = typer.Option(
         None, help="Row (a) from these frames instead: their median GT ratio (needs --depth-model)."

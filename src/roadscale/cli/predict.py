@@ -10,10 +10,12 @@ from tqdm import tqdm
 
 from ..camera import FRAMINGS
 from ..io.paths import check_output_file
+from ..nominal import CAMERA_HEIGHT_RANGE, MOUNTING_LIMIT_DEG, NOMINAL_CAMERA_HEIGHT
 from ..road_spec import parse_road_spec
 from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
 from ..runs.job import PredictJob, run_job
-from ..runs.predict import OUTPUT_GRIDS, PredictOptions
+from ..runs.predict import OUTPUT_GRIDS, TEMPORAL_CHOICES, PredictOptions
+from ..runs.stack import StackSpec
 from ..validation import check_choice
 from .common import UserError, check_range, check_video_span, console, parse_intrinsics, reports_errors
 
@@ -49,7 +51,9 @@ def predict(
     cam: int = typer.Option(2, help="KITTI camera index in --calib (2 = left colour)."),
     intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
     camera_height: float = typer.Option(
-        None, help="Camera height above the road, metres (default: the camera file's, else 1.65)."
+        None,
+        help=f"Camera height above the road, metres (default: the camera file's, else "
+        f"{NOMINAL_CAMERA_HEIGHT}).",
     ),
     pitch: float = typer.Option(
         None, help="Mounting pitch, degrees, > 0 looks down (default: the file's, else 0)."
@@ -110,12 +114,9 @@ def predict(
     ),
 ):
     """Metric depth for your images and videos: depth network, road source, calibration, per frame."""
-    if camera_height is not None:
-        from ..camera.model import MAX_CAMERA_HEIGHT, MIN_CAMERA_HEIGHT
-
-        check_range("--camera-height", camera_height, MIN_CAMERA_HEIGHT, MAX_CAMERA_HEIGHT)
-    check_range("--pitch", pitch, -45, 45, allow_none=True)
-    check_range("--roll", roll, -45, 45, allow_none=True)
+    check_range("--camera-height", camera_height, *CAMERA_HEIGHT_RANGE, allow_none=True)
+    check_range("--pitch", pitch, -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG, allow_none=True)
+    check_range("--roll", roll, -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG, allow_none=True)
     check_range("--bonnet-row", bonnet_row, 1, 100_000, allow_none=True)
     check_range("--batch-size", batch_size, 1, 1024)
     check_range("--cam", cam, 0, 3)
@@ -125,8 +126,7 @@ def predict(
     check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
     check_range("--interval-floor", interval_floor, 0, 1, allow_none=True)
     check_choice("--device", device, DEVICES)
-    check_choice("--backend", backend, ("auto", "torch", "onnx", "openvino"))
-    check_choice("--temporal", temporal, ("none", "online", "offline"))
+    check_choice("--temporal", temporal, TEMPORAL_CHOICES)
     check_choice("--framing", framing, FRAMINGS)
     check_choice("--output-grid", output_grid, OUTPUT_GRIDS)
     parse_road_spec(road_source, "--road-source", allow=("ground",))
@@ -139,44 +139,25 @@ def predict(
 
     resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a path or a known release
     files, drive_calib = discover_inputs(inputs, cam)
-    sizes = check_inputs(files, end)
-    if start > 0:
-        from ..io.video import probe_video
-
-        for f in files:
-            duration = probe_video(f.path).duration_s if f.kind == "video" else None
-            if duration is not None and start >= duration:
-                raise UserError(f"{f.path}: --start {start:g} s is past the video's end ({duration:.2f} s)")
+    sizes = check_inputs(files, end, start)
     if video_out is not None:
         if ray is not None:
             raise UserError("--video-out writes one video of one run: not with --ray")
         check_output_file(video_out, "--video-out", inputs=[f.path for f in files], suffixes=(".mp4",))
-    kitti = calib or drive_calib
+    stack = StackSpec(depth_model, road_source, arch, framing, device, backend, interval_floor)
     job = PredictJob(
-        depth_model=depth_model,
-        road_source=road_source,
-        arch=arch,
-        camera_file=str(camera) if camera is not None else None,
-        intrinsics=tuple(parse_intrinsics(intrinsics)[[0, 1, 0, 1], [0, 1, 2, 2]].tolist())
-        if intrinsics is not None
-        else None,
-        kitti_calib=(str(kitti), cam)
-        if kitti is not None and camera is None and intrinsics is None
-        else None,
+        stack=stack,
+        **_camera_options(camera, calib or drive_calib, cam, intrinsics),
         overrides={
             "camera_height": camera_height,
             "pitch_deg": pitch,
             "roll_deg": roll,
             "bonnet_row": bonnet_row,
         },
-        framing=framing,
         options=PredictOptions(
             output_grid, pointcloud_every if pointcloud else 0, video_out is not None, batch_size, temporal
         ),  # fmt: skip
         selection=VideoSelection(every, start, end),
-        device=device,
-        backend=backend,
-        interval_floor=interval_floor,
     )
     chooser = job.chooser()
     for f in files:  # every camera checked before anything is written
@@ -196,17 +177,7 @@ def predict(
     else:
         result = run_job(job, files, out, resume=resume, overwrite=overwrite, sizes=sizes,
                          video_out=video_out, progress=progress, say=say)  # fmt: skip
-    rows = result.rows
-    failed = [r for r in rows if not r["ok"]]
-    console.print(
-        f"{len(rows)} frames: {len(rows) - len(failed)} calibrated, {len(failed)} without a scale"
-        + (f" ({', '.join(sorted({r['reason'] for r in failed}))})" if failed else "")
-        + (f"; {result.reused} reused from the earlier run" if result.reused else "")
-        + f"; outputs in {os.fspath(out)}"
-        + (f"; video {os.fspath(video_out)}" if video_out is not None else ""),
-        markup=False,
-        highlight=False,
-    )
+    say(_summary_line(result, out, video_out))
     for group, row in result.static_bands.items():
         say(
             f"warning: {group}: the rows from {row} down hardly change from frame to frame while the road "
@@ -214,6 +185,29 @@ def predict(
             f"(or bonnet_row: {row} in its camera file): without it the bonnet may be taken for road "
             "(README, 'Your own camera')"
         )
+
+
+def _camera_options(camera: Path | None, kitti: Path | None, cam: int, intrinsics: str | None) -> dict:
+    """PredictJob's camera fields: a camera file, else intrinsics, else a KITTI calibration (the
+    drive's own, beside its folder), else none (every input's own camera file)."""
+    if camera is not None:
+        return {"camera_file": str(camera)}
+    if intrinsics is not None:
+        K = parse_intrinsics(intrinsics)
+        return {"intrinsics": tuple(float(v) for v in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))}
+    return {"kitti_calib": (str(kitti), cam)} if kitti is not None else {}
+
+
+def _summary_line(result, out: Path, video_out: Path | None) -> str:
+    rows = result.rows
+    failed = [r for r in rows if not r["ok"]]
+    reasons = f" ({', '.join(sorted({r['reason'] for r in failed}))})" if failed else ""
+    reused = f"; {result.reused} reused from the earlier run" if result.reused else ""
+    video = f"; video {os.fspath(video_out)}" if video_out is not None else ""
+    return (
+        f"{len(rows)} frames: {len(rows) - len(failed)} calibrated, {len(failed)} without a scale{reasons}"
+        f"{reused}; outputs in {os.fspath(out)}{video}"
+    )
 
 
 __all__ = ["predict"]

@@ -9,6 +9,7 @@ from tqdm import tqdm
 
 from ..io.paths import check_output_folder
 from ..io.run_folder import lock_folder
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..synth import write_sequence
 from .common import UserError, check_height, check_range, console, parse_size, reports_errors
 
@@ -20,7 +21,7 @@ def synth(
     frames: int = typer.Option(100, help="Frames per sequence."),
     size: str = typer.Option("192x640", help="Image size HxW."),
     speed: float = typer.Option(1.0, help="Metres per frame."),
-    camera_height: float = typer.Option(1.65, help="Nominal camera height, metres."),
+    camera_height: float = typer.Option(NOMINAL_CAMERA_HEIGHT, help="Nominal camera height, metres."),
     workers: int = typer.Option(0, help="Rendering processes (0: every core)."),
     truck: str = typer.Option(
         None, help="START-END: frames START to END-1 have a truck 4 m ahead in the lane, hiding the road."

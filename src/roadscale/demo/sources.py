@@ -20,6 +20,7 @@ from ..errors import InputError
 from ..ground import GroundDetector
 from ..io import write_json
 from ..kitti import KittiFrames, KittiRawLayout, SplitEntry, read_split_file
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..road_sources import GroundRoad, LabelRoad, LidarRoad, RoadSource, road_source_from_spec
 from ..synth import drive_folder, read_dense_depth, read_drive_truth, write_sequence
 
@@ -55,7 +56,7 @@ class DemoData:
     oracle_label: str
     dense_depth: Callable[[int], np.ndarray] | None = None
     true_plane: Callable[[int], tuple[np.ndarray, float]] | None = None
-    camera_height: float = 1.65
+    camera_height: float = NOMINAL_CAMERA_HEIGHT
 
 
 def synthetic_data(
@@ -63,7 +64,7 @@ def synthetic_data(
     seed: int = DEFAULT_SEED,
     num_frames: int = 100,
     size: tuple[int, int] = (192, 640),
-    camera_height: float = 1.65,
+    camera_height: float = NOMINAL_CAMERA_HEIGHT,
     workers: int | None = None,
     progress=None,
 ) -> DemoData:
@@ -117,7 +118,7 @@ def kitti_data(
     kitti_root: str | os.PathLike,
     split: str | os.PathLike | None = None,
     road_model: str | None = None,
-    camera_height: float = 1.65,
+    camera_height: float = NOMINAL_CAMERA_HEIGHT,
     max_frames: int | None = None,
 ) -> DemoData:
     """Real KITTI raw frames (ground truth: the Velodyne scans, or packnet-sfm's projected depth).

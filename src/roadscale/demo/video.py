@@ -14,9 +14,9 @@ from pathlib import Path
 from ..camera import Camera, write_camera_file
 from ..io.run_folder import RunFolder
 from ..io.video import write_mp4
-from ..pipeline import MetricDepthPipeline
 from ..runs.inputs import InputFile, iter_frames
 from ..runs.predict import PREDICT_OUTPUTS, PredictOptions, run_predict, write_video
+from ..runs.stack import Stack
 
 __all__ = ["demo_video", "VIDEO_FPS"]
 
@@ -47,9 +47,9 @@ def demo_video(data, out: str | os.PathLike, depth_model, progress=None) -> dict
     items = iter_frames(
         [InputFile(drive, "video")], lambda path, shape: camera.for_image(shape), {drive: size}
     )
-    pipeline = MetricDepthPipeline(depth_model, data.road, camera, "crop")
+    stack = Stack.of(depth_model, data.road, "crop")
     with run:
-        result = run_predict(items, run, lambda cam: pipeline, options,
+        result = run_predict(items, run, stack.pipeline_for, options,
                              progress=(lambda total: progress(total)) if progress else None,
                              total=len(frames))  # fmt: skip
         depth_video = out / "depth_video.mp4"

@@ -22,6 +22,7 @@ from ..errors import InputError
 from ..io import depth_from_disparity, read_depth_file, read_mask_png, write_bytes
 from ..io.paths import file_sha256
 from ..kitti.split import SplitEntry
+from ..road_sources import PerFrameFiles
 
 __all__ = [
     "PredictionSource",
@@ -43,7 +44,7 @@ def _frame_file(folder: Path, entry: SplitEntry, index: int, exts: tuple[str, ..
     return None
 
 
-class PredictionSource:
+class PredictionSource(PerFrameFiles):
     """Relative depth of every frame of a split, from a Monodepth2 array or a folder.
 
     Args:

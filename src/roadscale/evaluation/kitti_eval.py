@@ -11,7 +11,7 @@ from ..calibration import Frame, GTSingleScale
 from ..errors import InputError
 from ..io.paths import file_sha256, files_sha256
 from ..kitti import KittiFrames
-from ..road_sources import RoadFrame, RoadSource
+from ..road_sources import PerFrameFiles, RoadFrame, RoadSource
 from .inputs import GroundTruthFile, PredictionSource
 from .rows import PAPER_ROWS, ROAD, Row
 from .runner import EvalConfig, EvalResult, FrameInputs, evaluate_frames
@@ -97,9 +97,8 @@ def evaluate_kitti(
     def frame_key(i: int) -> str:
         files = list(frames.input_files(i))
         for source in (predictions, *roads.values()):
-            frame_file = getattr(source, "frame_file", None)
-            if frame_file is not None:
-                files.append(frame_file(i))
+            if isinstance(source, PerFrameFiles):
+                files.append(source.frame_file(i))
         return files_sha256(f for f in files if f is not None)
 
     def load(i: int) -> FrameInputs:

@@ -23,7 +23,8 @@ from ..calibration.floors import DEFAULT_FLOOR, DEFAULT_JITTER
 from ..calibration.frame import Frame
 from ..errors import InputError
 from ..io import atomic_open, write_json
-from ..metrics import METRIC_NAMES, compute_errors, evaluation_mask, resize_prediction
+from ..metrics import METRIC_NAMES, DepthErrors, compute_errors, evaluation_mask, resize_prediction
+from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..temporal import fuse_groups
 from . import paper
 from .rows import PAPER_ROWS, ROAD, Row
@@ -46,9 +47,9 @@ _CACHE_VERSION = 3
 class EvalConfig:
     """Options of an evaluation (the paper's protocol by default)."""
 
-    camera_height: float = 1.65
-    max_distance: float = 30.0
-    max_lateral: float = 3.0
+    camera_height: float = NOMINAL_CAMERA_HEIGHT
+    max_distance: float = ROAD_MAX_DISTANCE
+    max_lateral: float = ROAD_MAX_LATERAL
     fit_method: str = "lmeds"
     seed: int = 0
     min_points: int = 100
@@ -193,11 +194,11 @@ def _frame_stage(
     return record, gt_values.astype(np.float32), pred_values.astype(np.float32)
 
 
-def _errors(gt: np.ndarray, pred: np.ndarray, scale: float, config: EvalConfig) -> tuple[float, ...] | None:
+def _errors(gt: np.ndarray, pred: np.ndarray, scale: float, config: EvalConfig) -> DepthErrors | None:
     if not (math.isfinite(scale) and scale > 0) or gt.size == 0:
         return None
     scaled = np.clip(pred.astype(np.float64) * scale, config.min_depth, config.max_depth)
-    return compute_errors(gt.astype(np.float64), scaled).as_tuple()
+    return compute_errors(gt.astype(np.float64), scaled)
 
 
 def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> list[float]:
@@ -223,8 +224,8 @@ def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> lis
     ]
 
 
-def _summarise(errors: list[tuple | None], n_frames: int) -> RowSummary:
-    used = [e for e in errors if e is not None]
+def _summarise(errors: list[DepthErrors | None], n_frames: int) -> RowSummary:
+    used = [e.as_tuple() for e in errors if e is not None]
     means = np.mean(np.array(used), axis=0).tolist() if used else [math.nan] * len(METRIC_NAMES)
     out: dict = {
         "frames_used": len(used),
@@ -320,17 +321,53 @@ def evaluate_frames(
 
 
 def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, ...]) -> EvalResult:
-    n = len(records)
     sequences = [r["sequence"] for r in records]
-    have_gt = any(r.key == "gt_median" for r in rows)
-    gt_scales = [_scale_of(r["gt_median"]) for r in records] if have_gt else [math.nan] * n
-    finite_gt = [s for s in gt_scales if math.isfinite(s)]
-    single_test = float(np.median(finite_gt)) if finite_gt else math.nan
+    single_test = _single_test_scale(records, rows)
+    row_scales, fused = _row_scales(records, sequences, config, rows, single_test)
+    table: dict[str, RowSummary] = {}
+    per_row_errors: dict[str, list[DepthErrors | None]] = {}
+    for row in rows:
+        if row.key in row_scales:
+            per_row_errors[row.key] = _frame_errors(arrays, row_scales[row.key], config)
+            table[row.key] = _summarise(per_row_errors[row.key], len(records))
+            table[row.key]["paper"] = row.paper
 
-    def summary(scales: list[float]) -> tuple[RowSummary, list]:
-        errs = [_errors(gt, pred, s, config) for (gt, pred), s in zip(arrays, scales, strict=True)]
-        return _summarise(errs, n), errs
+    def sweep(key: str, values) -> dict[float, RowSummary]:
+        out = {}
+        for v in values:
+            raw = [r[key][str(v)] for r in records]
+            scales = [math.nan if s is None else float(s) for s in raw]  # JSON keeps NaN as null
+            scales = _apply_policy(scales, sequences, config.on_failure)
+            out[v] = _summarise(_frame_errors(arrays, scales, config), len(records))
+        return out
 
+    methods = [r for r in rows if r.estimator is not None and r.kind == "method"]
+    failures_by_row = {row.key: _failure_counts(records, row.key) for row in methods}
+    return EvalResult(
+        config=config,
+        names=list(names),
+        sequences=sequences,
+        per_frame=_per_frame_items(records, rows, row_scales, fused, per_row_errors),
+        rows=table,
+        ablation_distance=sweep("distance", config.distances),
+        ablation_lateral=sweep("lateral", config.laterals),
+        failures=failures_by_row.get(ROAD, {}),
+        gt_single_test_scale=single_test,
+        failures_by_row=failures_by_row,
+        labels={row.key: row.label for row in rows},
+    )
+
+
+def _single_test_scale(records: list[dict], rows: tuple[Row, ...]) -> float:
+    """The paper's GT single scale of the test set: the median of the per-frame GT-median scales."""
+    if not any(r.key == "gt_median" for r in rows):
+        return math.nan
+    finite = [s for s in (_scale_of(r["gt_median"]) for r in records) if math.isfinite(s)]
+    return float(np.median(finite)) if finite else math.nan
+
+
+def _row_scales(records, sequences, config: EvalConfig, rows, single_test: float) -> tuple[dict, dict]:
+    """Each row's scale on every frame ({key: [scale]}), and the sequence rows' fused results."""
     set_scales = {"one": 1.0, "train": config.train_scale or math.nan, "test": single_test}
     row_scales: dict[str, list[float]] = {}
     fused: dict[str, list] = {}
@@ -342,32 +379,35 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
         elif row.set_scale is not None:
             if row.set_scale == "train" and not config.train_scale:
                 continue  # no training-set scale given: the row is left out
-            row_scales[row.key] = [set_scales[row.set_scale]] * n
+            row_scales[row.key] = [set_scales[row.set_scale]] * len(records)
         else:
             scales = [_scale_of(r[row.key]) for r in records]
             row_scales[row.key] = (
                 _apply_policy(scales, sequences, config.on_failure) if row.fill_failures else scales
             )
-    table: dict[str, RowSummary] = {}
-    per_row_errors: dict[str, list] = {}
-    for row in rows:
-        if row.key in row_scales:
-            table[row.key], per_row_errors[row.key] = summary(row_scales[row.key])
-            table[row.key]["paper"] = row.paper
+    return row_scales, fused
 
-    def sweep(key: str, values) -> dict[float, RowSummary]:
-        out = {}
-        for v in values:
-            raw = [r[key][str(v)] for r in records]
-            scales = [math.nan if s is None else float(s) for s in raw]  # JSON keeps NaN as null
-            scales = _apply_policy(scales, sequences, config.on_failure)
-            out[v] = summary(scales)[0]
-        return out
 
+def _frame_errors(arrays, scales: list[float], config: EvalConfig) -> list[DepthErrors | None]:
+    return [_errors(gt, pred, s, config) for (gt, pred), s in zip(arrays, scales, strict=True)]
+
+
+def _failure_counts(records: list[dict], key: str) -> dict[str, int]:
+    """How many frames of a method's row got no scale, by reason."""
+    counts: dict[str, int] = {}
+    for r in records:
+        if not r[key]["ok"]:
+            counts[r[key]["reason"]] = counts.get(r[key]["reason"], 0) + 1
+    return counts
+
+
+def _per_frame_items(records, rows, row_scales, fused, per_row_errors) -> list[dict]:
+    """One flat record a frame (``per_frame.csv``): each row's scale, calibration and Abs Rel."""
     per_frame_rows = [r for r in rows if r.estimator is not None]
     sequence_rows = [r for r in rows if r.fuse is not None]
     by_kind = {k: [r for r in per_frame_rows if r.kind == k] for k in ("reference", "baseline", "method")}
-    per_frame = []
+    error_rows = by_kind["reference"] + by_kind["method"] + sequence_rows + by_kind["baseline"]
+    items = []
     for i, r in enumerate(records):
         item = {"name": r["name"], "sequence": r["sequence"], "num_gt_pixels": r["num_gt_pixels"]}
         for row in by_kind["reference"] + by_kind["baseline"]:
@@ -379,29 +419,9 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
             f = fused[row.key][i]
             item.update({f"{row.key}_scale": f.scale, f"{row.key}_scale_low": f.scale_low,
                          f"{row.key}_scale_high": f.scale_high, f"{row.key}_flag": f.flag})  # fmt: skip
-        for row in by_kind["reference"] + by_kind["method"] + sequence_rows + by_kind["baseline"]:
-            if row.key not in per_row_errors:
-                continue
-            e = per_row_errors[row.key][i]
-            item[f"{row.key}_abs_rel"] = e[0] if e is not None else math.nan
-        per_frame.append(item)
-    failures_by_row: dict[str, dict[str, int]] = {}
-    for row in by_kind["method"]:
-        counts: dict[str, int] = {}
-        for r in records:
-            if not r[row.key]["ok"]:
-                counts[r[row.key]["reason"]] = counts.get(r[row.key]["reason"], 0) + 1
-        failures_by_row[row.key] = counts
-    return EvalResult(
-        config=config,
-        names=list(names),
-        sequences=sequences,
-        per_frame=per_frame,
-        rows=table,
-        ablation_distance=sweep("distance", config.distances),
-        ablation_lateral=sweep("lateral", config.laterals),
-        failures=failures_by_row.get(ROAD, {}),
-        gt_single_test_scale=single_test,
-        failures_by_row=failures_by_row,
-        labels={row.key: row.label for row in rows},
-    )
+        for row in error_rows:
+            if row.key in per_row_errors:
+                errors = per_row_errors[row.key][i]
+                item[f"{row.key}_abs_rel"] = float(errors.abs_rel) if errors is not None else math.nan
+        items.append(item)
+    return items

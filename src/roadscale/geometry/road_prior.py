@@ -20,6 +20,13 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InputError
+from ..nominal import (
+    CAMERA_HEIGHT_RANGE,
+    MOUNTING_LIMIT_DEG,
+    NOMINAL_CAMERA_HEIGHT,
+    ROAD_MAX_DISTANCE,
+    ROAD_MAX_LATERAL,
+)
 from .backproject import normalized_coordinates, pixel_rays
 from .intrinsics import as_intrinsics
 from .orientation import normal_from_pitch_roll
@@ -97,8 +104,8 @@ def flat_road_window(
     K: np.ndarray,
     shape: tuple[int, int],
     camera_height: float,
-    max_distance: float = 30.0,
-    max_lateral: float = 3.0,
+    max_distance: float = ROAD_MAX_DISTANCE,
+    max_lateral: float = ROAD_MAX_LATERAL,
     pitch_deg: float = 0.0,
     roll_deg: float = 0.0,
 ) -> np.ndarray:
@@ -129,8 +136,8 @@ def flat_road_window_indices(
     K: np.ndarray,
     shape: tuple[int, int],
     camera_height: float,
-    max_distance: float = 30.0,
-    max_lateral: float = 3.0,
+    max_distance: float = ROAD_MAX_DISTANCE,
+    max_lateral: float = ROAD_MAX_LATERAL,
     pitch_deg: float = 0.0,
     roll_deg: float = 0.0,
 ) -> np.ndarray:
@@ -197,9 +204,9 @@ class RoadWindow:
         pitch_deg, roll_deg: the camera's nominal mounting to the road (0: level, as KITTI's).
     """
 
-    camera_height: float = 1.65
-    max_distance: float = 30.0
-    max_lateral: float = 3.0
+    camera_height: float = NOMINAL_CAMERA_HEIGHT
+    max_distance: float = ROAD_MAX_DISTANCE
+    max_lateral: float = ROAD_MAX_LATERAL
     pitch_deg: float = 0.0
     roll_deg: float = 0.0
 
@@ -207,7 +214,7 @@ class RoadWindow:
         from ..validation import check_number
 
         object.__setattr__(
-            self, "camera_height", check_number("camera_height", self.camera_height, 0, 100, low_open=True)
+            self, "camera_height", check_number("camera_height", self.camera_height, *CAMERA_HEIGHT_RANGE)
         )
         object.__setattr__(
             self, "max_distance", check_number("max_distance", self.max_distance, 0, low_open=True)
@@ -216,7 +223,9 @@ class RoadWindow:
             self, "max_lateral", check_number("max_lateral", self.max_lateral, 0, low_open=True)
         )
         for name in ("pitch_deg", "roll_deg"):
-            object.__setattr__(self, name, check_number(name, getattr(self, name), -89.0, 89.0))
+            object.__setattr__(
+                self, name, check_number(name, getattr(self, name), -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG)
+            )
 
     def mask(self, K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """(H, W) bool window of a grid with intrinsics K (read-only; cached per camera)."""

@@ -17,6 +17,13 @@ from ..errors import InputError
 from ..geometry.backproject import pixel_rays
 from ..geometry.orientation import normal_from_pitch_roll
 from ..geometry.road_prior import RoadWindow
+from ..nominal import (
+    CAMERA_HEIGHT_RANGE,
+    MOUNTING_LIMIT_DEG,
+    NOMINAL_CAMERA_HEIGHT,
+    ROAD_MAX_DISTANCE,
+    ROAD_MAX_LATERAL,
+)
 from ..validation import check_fields
 
 __all__ = ["GroundDetector", "surface_normals"]
@@ -63,9 +70,9 @@ def surface_normals(depth: np.ndarray, K: np.ndarray, stencil: int = 2, smooth: 
 #: (field, low, high, low_open, integer) of every parameter.
 _FIELD_RANGES = (
     ("max_angle_deg", 0.0, 90.0, True, False),
-    ("expected_pitch_deg", -90.0, 90.0, False, False),
-    ("expected_roll_deg", -90.0, 90.0, False, False),
-    ("camera_height", 0.0, 100.0, True, False),
+    ("expected_pitch_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG, False, False),
+    ("expected_roll_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG, False, False),
+    ("camera_height", *CAMERA_HEIGHT_RANGE, False, False),
     ("max_distance", 0.0, None, True, False),
     ("max_lateral", 0.0, None, True, False),
     ("stencil", 1, 64, False, True),
@@ -89,9 +96,9 @@ class GroundDetector:
     max_angle_deg: float = 8.0
     expected_pitch_deg: float = 0.0
     expected_roll_deg: float = 0.0
-    camera_height: float = 1.65
-    max_distance: float = 30.0
-    max_lateral: float = 3.0
+    camera_height: float = NOMINAL_CAMERA_HEIGHT
+    max_distance: float = ROAD_MAX_DISTANCE
+    max_lateral: float = ROAD_MAX_LATERAL
     stencil: int = 2
     smooth: int = 2
 

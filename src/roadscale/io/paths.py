@@ -150,8 +150,8 @@ def road_spec_fingerprint(spec: str | None) -> str:
     if spec is None or ":" not in spec:
         return str(spec)
     kind, _, rest = spec.partition(":")
-    path, _, size = rest.partition("@")
-    path = Path(path)
+    path_text, _, size = rest.partition("@")
+    path = Path(path_text)
     files = [path]
     if path.suffix == ".xml":
         files.append(path.with_suffix(".bin"))  # OpenVINO IR: the weights live beside the graph

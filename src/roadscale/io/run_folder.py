@@ -28,6 +28,7 @@ import shutil
 import uuid
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import IO
 
 from ..errors import OutputError, ResumeError, RunLockedError
 from .atomic import run_temp_tag, write_json, write_text
@@ -155,8 +156,8 @@ class RunFolder:
         self.inputs = tuple(inputs)
         self.remove_on_failure = remove_on_failure
         self.run_id = new_run_id(command, self.settings)
-        self._lock = None
-        self._log = None
+        self._lock: contextlib.AbstractContextManager[Path] | None = None
+        self._log: IO[str] | None = None
         self._finished: dict[str, dict] = {}
         self._created = False
 
@@ -202,6 +203,7 @@ class RunFolder:
             if exc[0] is not None and not self._finished and self.remove_on_failure:
                 self._remove_own_files()
         finally:
+            assert self._lock is not None
             self._lock.__exit__(*exc)
 
     def _has_content(self) -> bool:
@@ -308,6 +310,7 @@ class RunFolder:
 
     def compact(self, keys: list[str]) -> None:
         """Rewrite the log as one line per key, in this order (the run's inputs), atomically."""
+        assert self._log is not None
         self._log.close()
         lines = [json.dumps(self._finished[k], allow_nan=False) for k in keys if k in self._finished]
         write_text(self.path / LOG_NAME, "".join(f"{line}\n" for line in lines))
@@ -317,6 +320,7 @@ class RunFolder:
     def record(self, key: str, entry: dict) -> None:
         """Log a finished frame (after its files are written)."""
         entry = {"key": key, **entry}
+        assert self._log is not None, "record() is for an open RunFolder (a with block)"
         self._log.write(json.dumps(entry, allow_nan=False) + "\n")
         self._log.flush()
         self._finished[key] = entry

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.road_prior import flat_road_window
+from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..plane import PlaneFit, fit_plane
 from .calib import CameraCalibration
 from .velodyne import project_velodyne
@@ -54,11 +55,11 @@ class LidarGround:
 def lidar_ground(
     points: np.ndarray,
     calib: CameraCalibration,
-    max_distance: float = 30.0,
-    max_lateral: float = 3.0,
+    max_distance: float = ROAD_MAX_DISTANCE,
+    max_lateral: float = ROAD_MAX_LATERAL,
     ground_tolerance: float = 0.10,
     obstacle_height: float = 0.5,
-    camera_height: float = 1.65,
+    camera_height: float = NOMINAL_CAMERA_HEIGHT,
     seed: int = 0,
 ) -> LidarGround:
     """Fit the ground to the Velodyne points ahead (LMedS) and rasterise ground and obstacles.

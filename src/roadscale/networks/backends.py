@@ -20,6 +20,7 @@ import io
 import os
 import tempfile
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,8 @@ from .weights import cache_dir
 
 __all__ = [
     "BACKENDS",
+    "RUNTIMES",
+    "Runtime",
     "BackendNetwork",
     "available_backends",
     "compile_depth_model",
@@ -40,10 +43,85 @@ __all__ = [
     "require_packages",
 ]
 
-BACKENDS = ("torch", "onnx", "openvino")
+
+@dataclass(frozen=True)
+class Runtime:
+    """One inference backend: its name (``--backend``), the packages it needs, the extra that
+    installs them, and whether it runs on a GPU. ``load`` gives the callable that runs a module's
+    forward there (a (B, C, H, W) float32 array in, the picked output array out)."""
+
+    name: str
+    packages: tuple[str, ...]
+    extra: str
+    gpu: bool = False
+
+    def load(self, module: nn.Module, example: torch.Tensor, pick, tag: str, threads: int, say):
+        raise NotImplementedError
+
+
+class _TorchRuntime(Runtime):
+    def load(self, module, example, pick, tag, threads, say):
+        def run(x: torch.Tensor) -> torch.Tensor:
+            with torch.no_grad():
+                return pick(module(x))
+
+        return run
+
+
+class _OnnxRuntime(Runtime):
+    def load(self, module, example, pick, tag, threads, say):
+        import onnxruntime as ort
+
+        try:
+            onnx_path = _cached_export(module, example, pick, tag, say)
+        except InputError:
+            raise
+        except Exception as exc:  # the exporter's many error types: a network it cannot trace
+            raise InputError(
+                f"{tag}: the ONNX exporter cannot export this network ({exc.__class__.__name__}); "
+                "use --backend openvino or torch"
+            ) from None
+        options = ort.SessionOptions()
+        if threads:
+            options.intra_op_num_threads = threads
+        session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+        return _array_runtime(lambda array: session.run(None, {"input": array})[0])
+
+
+class _OpenVinoRuntime(Runtime):
+    def load(self, module, example, pick, tag, threads, say):
+        import openvino as ov
+
+        config: dict = {"INFERENCE_NUM_THREADS": threads} if threads else {}
+        # f32 inference: keeps outputs within 1e-4 of torch (bf16 would not).
+        config["INFERENCE_PRECISION_HINT"] = "f32"
+        compiled = ov.Core().compile_model(_cached_openvino(module, example, pick, tag, say), "CPU", config)
+        request = compiled.create_infer_request()
+        return _array_runtime(lambda array: request.infer({0: array})[compiled.output(0)])
+
+
+def _array_runtime(infer):
+    """A tensor-in, tensor-out callable around a runtime that takes and gives numpy arrays."""
+
+    def run(x: torch.Tensor) -> torch.Tensor:
+        array = np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float32)
+        return torch.from_numpy(np.array(infer(array), copy=True))
+
+    return run
+
+
+#: The one registry of backends (adding one: a ``Runtime`` subclass and an entry here).
+RUNTIMES: dict[str, Runtime] = {
+    r.name: r
+    for r in (
+        _TorchRuntime("torch", ("torch",), "torch", gpu=True),
+        _OnnxRuntime("onnx", ("onnx", "onnxruntime"), "onnx"),
+        _OpenVinoRuntime("openvino", ("openvino",), "openvino"),
+    )
+}
+BACKENDS = tuple(RUNTIMES)
 #: Fastest first, as measured on CPU (module docstring).
 _CPU_PREFERENCE = ("openvino", "onnx", "torch")
-_PACKAGES = {"onnx": ("onnx", "onnxruntime"), "openvino": ("openvino",), "torch": ("torch",)}
 
 
 def require_packages(what: str, packages: tuple[str, ...], extra: str) -> None:
@@ -55,7 +133,7 @@ def require_packages(what: str, packages: tuple[str, ...], extra: str) -> None:
 
 def available_backends() -> tuple[str, ...]:
     """The backends whose packages are installed."""
-    return tuple(b for b in BACKENDS if all(importlib.util.find_spec(p) for p in _PACKAGES[b]))
+    return tuple(b for b, r in RUNTIMES.items() if all(importlib.util.find_spec(p) for p in r.packages))
 
 
 def default_backend(device: str = "cpu") -> str:
@@ -72,10 +150,10 @@ def check_backend(name: str, device: str = "cpu") -> str:
         return default_backend(device)
     if name not in BACKENDS:
         raise InputError(f"--backend must be auto or one of {', '.join(BACKENDS)}, got {name!r}")
-    if name != "torch" and device != "cpu":
+    if not RUNTIMES[name].gpu and device != "cpu":
         raise InputError(f"--backend {name} runs on the CPU; use --backend torch with --device {device}")
     if name not in available_backends():
-        raise InputError(f"--backend {name}: not installed; pip install 'roadscale[{name}]'")
+        raise InputError(f"--backend {name}: not installed; pip install 'roadscale[{RUNTIMES[name].extra}]'")
     return name
 
 
@@ -228,48 +306,13 @@ class BackendNetwork:
         self, module: nn.Module, example: torch.Tensor, backend: str, pick=None, tag="net", threads=0,
         say=None,
     ):  # fmt: skip
-        say = say or _to_stderr
         self.backend = check_backend(backend, "cpu" if backend != "torch" else str(example.device.type))
         self.pick = pick or (lambda out: out)
         self.module = module
-        if self.backend == "torch":
-            return
-        if self.backend == "onnx":
-            import onnxruntime as ort
-
-            try:
-                onnx_path = _cached_export(module, example, self.pick, tag, say)
-            except InputError:
-                raise
-            except Exception as exc:  # the exporter's many error types: a network it cannot trace
-                raise InputError(
-                    f"{tag}: the ONNX exporter cannot export this network ({exc.__class__.__name__}); "
-                    "use --backend openvino or torch"
-                ) from None
-            options = ort.SessionOptions()
-            if threads:
-                options.intra_op_num_threads = threads
-            self._session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
-        else:
-            import openvino as ov
-
-            config: dict = {"INFERENCE_NUM_THREADS": threads} if threads else {}
-            # f32 inference: keeps outputs within 1e-4 of torch (bf16 would not).
-            config["INFERENCE_PRECISION_HINT"] = "f32"
-            model = _cached_openvino(module, example, self.pick, tag, say)
-            self._compiled = ov.Core().compile_model(model, "CPU", config)
-            self._request = self._compiled.create_infer_request()
+        self._run = RUNTIMES[self.backend].load(module, example, self.pick, tag, threads, say or _to_stderr)
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        if self.backend == "torch":
-            with torch.no_grad():
-                return self.pick(self.module(x))
-        array = np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float32)
-        if self.backend == "onnx":
-            out = self._session.run(None, {"input": array})[0]
-        else:
-            out = self._request.infer({0: array})[self._compiled.output(0)]
-        return torch.from_numpy(np.array(out, copy=True))
+        return self._run(x)
 
 
 def _to_stderr(text: str) -> None:
@@ -281,7 +324,7 @@ def _to_stderr(text: str) -> None:
 def compile_depth_model(model, backend: str, threads: int = 0, say=None):
     """``model`` (a ``DepthModel``) with its inference on ``backend``; the same object for "torch"."""
     backend = check_backend(backend, str(model.device.type))
-    if backend == "torch":
+    if backend == "torch":  # the module itself: no wrapper, its own device
         return model
     example = torch.zeros(1, 3, model.height, model.width)
     net = BackendNetwork(model.cpu().eval(), example, backend, pick=lambda out: out[0], tag=model.arch,

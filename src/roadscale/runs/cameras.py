@@ -20,6 +20,7 @@ import numpy as np
 from ..camera import Camera, read_camera_file
 from ..errors import InputError
 from ..io.video import is_video
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 
 __all__ = ["CameraChooser", "camera_file_beside"]
 
@@ -80,7 +81,7 @@ class CameraChooser:
         elif self.kitti_calib is not None:
             camera = self._read(self.kitti_calib[0], size, self.kitti_calib[1])
         elif self.K is not None:
-            defaults = {"camera_height": 1.65, "pitch_deg": 0.0, "roll_deg": 0.0}
+            defaults = {"camera_height": NOMINAL_CAMERA_HEIGHT, "pitch_deg": 0.0, "roll_deg": 0.0}
             camera = Camera.from_K(self.K, size, **defaults, name="--intrinsics")
         else:
             raise InputError(

@@ -85,7 +85,7 @@ def run_on_ray(
     """
     out = Path(out)
     names = input_names([f.path for f in files])
-    gpus = 1 if job.device == "cuda" else 0
+    gpus = 1 if job.stack.device == "cuda" else 0
     settings = job.settings()
     # The driver's folder obeys a plain run's rules (not empty: --overwrite or --resume, and only
     # a run's own outputs are replaced); its inputs' folders keep their own logs, so a failure

@@ -25,7 +25,10 @@ from ..geometry.road_prior import RoadWindow
 from ..networks.layers import disp_to_depth
 from ..odometry import SpeedTrack, depth_pnp_translation, road_plane_motion
 
-__all__ = ["PairRow", "estimate_camera_height", "pose_translation", "MOTIONS", "MotionMethod", "POSE_NETWORK"]
+__all__ = [
+    "PairRow", "estimate_camera_height", "pose_translation", "MOTIONS", "MotionMethod", "POSE_NETWORK",
+    "HeightPlan", "plan_height_run", "run_height_plan", "MEASURED_PAIR_TRAVEL",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -160,9 +163,11 @@ def estimate_camera_height(
             if pose_model is not None:
                 moved, reason = pose_translation(pose_model, p_small, result.image), ""
             elif motion == "pnp":
+                assert p_depth is not None  # PnP keeps each frame's depth
                 pnp = depth_pnp_translation(p_window, window, p_depth, K_window)
                 moved, reason = pnp.distance, ("" if pnp.ok else pnp.reason)
             else:
+                assert p_road is not None  # the homography keeps each frame's road
                 road_motion = road_plane_motion(
                     p_image, image, p_road, camera.K, guess_ratio=driven / camera.camera_height,
                     pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg,
@@ -182,3 +187,155 @@ def estimate_camera_height(
     if method.measured_error is not None:
         estimate = with_method_error(estimate, method.measured_error)
     return estimate, rows
+
+
+#: The metres of driving a frame pair spanned where the height was measured (docs/evaluation.md).
+MEASURED_PAIR_TRAVEL = (0.6, 1.5)
+
+
+@dataclass(frozen=True)
+class HeightPlan:
+    """A calibrate-height run, checked before any model loads (``plan_height_run``).
+
+    Attributes:
+        files: the drive's frames (images) or its one video (``runs.inputs.InputFile``).
+        sizes: (H, W) of each input.
+        camera: the drive's one ``Camera`` (its height is what is measured).
+        times: the images' times (s, the speed file's clock), or None for a video.
+        selection: the video's frames (every, start, end).
+        track: the speed (``odometry.SpeedTrack``).
+        travel_m: about how far the car drives between paired frames, at the median speed.
+        typical_speed: that median speed, m/s.
+        suggested_every: the ``--every`` that gives about 1 m a pair.
+    """
+
+    files: list
+    sizes: dict
+    camera: object
+    times: list[float] | None
+    selection: object
+    track: SpeedTrack
+    travel_m: float
+    typical_speed: float
+    every: int
+    suggested_every: int
+
+    def pairs_note(self) -> str:
+        """The log's line on the pairs: frames apart, metres, and advice off the measured range."""
+        low, high = MEASURED_PAIR_TRAVEL
+        advice = ""
+        if self.travel_m > 0 and not low <= self.travel_m <= high:
+            advice = f" (the height was measured with {low:g}-{high:g} m a pair"
+            advice += (
+                f": --every {self.suggested_every} gives about 1 m)"
+                if self.suggested_every != self.every
+                else ")"
+            )
+        return (
+            f"pairs: frames {self.every} apart, about {self.travel_m:.2f} m of driving a pair at the median "
+            f"{self.typical_speed:.1f} m/s" + advice
+        )
+
+
+def _frame_times(files, fps: float | None) -> list[float] | None:
+    """KITTI frames' own timestamps (image_0X/timestamps.txt beside data/), else None."""
+    from ..errors import InputError
+    from ..odometry.speed import read_kitti_timestamps
+
+    stamps = files[0].path.parent.parent / "timestamps.txt"
+    if files[0].path.parent.name != "data" or not stamps.is_file():
+        return None
+    times = read_kitti_timestamps(stamps)
+    unnumbered = [f.path.name for f in files if not f.path.stem.isdecimal()]
+    if unnumbered:
+        raise InputError(
+            f"{unnumbered[0]}: not a KITTI frame number, so it cannot be matched to a line of {stamps}; "
+            "name the frames 0000000000.png, 0000000001.png, ... or give a folder without timestamps.txt "
+            "and --fps"
+        )
+    index = [int(f.path.stem) for f in files]
+    if max(index) >= len(times):
+        raise InputError(f"{stamps}: has {len(times)} timestamps, frame {max(index)} needs more")
+    return [float(times[i]) for i in index]
+
+
+def _speed_span(track: SpeedTrack, video, info, times, start: float, end: float | None):
+    """The speed file must cover the frames' times (a video's from ``start`` to ``end``; ``info`` its
+    ``probe_video``). Returns that span (t0, t1) in seconds, or None where a video does not say."""
+
+    if video is not None:
+        duration = info.duration_s  # past --start: runs.inputs.check_inputs
+        stop = end if duration is None else (duration if end is None else min(end, duration))
+        span = (start, stop) if stop is not None else None
+    else:
+        span = (min(times), max(times))
+    if span is not None:
+        # A video's last frame starts one frame before its end: 0.5 s of slack at the end for it.
+        track.check_covers(*span, end_slack=0.5 if video is not None else 0.0)
+    return span
+
+
+def plan_height_run(
+    source: str, speed_file, chooser, *, fps: float | None = None, start: float = 0.0,
+    end: float | None = None, every: int = 1,
+) -> HeightPlan:  # fmt: skip
+    """Everything of a calibrate-height run that needs no network: the frames, their one camera
+    (``chooser``: a ``runs.cameras.CameraChooser``), their times, the speed covering them.
+
+    Raises InputError (one line) for frames of several cameras, images without times or ``fps``,
+    a ``start``/``end`` on images, a speed file that does not cover the frames.
+    """
+    from ..errors import InputError
+    from ..odometry import read_speed
+    from .inputs import VideoSelection, check_inputs, discover_inputs
+
+    track = read_speed(speed_file)
+    files, _ = discover_inputs([source])
+    sizes = check_inputs(files, end, start)
+    cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}
+    if len(set(cameras.values())) != 1:
+        raise InputError(f"{source}: the frames have more than one camera; give one drive of one camera")
+    videos = [f for f in files if f.kind == "video"]
+    if not videos and (start > 0 or end is not None):
+        raise InputError(f"{source}: --start and --end choose a part of a video; this input has none")
+    times = None if videos else _frame_times(files, fps)
+    if times is None and not videos:
+        if fps is None:
+            raise InputError(f"{source}: the frames have no timestamps; give --fps")
+        times = [k / fps for k in range(len(files))]
+    info = None
+    if videos:
+        from ..io.video import probe_video
+
+        info = probe_video(videos[0].path)
+    span = _speed_span(track, videos[0] if videos else None, info, times, start, end)
+    if info is not None:
+        interval = 1.0 / info.fps
+    else:
+        assert times is not None  # images: their own times, or --fps's
+        interval = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    t0, t1 = span if span is not None else (float(track.times[0]), float(track.times[-1]))
+    typical = float(np.median(np.interp(np.linspace(t0, t1, 101), track.times, track.speeds)))
+    travel = every * interval * typical
+    if times is not None:  # images: every Nth one (a video's frames are chosen as it decodes)
+        files, times = files[::every], times[::every]
+    suggested = max(1, round(every / travel)) if travel > 0 else every  # about 1 m a pair
+    selection = VideoSelection(every if videos else 1, start, end)
+    camera = next(iter(cameras.values()))
+    return HeightPlan(files, sizes, camera, times, selection, track, travel, typical, every, suggested)
+
+
+def run_height_plan(
+    plan: HeightPlan, pipeline, progress: Callable | None = None, pose_model=None, motion: str = "homography"
+) -> tuple[HeightEstimate, list[PairRow]]:
+    """The camera height of a planned drive, through ``pipeline`` (``Stack.pipeline_for(plan.camera)``)."""
+    from .inputs import iter_frames
+
+    def frames():
+        items = iter_frames(plan.files, lambda path, size: plan.camera, plan.sizes, plan.selection)
+        for k, item in enumerate(items):
+            t = item.timestamp if item.timestamp is not None else plan.times[k]
+            yield item.name, t, item.load()
+
+    return estimate_camera_height(pipeline, frames(), plan.track, progress=progress, pose_model=pose_model,
+                                  motion=motion)  # fmt: skip

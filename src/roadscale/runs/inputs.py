@@ -118,9 +118,10 @@ def discover_inputs(inputs: list[str], cam: int = 2) -> tuple[list[InputFile], P
     return [InputFile(p, "video" if is_video(p) else "image") for p in unique.values()], calib
 
 
-def check_inputs(files: list[InputFile], end: float | None = None) -> dict[Path, tuple]:
+def check_inputs(files: list[InputFile], end: float | None = None, start: float = 0.0) -> dict[Path, tuple]:
     """Read every input's header (a bad file fails the run before anything is written); a video
-    also has its end checked (``io.video.check_video_complete``; ``end``: --end, seconds).
+    also has its end checked (``io.video.check_video_complete``) and must last past ``start``
+    (``start``, ``end``: --start and --end, seconds).
 
     Returns {path: (height, width)} of every input (a video's frame size).
     """
@@ -128,6 +129,10 @@ def check_inputs(files: list[InputFile], end: float | None = None) -> dict[Path,
     for file in files:
         if file.kind == "video":
             info = probe_video(file.path)
+            if info.duration_s is not None and start >= info.duration_s:
+                raise InputError(
+                    f"{file.path}: --start {start:g} s is past the video's end ({info.duration_s:.2f} s)"
+                )
             check_video_complete(file.path, end)
             sizes[file.path] = (info.height, info.width)
         else:

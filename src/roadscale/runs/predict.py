@@ -33,6 +33,7 @@ from ..camera.bonnet import StaticBottomBand
 from ..errors import InputError
 from ..io import colorize, save_npy, write_bytes, write_depth_png16, write_json, write_png, write_text
 from ..io.run_folder import RunFolder
+from ..temporal import SEQUENCE_MODES
 from .inputs import FrameItem
 
 __all__ = [
@@ -56,6 +57,8 @@ FUSED_FIELDS = ("fused_scale", "fused_scale_low", "fused_scale_high", "fused_fla
 #: What a predict run writes in its folder (``--overwrite`` removes these first).
 PREDICT_OUTPUTS = ("depth", "vis", "road", "pointcloud", "panels", "calibration.csv", "calibration.json")
 OUTPUT_GRIDS = ("input", "network")
+#: ``--temporal``: no sequence-level scale, or one of ``temporal.SEQUENCE_MODES``.
+TEMPORAL_CHOICES = ("none", *SEQUENCE_MODES)
 
 
 @dataclass(frozen=True)
@@ -342,6 +345,9 @@ def run_predict(
         stop.set()
         writes.put(None)  # the frames already computed are written and logged before we return
         threads[1].join()
+        # The reader stops at its next hand-over (stop is set); a process must not exit while it is
+        # still inside a decoder's or OpenCV's native threads (that aborted a run on a full disk).
+        threads[0].join()
     if failures:
         raise failures[0]
     if not rows:
@@ -350,11 +356,11 @@ def run_predict(
     if options.temporal != "none":
         rows = add_fused_scales(rows, groups, options.temporal, options.fused_jitter)
     write_tables(run.path, rows)
-    static = {}
-    for group, (camera, band) in bands.items():
-        row = band.row()
-        if row is not None and row > camera.horizon_row():
-            static[group] = row
+    static: dict[str, int] = {}
+    for group, (camera, finder) in bands.items():
+        first_row = finder.row()
+        if first_row is not None and first_row > camera.horizon_row():
+            static[group] = first_row
     return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed, static_bands=static)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.orientation import normal_from_pitch_roll
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 
 __all__ = ["noisy_plane_points"]
 
@@ -13,7 +14,7 @@ def noisy_plane_points(
     n: int = 5000,
     outlier_ratio: float = 0.3,
     sigma: float = 0.02,
-    offset: float = 1.65,
+    offset: float = NOMINAL_CAMERA_HEIGHT,
     pitch_deg: float = 1.2,
     roll_deg: float = 1.6,
     rng: np.random.Generator | int | None = None,

@@ -13,6 +13,7 @@ import numpy as np
 from ..geometry.backproject import pixel_rays
 from ..geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED, intrinsics_from_normalized
 from ..geometry.orientation import normal_from_pitch_roll
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 
 __all__ = ["PlaneScene", "plane_scene"]
 
@@ -50,7 +51,7 @@ def _plane_depth(rays: np.ndarray, normal: np.ndarray, offset: float) -> np.ndar
 def plane_scene(
     shape: tuple[int, int] = (192, 640),
     K: np.ndarray | None = None,
-    camera_height: float = 1.65,
+    camera_height: float = NOMINAL_CAMERA_HEIGHT,
     pitch_deg: float = 0.0,
     roll_deg: float = 0.0,
     road_half_width: float = 5.0,

@@ -34,6 +34,7 @@ import numpy as np
 from ..geometry.backproject import normalized_coordinates
 from ..geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED, intrinsics_from_normalized
 from ..geometry.orientation import pitch_roll_from_normal
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..plane import fit_plane_lstsq
 from .shading import shade
 from .surfaces import LABELS, Surface
@@ -138,7 +139,7 @@ class SynthWorld:
         self,
         seed: int = 0,
         speed: float = 1.0,
-        camera_height: float = 1.65,
+        camera_height: float = NOMINAL_CAMERA_HEIGHT,
         length: float = 600.0,
         truck_frames: tuple[int, int] | None = None,
         truck_gap: float = 4.0,

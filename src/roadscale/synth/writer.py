@@ -32,6 +32,7 @@ from ..camera.files import DRIVE_CAMERA_FILE
 from ..geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED, intrinsics_from_normalized
 from ..io import InputError, atomic_open, save_npy, write_bytes, write_text
 from ..kitti.split import SplitEntry, write_split_file
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 from .world import SynthWorld
 
 __all__ = ["write_sequence", "SYNTH_DATE", "drive_folder"]
@@ -135,7 +136,7 @@ def write_sequence(
     frames: int,
     shape: tuple[int, int] = (192, 640),
     speed: float = 1.0,
-    camera_height: float = 1.65,
+    camera_height: float = NOMINAL_CAMERA_HEIGHT,
     workers: int | None = None,
     progress=None,
     truck_frames: tuple[int, int] | None = None,

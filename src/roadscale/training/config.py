@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..networks.registry import ARCHITECTURES, RESNET_DEPTHS
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..validation import check_choice, check_number
 from .data import TRAIN_FRAMINGS
 
@@ -74,7 +75,7 @@ class TrainConfig:
     # shows the network (the training aspect, placed by the horizon), so that drives of other
     # cameras train as they are predicted. A drive's camera: its camera.yaml, else its calibration.
     framing: str = "squash"
-    camera_height: float = 1.65  # for crop's placement, of drives without a camera.yaml
+    camera_height: float = NOMINAL_CAMERA_HEIGHT  # for crop's placement, of drives without a camera.yaml
     # A depth checkpoint folder (encoder.pth, depth.pth; the same arch, any size) to start the
     # depth network from, e.g. to fine-tune on another camera's drives; "" trains from scratch.
     init_depth: str = ""

@@ -21,6 +21,7 @@ from ..camera import Camera, FramedView, Framing, read_camera_file
 from ..camera.files import DRIVE_CAMERA_FILE
 from ..io import InputError
 from ..kitti import KittiFrames, SplitEntry
+from ..nominal import NOMINAL_CAMERA_HEIGHT
 
 __all__ = ["MonoDataset", "ColorJitterParams", "color_jitter", "TRAIN_FRAMINGS", "drive_camera"]
 
@@ -84,7 +85,7 @@ def color_jitter(
     return out
 
 
-def drive_camera(frames: KittiFrames, index: int, camera_height: float = 1.65) -> Camera:
+def drive_camera(frames: KittiFrames, index: int, camera_height: float = NOMINAL_CAMERA_HEIGHT) -> Camera:
     """The camera of frame ``index``'s drive: the drive folder's ``camera.yaml`` when it has one
     (``roadscale synth`` writes it), else its calibration file's K and image size, level, at
     ``camera_height`` metres."""
@@ -125,7 +126,7 @@ class MonoDataset(Dataset):
     def __init__(self, entries: list[SplitEntry], raw_root: str | os.PathLike, height: int, width: int,
                  scales=(0, 1, 2, 3), augment: bool = True, cache: bool = True, seed: int = 0,
                  jitter: ColorJitterParams = ColorJitterParams(), framing: str = "squash",
-                 camera_height: float = 1.65):  # fmt: skip
+                 camera_height: float = NOMINAL_CAMERA_HEIGHT):  # fmt: skip
         if framing not in TRAIN_FRAMINGS:
             raise InputError(f"training framing must be one of {', '.join(TRAIN_FRAMINGS)}, got {framing!r}")
         self.framing = framing

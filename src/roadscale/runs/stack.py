@@ -1,0 +1,170 @@
+"""One inference stack for every verb: the depth network on its backend, the road source, the
+framing and the interval floor, built in one place.
+
+``StackSpec`` holds the options (names and paths only, so it pickles to a Ray worker): the depth
+model, its architecture, the device and backend, the road source (parsed once into a
+``RoadSpec``), the framing and the interval floor. ``build_stack(spec)`` loads everything and
+returns a ``Stack``, whose ``pipeline_for(camera)`` gives the ``MetricDepthPipeline`` of one
+camera (made once per camera) and whose ``notes`` are the lines the run's log says about it
+(backend, interval floor, framing). ``Stack.of`` wraps parts a caller already has (the demo's
+loaded network and road source) behind the same object. ``predict``, ``calibrate-height`` and the
+demo's video use it; a new verb that runs the network on a camera's frames uses it too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import InputError
+from ..nominal import NOMINAL_CAMERA_HEIGHT
+from ..road_spec import RoadSpec, parse_road_spec
+
+__all__ = ["StackSpec", "Stack", "build_stack", "choose_device"]
+
+
+def choose_device(name: str) -> str:
+    """ "auto" -> cuda when available, else cpu; "cuda" only where a device is."""
+    import torch
+
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise InputError("--device cuda: no CUDA device is available here")
+    return name
+
+
+@dataclass(frozen=True)
+class StackSpec:
+    """The inference options, as the command line gives them (validated by the caller).
+
+    Attributes:
+        depth_model: a checkpoint folder, an official release's name or "shipped".
+        road_source: ``ground``, ``lidar`` or ``KIND[:PATH[@HxW]]`` (``road`` is it parsed).
+        arch: insist on an architecture (None: the checkpoint's).
+        framing: "auto" or a ``camera.FRAMINGS`` name.
+        device: "auto", "cpu" or "cuda".
+        backend: "auto" or a ``networks.backends.BACKENDS`` name.
+        interval_floor: the scale intervals' floor (None: the network's measured one).
+    """
+
+    depth_model: str
+    road_source: str = "ground"
+    arch: str | None = None
+    framing: str = "auto"
+    device: str = "auto"
+    backend: str = "auto"
+    interval_floor: float | None = None
+
+    @property
+    def road(self) -> RoadSpec:
+        """The road source option, parsed (and checked) once."""
+        return parse_road_spec(self.road_source)
+
+    def settings(self) -> dict:
+        """The manifest's record of the stack (``--resume`` refuses other values)."""
+        from ..io.paths import files_sha256, road_spec_fingerprint
+        from ..networks.downloads import depth_model_identity, resolve_depth_model
+
+        identity = depth_model_identity(self.depth_model)  # a release's name and digest
+        if identity is None:
+            folder = resolve_depth_model(self.depth_model, fetch=False)  # a folder, or shipped
+            assert folder is not None  # not a release: it exists (the caller checked)
+            identity = files_sha256(Path(folder) / n for n in ("encoder.pth", "depth.pth"))
+        return {
+            "depth_model": identity,
+            "arch": self.arch,
+            "road_source": road_spec_fingerprint(self.road_source),
+            "framing": self.framing,
+            "device": self.device,
+            "backend": self.backend,
+            "interval_floor": self.interval_floor,
+        }
+
+
+@dataclass
+class Stack:
+    """A depth network on its backend, a road source, a framing and the interval floor.
+
+    Attributes:
+        model: the ``networks.DepthModel`` (its inference on ``runtime``).
+        road: the ``road_sources.RoadSource``.
+        framing: the ``camera.Framing`` of the network's grid.
+        interval_floor, fused_jitter: the scale intervals' floor and the sequence-level jitter.
+        runtime: the depth network's backend ("torch", "onnx", "openvino").
+        checkpoint: the checkpoint folder (None where the caller gave a loaded network).
+        notes: what the run's log says about the stack, one line each.
+    """
+
+    model: object
+    road: object
+    framing: object
+    interval_floor: float
+    fused_jitter: float
+    runtime: str = "torch"
+    checkpoint: Path | None = None
+    notes: list[str] = field(default_factory=list)
+    _pipelines: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def of(cls, model, road, framing="auto", interval_floor: float | None = None) -> Stack:
+        """A stack of parts already loaded (a network object, a road source)."""
+        from ..calibration.floors import DEFAULT_FLOOR
+        from ..camera import Framing
+
+        floor = DEFAULT_FLOOR if interval_floor is None else interval_floor
+        grid = (model.height, model.width)
+        return cls(
+            model, road, framing if isinstance(framing, Framing) else Framing(grid, framing), floor, floor
+        )
+
+    def pipeline_for(self, camera):
+        """The ``MetricDepthPipeline`` of ``camera`` (one per camera, made on first use)."""
+        if camera not in self._pipelines:
+            from ..pipeline import MetricDepthPipeline
+
+            self._pipelines[camera] = MetricDepthPipeline(
+                self.model, self.road, camera, self.framing, interval_floor=self.interval_floor
+            )
+        return self._pipelines[camera]
+
+
+def build_stack(spec: StackSpec, say: Callable[[str], None] = lambda text: None) -> Stack:
+    """Load ``spec``'s networks on their backend (a release downloads now; ``say`` is told its licence,
+    and each of the stack's ``notes``)."""
+    from ..calibration.floors import resolve_interval
+    from ..camera import Framing
+    from ..networks import load_depth_model
+    from ..networks.backends import available_backends, check_backend, compile_depth_model
+    from ..networks.downloads import resolve_depth_model
+    from ..road_sources import road_source_from_spec
+
+    road_spec = spec.road
+    device = choose_device(spec.device)
+    runtime = check_backend(spec.backend, device)
+    # ESPNetv2's shape-dependent resizing defeats the ONNX exporter: OpenVINO runs it instead.
+    road_runtime = (
+        runtime if runtime != "onnx" else ("openvino" if "openvino" in available_backends() else "torch")
+    )
+    folder = resolve_depth_model(spec.depth_model, "--depth-model", fetch=True, say=say)
+    assert folder is not None  # fetched, or an error said why not
+    model = compile_depth_model(load_depth_model(folder, arch=spec.arch, device=device), runtime, say=say)
+    road = road_source_from_spec(
+        spec.road_source, NOMINAL_CAMERA_HEIGHT, device, say=say, backend=road_runtime
+    )
+    chosen = " (auto: the fastest installed on CPU)" if spec.backend == "auto" and device == "cpu" else ""
+    road_note = f"; road model on {road_runtime}" if road_spec.kind == "espnetv2" else ""
+    floor, jitter, interval_note = resolve_interval(folder, spec.interval_floor)
+    framing = Framing((model.height, model.width), spec.framing)
+    notes = [f"backend: depth network on {runtime}{chosen}{road_note}", interval_note]
+    if spec.framing == "auto":
+        notes.append(auto_framing_note(framing))
+    for note in notes:
+        say(note)
+    return Stack(model, road, framing, floor, jitter, runtime, Path(folder), notes)
+
+
+def auto_framing_note(framing) -> str:
+    """What ``--framing auto`` chose, for the log."""
+    return f"framing: {framing.mode} (auto, for a {framing.grid[1]}-pixel-wide network; --framing to choose)"
