@@ -94,7 +94,9 @@ def test_video_in_depth_point_clouds_and_the_metric_depth_video_out(drive_video,
     ]
     vertex = PlyData.read(str(plys[0]))["vertex"]
     z = np.asarray(vertex["z"])
-    assert vertex.count > 1000 and (z > 0).all() and np.median(z) < 100
+    assert vertex.count > 1000 and (z > 0).all() and z.max() <= 80.0  # the sky is left out (80 m)
+    npy = np.load(out / "depth" / f"{plys[0].stem}.npy")
+    assert np.nanmax(npy) > 80.0  # there was depth beyond it to leave out
     assert {p.name for p in vertex.properties} == {"x", "y", "z", "red", "green", "blue"}
     with av.open(str(movie)) as container:
         decoded = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]

@@ -77,6 +77,7 @@ def read_camera_file(
     cam: int = 2,
     image_size: tuple[int, int] | None = None,
     defaults: dict | None = None,
+    nominal: list[str] | None = None,
 ) -> Camera:
     """The ``Camera`` a file describes (format found from its content).
 
@@ -85,6 +86,9 @@ def read_camera_file(
         cam: KITTI camera index (KITTI files only).
         image_size: (H, W) of the images, for files that do not store it (KITTI object calibration).
         defaults: camera_height / pitch_deg / roll_deg for files that do not store them.
+        nominal: if a list, the names of the fields neither the file nor ``defaults`` gave are
+            appended to it (they got the nominal value: ``NOMINAL_CAMERA_HEIGHT``, a level mount),
+            so a run can say so.
 
     Raises:
         InputError: unreadable, an unknown layout, missing fields (named), numbers that
@@ -108,6 +112,8 @@ def read_camera_file(
         if head.startswith("%YAML") or head.startswith("<?xml") or path.suffix.lower() == ".xml":
             fields = _read_opencv(path)
         elif _looks_like_kitti(text):
+            if nominal is not None:
+                nominal += [k for k in _OPTIONAL if k not in defaults]
             return _read_kitti(path, cam, image_size, defaults)
         else:
             fields = _read_yaml(path, text, image_size)
@@ -116,6 +122,8 @@ def read_camera_file(
         raise InputError(message if message.startswith(str(path)) else f"{path}: {message}") from None
     except RecursionError:  # the parsers recurse once a level: a file nested thousands deep
         raise InputError(f"{path}: nested too deeply to be a camera file (a few flat fields are)") from None
+    if nominal is not None:
+        nominal += [k for k in _OPTIONAL if k not in fields and k not in defaults]
     for key in _OPTIONAL:
         fields.setdefault(key, defaults.get(key, NOMINAL_CAMERA_HEIGHT if key == "camera_height" else 0.0))
     _check_principal_point(path, fields)

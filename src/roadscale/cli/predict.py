@@ -14,7 +14,7 @@ from ..nominal import CAMERA_HEIGHT_RANGE, MOUNTING_LIMIT_DEG, NOMINAL_CAMERA_HE
 from ..road_spec import parse_road_spec
 from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
 from ..runs.job import PredictJob, run_job
-from ..runs.predict import OUTPUT_GRIDS, TEMPORAL_CHOICES, PredictOptions
+from ..runs.predict import OUTPUT_GRIDS, POINTCLOUD_MAX_DEPTH, TEMPORAL_CHOICES, PredictOptions
 from ..runs.stack import StackSpec
 from ..validation import check_choice
 from .common import UserError, check_range, check_video_span, console, parse_intrinsics, reports_errors
@@ -84,6 +84,9 @@ def predict(
     ),
     pointcloud: bool = typer.Option(False, help="Write a coloured metric PLY point cloud per frame."),
     pointcloud_every: int = typer.Option(1, help="With --pointcloud: only every Nth frame."),
+    pointcloud_max_depth: float = typer.Option(
+        POINTCLOUD_MAX_DEPTH, help="With --pointcloud: leave out points farther than this, metres (the sky)."
+    ),
     batch_size: int = typer.Option(4, help="Frames per network call."),
     device: str = typer.Option("auto", help="auto, cpu or cuda."),
     backend: str = typer.Option(
@@ -122,6 +125,7 @@ def predict(
     check_range("--cam", cam, 0, 3)
     check_range("--every", every, 1, 1_000_000)
     check_range("--pointcloud-every", pointcloud_every, 1, 1_000_000)
+    check_range("--pointcloud-max-depth", pointcloud_max_depth, 0, 100_000, low_open=True)
     check_video_span(start, end)
     check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
     check_range("--interval-floor", interval_floor, 0, 1, allow_none=True)
@@ -155,7 +159,12 @@ def predict(
             "bonnet_row": bonnet_row,
         },
         options=PredictOptions(
-            output_grid, pointcloud_every if pointcloud else 0, video_out is not None, batch_size, temporal
+            output_grid,
+            pointcloud_every if pointcloud else 0,
+            video_out is not None,
+            batch_size,
+            temporal,
+            pointcloud_max_depth=pointcloud_max_depth,
         ),  # fmt: skip
         selection=VideoSelection(every, start, end),
     )

@@ -13,16 +13,18 @@ from .atomic import atomic_open
 __all__ = ["depth_to_points", "write_ply"]
 
 
-def depth_to_points(depth: np.ndarray, K: np.ndarray, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def depth_to_points(
+    depth: np.ndarray, K: np.ndarray, rgb: np.ndarray, max_depth: float = np.inf
+) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) float32 camera-frame points in metres and (N, 3) uint8 colours of the valid pixels.
 
-    ``depth``: (h, w) metres (0, negative or NaN: no point); ``K`` its intrinsics; ``rgb``
-    (h, w, 3) uint8 of the same grid.
+    ``depth``: (h, w) metres (0, negative, NaN or over ``max_depth``: no point); ``K`` its
+    intrinsics; ``rgb`` (h, w, 3) uint8 of the same grid.
     """
     depth = np.asarray(depth, dtype=np.float64)
     if rgb.shape[:2] != depth.shape:
         raise InputError(f"colours {rgb.shape[:2]} and depth {depth.shape} must be on one grid")
-    v, u = np.nonzero(np.isfinite(depth) & (depth > 0))
+    v, u = np.nonzero(np.isfinite(depth) & (depth > 0) & (depth <= max_depth))
     x, y = normalized_coordinates(np.asarray(K, dtype=np.float64), u.astype(np.float64), v.astype(np.float64))
     z = depth[v, u]
     points = np.stack([x * z, y * z, z], axis=1).astype(np.float32)

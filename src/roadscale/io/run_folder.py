@@ -282,6 +282,14 @@ class RunFolder:
             raise ResumeError(damaged)
         return data
 
+    def annotate(self, key: str, value) -> None:
+        """Add ``key`` to the manifest (what the run used, beside its settings; ``--resume`` compares
+        only the settings). Deterministic values keep a resumed run's files byte-identical."""
+        if key in ("roadscale_run", "command", "run_id", "outputs", "settings"):
+            raise ValueError(f"{key!r} is the manifest's own")
+        path = self.path / MANIFEST_NAME
+        write_json(path, {**self._read_manifest(path), key: value})
+
     def _read_log(self) -> dict[str, dict]:
         """Finished frames by key; a cut-off or damaged line is dropped (that frame is redone)."""
         log = self.path / LOG_NAME

@@ -22,7 +22,7 @@ from ..errors import InputError
 from ..io.video import is_video
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 
-__all__ = ["CameraChooser", "camera_file_beside"]
+__all__ = ["CameraChooser", "CameraUse", "camera_file_beside"]
 
 _SUFFIXES = (".yaml", ".yml", ".xml")
 
@@ -32,6 +32,52 @@ def camera_file_beside(path: Path) -> Path | None:
     candidates = [path.with_suffix(s) for s in _SUFFIXES] if is_video(path) else []
     candidates += [path.parent / f"camera{s}" for s in (*_SUFFIXES, ".json")]
     return next((c for c in candidates if c.is_file()), None)
+
+
+@dataclass(frozen=True)
+class CameraUse:
+    """What an input's camera came from (for the manifest and the log).
+
+    Attributes:
+        camera: the ``Camera`` used (at the input's size, overrides applied).
+        source: the camera file, or ``--intrinsics``.
+        nominal: fields neither the file nor an option gave, so they got the nominal value
+            (``camera_height``: 1.65 m; ``pitch_deg``/``roll_deg``: level).
+        resized_from: (width, height) the camera file was for, when it was rescaled to the input.
+    """
+
+    camera: Camera
+    source: str
+    nominal: tuple[str, ...] = ()
+    resized_from: tuple[int, int] | None = None
+
+    def notes(self) -> list[str]:
+        """Every default this camera took, one sentence each (the log says them once a camera)."""
+        out = []
+        if "camera_height" in self.nominal:
+            out.append(
+                f"{self.source} gives no camera height, so {NOMINAL_CAMERA_HEIGHT:g} m (KITTI's) is "
+                "used: give camera_height (a tape measure, or roadscale calibrate-height) or "
+                "--camera-height, or the metres are off by the ratio"
+            )
+        mounting = [k for k in ("pitch_deg", "roll_deg") if k in self.nominal]
+        if mounting:
+            out.append(f"{self.source} gives no {' or '.join(mounting)}: taken as level (0)")
+        if self.resized_from is not None:
+            w, h = self.resized_from
+            size = f"{self.camera.width}x{self.camera.height}"
+            out.append(
+                f"{self.source} is for {w}x{h} images; rescaled to the {size} frames (a resized "
+                "copy of the same view: a crop would need its own camera file)"
+            )
+        return out
+
+    def record(self) -> dict:
+        """The manifest's entry: the camera's fields and where they came from."""
+        return {
+            "source": self.source, "camera": self.camera.as_dict(), "nominal": list(self.nominal),
+            "resized_from": list(self.resized_from) if self.resized_from else None,
+        }  # fmt: skip
 
 
 @dataclass
@@ -53,6 +99,8 @@ class CameraChooser:
     overrides: dict = field(default_factory=dict)
     beside: bool = True
     _cache: dict = field(default_factory=dict, repr=False)
+    #: What each input's camera came from, by input path (filled as inputs are asked for).
+    used: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         given = [x is not None for x in (self.camera_file, self.K, self.kitti_calib)]
@@ -65,29 +113,36 @@ class CameraChooser:
                 if "does not store the image size" not in str(exc):
                     raise
 
-    def _read(self, path: Path, size, cam: int = 2) -> Camera:
+    def _read(self, path: Path, size, cam: int = 2) -> tuple[Camera, tuple[str, ...]]:
         key = (os.path.realpath(path), cam, size)
         if key not in self._cache:
             defaults = {k: v for k, v in self.overrides.items() if v is not None}
-            self._cache[key] = read_camera_file(path, cam=cam, image_size=size, defaults=defaults)
+            nominal: list[str] = []
+            camera = read_camera_file(path, cam=cam, image_size=size, defaults=defaults, nominal=nominal)
+            self._cache[key] = camera, tuple(nominal)
         return self._cache[key]
 
     def __call__(self, path: Path, size: tuple[int, int]) -> Camera:
         own = camera_file_beside(path) if self.beside else None
         if own is not None:
-            camera = self._read(own, size)
+            (camera, nominal), source = self._read(own, size), str(own)
         elif self.camera_file is not None:
-            camera = self._read(self.camera_file, size)
+            (camera, nominal), source = self._read(self.camera_file, size), str(self.camera_file)
         elif self.kitti_calib is not None:
-            camera = self._read(self.kitti_calib[0], size, self.kitti_calib[1])
+            (camera, nominal), source = (
+                self._read(self.kitti_calib[0], size, self.kitti_calib[1]),
+                str(self.kitti_calib[0]),
+            )
         elif self.K is not None:
             defaults = {"camera_height": NOMINAL_CAMERA_HEIGHT, "pitch_deg": 0.0, "roll_deg": 0.0}
-            camera = Camera.from_K(self.K, size, **defaults, name="--intrinsics")
+            camera, source = Camera.from_K(self.K, size, **defaults, name="--intrinsics"), "--intrinsics"
+            nominal = tuple(k for k in defaults if self.overrides.get(k) is None)
         else:
             raise InputError(
                 f"{path}: no camera; give --camera FILE (README, 'Your own camera'), --intrinsics "
                 "fx,fy,cx,cy or --calib FILE, or put a camera.yaml beside the images"
             )
+        resized_from = None if camera.size == tuple(size) else (camera.width, camera.height)
         camera = camera.for_image(size, source=str(path))
         values = {k: v for k, v in self.overrides.items() if v is not None}
         if values:  # after for_image: --bonnet-row is a row of the images as they are
@@ -95,4 +150,5 @@ class CameraChooser:
                 camera = replace(camera, **values)
             except InputError as exc:
                 raise InputError(f"{path}: {exc}") from None
+        self.used[Path(path)] = CameraUse(camera, source, nominal, resized_from)
         return camera

@@ -101,14 +101,34 @@ def run_job(
                     inputs=[f.path for f in files])  # fmt: skip
     run.check()  # before any model loads
     stack = build_stack(job.stack, say=say)
+    used = _cameras_used(files, chooser, stack, names, say)
     items = iter_frames(files, lambda path, size: cameras[path], sizes, job.selection, names=names)
     with run:
+        run.annotate("cameras", used)
         total = estimate_frames(files, job.selection)
         options = replace(job.options, fused_jitter=stack.fused_jitter)
         result = run_predict(items, run, stack.pipeline_for, options, progress, total)
         if video_out is not None:
             write_video(run.path, result.rows, video_out, _video_fps(files, job.selection.every))
     return result
+
+
+def _cameras_used(files, chooser, stack, names, say) -> dict:
+    """The manifest's record of each input's camera as used (``runs.cameras.CameraUse`` and how the
+    network is shown it); every default taken and every far camera said once."""
+    from .inputs import input_names
+
+    said: set[str] = set()
+    used = {}
+    for file, name in zip(files, names or input_names([f.path for f in files]), strict=True):
+        use = chooser.used[file.path]
+        shown, warning = stack.describe(use.camera)
+        used[name] = {**use.record(), **shown}
+        for line in [f"camera: {note}" for note in use.notes()] + ([warning] if warning else []):
+            if line not in said:
+                said.add(line)
+                say(line)
+    return used
 
 
 def _video_fps(files: list[InputFile], every: int) -> float:

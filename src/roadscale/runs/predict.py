@@ -57,6 +57,8 @@ FUSED_FIELDS = ("fused_scale", "fused_scale_low", "fused_scale_high", "fused_fla
 #: What a predict run writes in its folder (``--overwrite`` removes these first).
 PREDICT_OUTPUTS = ("depth", "vis", "road", "pointcloud", "panels", "calibration.csv", "calibration.json")
 OUTPUT_GRIDS = ("input", "network")
+#: The PLY's default range, metres: KITTI's evaluation cap (``metrics``), beyond which the sky is.
+POINTCLOUD_MAX_DEPTH = 80.0
 #: ``--temporal``: no sequence-level scale, or one of ``temporal.SEQUENCE_MODES``.
 TEMPORAL_CHOICES = ("none", *SEQUENCE_MODES)
 
@@ -72,6 +74,8 @@ class PredictOptions:
         batch_size: frames per network call (consecutive frames of one camera).
         temporal: "none", or "online"/"offline" to add each frame's sequence-level scale.
         fused_jitter: the sequence-level intervals' jitter (``temporal.ScaleTracker``).
+        pointcloud_max_depth: metres; points farther are left out of the PLY (the sky, and
+            depth the network cannot tell apart there; KITTI's evaluation cap).
     """
 
     output_grid: str = "input"
@@ -80,11 +84,15 @@ class PredictOptions:
     batch_size: int = 4
     temporal: str = "none"
     fused_jitter: float = DEFAULT_JITTER
+    pointcloud_max_depth: float = POINTCLOUD_MAX_DEPTH
 
     def settings(self) -> dict:
         """The options that change a frame's files (a resumed run must match them)."""
-        return {"output_grid": self.output_grid, "pointcloud_every": self.pointcloud_every,
-                "panels": self.panels, "batch_size": self.batch_size}  # fmt: skip
+        settings = {"output_grid": self.output_grid, "pointcloud_every": self.pointcloud_every,
+                    "panels": self.panels, "batch_size": self.batch_size}  # fmt: skip
+        if self.pointcloud_every and self.pointcloud_max_depth != POINTCLOUD_MAX_DEPTH:
+            settings["pointcloud_max_depth"] = self.pointcloud_max_depth  # older manifests still resume
+        return settings
 
 
 @dataclass
@@ -121,7 +129,7 @@ def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: Pred
         depth_png.unlink(missing_ok=True)
     # Per-frame files are many: atomic renames without an fsync each (see io.atomic_open); the
     # log line that makes a frame count is written after them.
-    write_png(out / "vis" / f"{name}.png", colorize(result.disparity), durable=False)
+    write_png(out / "vis" / f"{name}.png", _disparity_picture(result), durable=False)
     write_png(out / "road" / f"{name}.png", result.road_mask, durable=False)
     ply = out / "pointcloud" / f"{name}.ply"
     if (
@@ -131,7 +139,8 @@ def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: Pred
     ):
         from ..io.pointcloud import depth_to_points, write_ply
 
-        write_ply(ply, *depth_to_points(result.metric_depth, result.K, result.image))
+        points = depth_to_points(result.metric_depth, result.K, result.image, options.pointcloud_max_depth)
+        write_ply(ply, *points)
     else:
         ply.unlink(missing_ok=True)
     if options.panels:
@@ -142,6 +151,17 @@ def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: Pred
         panel = depth_panel(result.image, result.metric_depth, result.relative_depth, label,
                             cal.scale, cal.pitch_deg, cal.roll_deg, str(cal.reason))  # fmt: skip
         write_bytes(out / "panels" / f"{name}.jpg", _jpeg(panel), durable=False)
+
+
+def _disparity_picture(result) -> np.ndarray:
+    """``vis/``: the network's disparity on its grid, black where it has no depth (padding, the
+    car's bonnet): a picture must not show colours for pixels that have no depth."""
+    disparity = result.disparity
+    if result.view is not None:
+        valid = result.view.valid_grid()
+        if not valid.all():
+            disparity = np.where(valid, disparity, np.nan)
+    return colorize(disparity)
 
 
 def _jpeg(rgb: np.ndarray) -> bytes:

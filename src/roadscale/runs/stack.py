@@ -16,9 +16,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
+from ..camera.framing import Framing
 from ..errors import InputError
 from ..nominal import NOMINAL_CAMERA_HEIGHT
+from ..road_sources import RoadSource
 from ..road_spec import RoadSpec, parse_road_spec
 
 __all__ = ["StackSpec", "Stack", "build_stack", "choose_device"]
@@ -97,9 +100,9 @@ class Stack:
         notes: what the run's log says about the stack, one line each.
     """
 
-    model: object
-    road: object
-    framing: object
+    model: Any
+    road: RoadSource
+    framing: Framing
     interval_floor: float
     fused_jitter: float
     runtime: str = "torch"
@@ -118,6 +121,19 @@ class Stack:
         return cls(
             model, road, framing if isinstance(framing, Framing) else Framing(grid, framing), floor, floor
         )
+
+    def describe(self, camera) -> tuple[dict, str | None]:
+        """How the network is shown ``camera``: the manifest's record (framing, window in the image,
+        grid) and the warning line when it is far from the training camera (``camera.domain``)."""
+        from ..camera.domain import domain_gap
+
+        view = self.pipeline_for(camera).view
+        gap = domain_gap(camera.undistorted(), view)
+        record = {
+            "framing": self.framing.mode, "window": [view.top, view.left, view.height, view.width],
+            "grid": list(view.grid), "far_from_training": list(gap.differences),
+        }  # fmt: skip
+        return record, (gap.warning(camera.name) if gap.far else None)
 
     def pipeline_for(self, camera):
         """The ``MetricDepthPipeline`` of ``camera`` (one per camera, made on first use)."""
