@@ -95,17 +95,7 @@ def read_camera_file(
             cannot be a camera (``Camera``'s checks), each message naming the file.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such camera file")
-    if path.stat().st_size > _MAX_BYTES:
-        raise InputError(f"{path}: over 1 MiB; a camera file is a few lines")
-    raw = path.read_bytes()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file; give a camera file (YAML, XML or KITTI .txt)") from None
-    if _bracket_depth(text) > _MAX_NESTING:
-        raise InputError(f"{path}: nested too deeply to be a camera file (a few flat fields are)")
+    text = _camera_text(path)
     defaults = {k: v for k, v in (defaults or {}).items() if v is not None}
     head = text.lstrip()[:200]
     try:
@@ -128,6 +118,21 @@ def read_camera_file(
         fields.setdefault(key, defaults.get(key, NOMINAL_CAMERA_HEIGHT if key == "camera_height" else 0.0))
     _check_principal_point(path, fields)
     return Camera(**fields, name=str(path))
+
+
+def _camera_text(path: Path) -> str:
+    """A camera file's text, bounded before any parser sees it (size, encoding, nesting)."""
+    if not path.is_file():
+        raise InputError(f"{path}: no such camera file")
+    if path.stat().st_size > _MAX_BYTES:
+        raise InputError(f"{path}: over 1 MiB; a camera file is a few lines")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file; give a camera file (YAML, XML or KITTI .txt)") from None
+    if _bracket_depth(text) > _MAX_NESTING:
+        raise InputError(f"{path}: nested too deeply to be a camera file (a few flat fields are)")
+    return text
 
 
 def write_camera_file(path: str | os.PathLike, camera: Camera, comment: str = "") -> None:
@@ -182,6 +187,11 @@ def _read_yaml(path: Path, text: str, image_size=None) -> dict:
         raise InputError(f"{path}: a camera file is a mapping of fields (width, height, fx, fy, cx, cy)")
     if any(key in data for key in ("camera_matrix", *_K_KEYS)):
         return _from_ros(path, data, image_size)
+    return _roadscale_fields(path, data)
+
+
+def _roadscale_fields(path: Path, data: dict) -> dict:
+    """The fields of roadscale's own layout (module docstring), checked and named."""
     required = ("width", "height", "fx", "fy", "cx", "cy")
     missing = [k for k in required if k not in data]
     unknown = sorted(
@@ -213,15 +223,7 @@ def _from_ros(path: Path, data: dict, image_size=None) -> dict:
     the image size as width/height or image_width/image_height; camera_height, pitch_deg and
     roll_deg kept when given. A bare K with no size (nuScenes' calibrated_sensor record) takes the
     images' size, (H, W) ``image_size``, as KITTI's object calibration does."""
-    if "camera_matrix" in data:
-        K = _matrix_data(path, "camera_matrix", data["camera_matrix"])
-        dist = data.get("distortion_coefficients")
-        D = _matrix_data(path, "distortion_coefficients", dist) if dist is not None else []
-    else:
-        key_k = next(key for key in _K_KEYS if key in data)
-        K = _numbers(path, key_k, _flat(data[key_k]))
-        key_d = next((key for key in ("D", "d", "distortion") if key in data), None)
-        D = _numbers(path, key_d, data[key_d] or []) if key_d else []
+    K, D = _matrix_and_distortion(path, data)
     size_keys = next(
         (keys for keys in (("image_width", "image_height"), ("width", "height")) if keys[0] in data),
         ("image_width", "image_height") if "camera_matrix" in data else ("width", "height"),
@@ -238,6 +240,18 @@ def _from_ros(path: Path, data: dict, image_size=None) -> dict:
     if "camera_intrinsic" in data and "translation" in data and "rotation" in data:
         fields |= _nuscenes_mount(path, data["translation"], data["rotation"])
     return fields | {k: _number(path, k, data[k]) for k in (*_OPTIONAL, _BONNET) if k in data}
+
+
+def _matrix_and_distortion(path: Path, data: dict) -> tuple[list, list]:
+    """K's 9 numbers and the distortion coefficients of a camera-matrix layout."""
+    if "camera_matrix" in data:
+        dist = data.get("distortion_coefficients")
+        D = _matrix_data(path, "distortion_coefficients", dist) if dist is not None else []
+        return _matrix_data(path, "camera_matrix", data["camera_matrix"]), D
+    key_k = next(key for key in _K_KEYS if key in data)
+    key_d = next((key for key in ("D", "d", "distortion") if key in data), None)
+    D = _numbers(path, key_d, data[key_d] or []) if key_d else []
+    return _numbers(path, key_k, _flat(data[key_k])), D
 
 
 def _nuscenes_mount(path: Path, translation, rotation) -> dict:

@@ -72,29 +72,43 @@ class Camera:
 
     def __post_init__(self):
         where = f"{self.name}: " if self.name else ""
+        self._check_numbers(where)
+        self._check_focal_lengths(where)
+        # A crop may move the principal point off-centre, but never a whole image away.
+        if not (-self.width <= self.cx <= 2 * self.width and -self.height <= self.cy <= 2 * self.height):
+            raise InputError(
+                f"{where}the principal point ({self.cx:g}, {self.cy:g}) lies far outside the "
+                f"{self.width}x{self.height} image: are width/height and cx/cy of the same image?"
+            )
+        self._check_distortion_fields(where)
+        if self.bonnet_row is not None:
+            self._check_bonnet_row(where)
 
-        def number(key, low=None, high=None, low_open=False, integer=False):
-            try:
-                value = check_number(key, getattr(self, key), low, high, low_open=low_open, integer=integer)
-            except InputError as exc:
-                raise InputError(f"{where}{exc}") from None
-            object.__setattr__(self, key, value)
+    def _set_number(self, where: str, key: str, low=None, high=None, low_open=False, integer=False) -> None:
+        try:
+            value = check_number(key, getattr(self, key), low, high, low_open=low_open, integer=integer)
+        except InputError as exc:
+            raise InputError(f"{where}{exc}") from None
+        object.__setattr__(self, key, value)
 
-        number("width", 1, MAX_SIDE, integer=True)
-        number("height", 1, MAX_SIDE, integer=True)
+    def _check_numbers(self, where: str) -> None:
+        self._set_number(where, "width", 1, MAX_SIDE, integer=True)
+        self._set_number(where, "height", 1, MAX_SIDE, integer=True)
         for key in ("fx", "fy"):
-            number(key, 0.0, None, low_open=True)
-        number("cx")
-        number("cy")
-        number("camera_height")
+            self._set_number(where, key, 0.0, None, low_open=True)
+        self._set_number(where, "cx")
+        self._set_number(where, "cy")
+        self._set_number(where, "camera_height")
         if not MIN_CAMERA_HEIGHT <= self.camera_height <= MAX_CAMERA_HEIGHT:
             # A height in centimetres or decimetres would scale every depth by 10-100x without a word.
             raise InputError(
                 f"{where}camera_height={self.camera_height:g} m: a road camera sits {MIN_CAMERA_HEIGHT:g}-"
                 f"{MAX_CAMERA_HEIGHT:g} m above the road; give it in metres (165 cm is 1.65)"
             )
-        number("pitch_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG)
-        number("roll_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG)
+        self._set_number(where, "pitch_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG)
+        self._set_number(where, "roll_deg", -MOUNTING_LIMIT_DEG, MOUNTING_LIMIT_DEG)
+
+    def _check_focal_lengths(self, where: str) -> None:
         for key, side in (("fx", self.width), ("fy", self.height)):
             focal = getattr(self, key)
             if focal > MAX_FOCAL_FRACTION * side:
@@ -114,12 +128,8 @@ class Camera:
                 f"{where}fx={self.fx:g} and fy={self.fy:g} differ by more than 2x: one is not in pixels "
                 "of this image size"
             )
-        # A crop may move the principal point off-centre, but never a whole image away.
-        if not (-self.width <= self.cx <= 2 * self.width and -self.height <= self.cy <= 2 * self.height):
-            raise InputError(
-                f"{where}the principal point ({self.cx:g}, {self.cy:g}) lies far outside the "
-                f"{self.width}x{self.height} image: are width/height and cx/cy of the same image?"
-            )
+
+    def _check_distortion_fields(self, where: str) -> None:
         coefficients = tuple(float(c) for c in self.distortion)
         if not isinstance(self.fisheye, bool):
             raise InputError(f"{where}fisheye must be true or false, got {self.fisheye!r}")
@@ -141,16 +151,17 @@ class Camera:
         object.__setattr__(self, "fisheye", bool(coefficients) and self.fisheye)
         if coefficients:
             _check_distortion(self, where)
-        if self.bonnet_row is not None:
-            number("bonnet_row", 1, self.height, integer=True)
-            if self.bonnet_row == self.height:
-                object.__setattr__(self, "bonnet_row", None)  # the bottom edge: no bonnet in view
-            elif self.bonnet_row <= self.horizon_row():
-                raise InputError(
-                    f"{where}bonnet_row={self.bonnet_row} is above the horizon (row "
-                    f"{self.horizon_row():.0f}): no road would be left. It is the first row, counted from "
-                    "the top, that shows the car's own bonnet or dashboard"
-                )
+
+    def _check_bonnet_row(self, where: str) -> None:
+        self._set_number(where, "bonnet_row", 1, self.height, integer=True)
+        if self.bonnet_row == self.height:
+            object.__setattr__(self, "bonnet_row", None)  # the bottom edge: no bonnet in view
+        elif self.bonnet_row is not None and self.bonnet_row <= self.horizon_row():
+            raise InputError(
+                f"{where}bonnet_row={self.bonnet_row} is above the horizon (row "
+                f"{self.horizon_row():.0f}): no road would be left. It is the first row, counted from "
+                "the top, that shows the car's own bonnet or dashboard"
+            )
 
     # ---- construction -------------------------------------------------------------------------
 

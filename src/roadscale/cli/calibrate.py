@@ -92,37 +92,19 @@ def calibrate(
         check_output_file(json_out, "--json", inputs, suffixes=(".json",))
         if output is not None and same_file_name(output, json_out):
             raise UserError("--output and --json name the same file")
-    truth = None
     if example:
         if depth_file is not None or road_mask is not None or intrinsics is not None:
             raise UserError(
                 "--example calibrates a built-in scene: give no depth file, --road-mask or --intrinsics"
             )
-        rng = np.random.default_rng(seed)
-        pitch, roll, scale = rng.uniform(-1.5, 1.5), rng.uniform(-1.0, 1.0), rng.uniform(10, 40)
-        scene = plane_scene(camera_height=camera_height, pitch_deg=pitch, roll_deg=roll, seed=seed)
-        noise = rng.normal(1.0, 0.02, scene.depth.shape)
-        depth, mask, K = scene.depth * noise / scale, scene.road_mask, scene.K
-        truth = {"scale": scale, "pitch_deg": pitch, "roll_deg": roll}
-        console.print(
-            "Example: a synthetic 192x640 road with walls and cars, depth divided by an "
-            "unknown scale, 2% depth noise.",
-            markup=False,
-        )
+        depth, mask, K, truth = _example_frame(camera_height, seed)
     else:
         if depth_file is None or road_mask is None or intrinsics is None:
             raise UserError(
                 "give a depth file, --road-mask and --intrinsics (or --example for a built-in scene)"
             )
-        K = parse_intrinsics(intrinsics)
-        K_size = parse_size(intrinsics_size, "--intrinsics-size") if intrinsics_size else None
-        values = read_depth_file(depth_file, "disparity" if disparity else "depth")
-        depth = depth_from_disparity(values) if disparity else values
-        mask = read_mask_png(road_mask)
-        if mask.shape != depth.shape:
-            raise UserError(f"{road_mask}: mask is {mask.shape}, the depth map is {depth.shape}")
-        if K_size is not None:
-            K = rescale_intrinsics(K, K_size, depth.shape)
+        depth, mask, K = _read_frame(depth_file, road_mask, intrinsics, intrinsics_size, disparity)
+        truth = None
     calibrator = RoadCalibrator(
         camera_height=camera_height,
         max_distance=max_distance,
@@ -140,6 +122,41 @@ def calibrate(
         save_npy(output, cal.metric_depth(depth).astype(np.float32))
     if json_out:
         write_json(json_out, {**cal.as_row(), **({"truth": truth} if truth else {})})
+
+
+def _example_frame(camera_height: float, seed: int):
+    """A built-in synthetic road frame: (depth, road mask, K, the true scale, pitch and roll)."""
+    rng = np.random.default_rng(seed)
+    pitch, roll, scale = rng.uniform(-1.5, 1.5), rng.uniform(-1.0, 1.0), rng.uniform(10, 40)
+    scene = plane_scene(camera_height=camera_height, pitch_deg=pitch, roll_deg=roll, seed=seed)
+    noise = rng.normal(1.0, 0.02, scene.depth.shape)
+    console.print(
+        "Example: a synthetic 192x640 road with walls and cars, depth divided by an "
+        "unknown scale, 2% depth noise.",
+        markup=False,
+    )
+    return (
+        scene.depth * noise / scale,
+        scene.road_mask,
+        scene.K,
+        {"scale": scale, "pitch_deg": pitch, "roll_deg": roll},
+    )
+
+
+def _read_frame(
+    depth_file: Path, road_mask: Path, intrinsics: str, intrinsics_size: str | None, disparity: bool
+):
+    """(depth, road mask, K for the map's size) from the files and options given."""
+    K = parse_intrinsics(intrinsics)
+    K_size = parse_size(intrinsics_size, "--intrinsics-size") if intrinsics_size else None
+    values = read_depth_file(depth_file, "disparity" if disparity else "depth")
+    depth = depth_from_disparity(values) if disparity else values
+    mask = read_mask_png(road_mask)
+    if mask.shape != depth.shape:
+        raise UserError(f"{road_mask}: mask is {mask.shape}, the depth map is {depth.shape}")
+    if K_size is not None:
+        K = rescale_intrinsics(K, K_size, depth.shape)
+    return depth, mask, K
 
 
 def same_file_name(a: Path, b: Path) -> bool:

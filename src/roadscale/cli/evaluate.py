@@ -44,6 +44,26 @@ def print_table1(result) -> None:
     print_metrics_table(result.rows, "Table 1 (ours; paper's value in brackets)", result.labels)
 
 
+def _check_sources(predictions, pred_kind, depth_model, road_masks, road_source, train_split, train_scale):
+    """Which depth and road sources evaluate was given: one of each kind, each complete."""
+    if (predictions is None) == (depth_model is None):
+        raise UserError("give --predictions (with --pred-kind) or --depth-model, one of them")
+    if predictions is not None and pred_kind is None:
+        raise UserError("say what the predictions hold: --pred-kind depth or --pred-kind disparity")
+    if pred_kind is not None:
+        check_choice("--pred-kind", pred_kind, PRED_KINDS)
+    if depth_model is not None:
+        from ..networks.downloads import resolve_depth_model
+
+        resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a folder, a release or shipped
+    if road_masks is not None and road_source is not None:
+        raise UserError("give --road-masks or --road-source, not both")
+    if road_source is not None:
+        parse_road_spec(road_source)
+    if train_split is not None and (depth_model is None or train_scale is not None):
+        raise UserError("--train-split needs --depth-model, and replaces --train-scale")
+
+
 @reports_errors
 def evaluate(
     split: Path = typer.Option(..., help="Split file: 'folder frame l|r' per line (Eigen format)."),
@@ -105,26 +125,11 @@ def evaluate(
     check_range("--seed", seed, 0, 2**63 - 1)
     check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
     check_range("--interval-floor", interval_floor, 0, 1, allow_none=True)
-    if pred_kind is not None:
-        check_choice("--pred-kind", pred_kind, PRED_KINDS)
-    if train_scale is not None:
-        check_range("--train-scale", train_scale, 0, None, low_open=True)
-    if road_class is not None:
-        check_range("--road-class", road_class, 0, 65535)
-    if (predictions is None) == (depth_model is None):
-        raise UserError("give --predictions (with --pred-kind) or --depth-model, one of them")
-    if predictions is not None and pred_kind is None:
-        raise UserError("say what the predictions hold: --pred-kind depth or --pred-kind disparity")
-    if depth_model is not None:
-        from ..networks.downloads import resolve_depth_model
+    check_range("--train-scale", train_scale, 0, None, low_open=True, allow_none=True)
+    check_range("--road-class", road_class, 0, 65535, allow_none=True)
+    _check_sources(predictions, pred_kind, depth_model, road_masks, road_source, train_split, train_scale)
+    from ..networks.downloads import resolve_depth_model
 
-        resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a folder, a release or shipped
-    if road_masks is not None and road_source is not None:
-        raise UserError("give --road-masks or --road-source, not both")
-    if road_source is not None:
-        parse_road_spec(road_source)
-    if train_split is not None and (depth_model is None or train_scale is not None):
-        raise UserError("--train-split needs --depth-model, and replaces --train-scale")
     inputs = [split, kitti_root, object_root, predictions, road_masks, gt_file, train_split, depth_model]
     check_output_folder(out, "--out", inputs=inputs, outputs=("cache",))
     if depth_model is not None:  # every option checked: a release may download now

@@ -218,11 +218,18 @@ def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[i
         ) from None
     if index == 0 or last is None or first is None:
         return
+    _check_decoded_whole(container, stream, path, index, last - first + 1 / rate, end)
+
+
+def _check_decoded_whole(
+    container, stream, path: Path, count: int, decoded_s: float, end: float | None
+) -> None:
+    """InputError when decoding stopped before the count or duration the file gives (not after ``end``)."""
     expected = int(stream.frames or 0)
     header_s, slack_s = _durations(container, stream)
-    decoded_s = last - first + 1 / rate
     if end is not None and decoded_s >= end - 1e-6:
         return
+    index = count
     # One frame of slack for edit lists; every count and duration the file gives is checked (MKV and
     # WebM give only the container's duration; TS may give none).
     short_count = bool(expected) and index < expected - 1

@@ -86,29 +86,38 @@ def read_speed(path: str | os.PathLike) -> SpeedTrack:
     """
     path = Path(path)
     if path.is_dir():
-        data = sorted((path / "data").glob("*.txt"))
-        if not data or not (path / "timestamps.txt").is_file():
-            raise InputError(f"{path}: an OXTS folder holds data/*.txt and timestamps.txt")
-        stamps = read_kitti_timestamps(path / "timestamps.txt")
-        try:
-            index = [int(f.stem) for f in data]  # a record's number is its line in timestamps.txt
-        except ValueError:
-            raise InputError(f"{path}: OXTS records are named by frame number (0000000000.txt)") from None
-        if max(index) >= len(stamps):
-            raise InputError(f"{path}: record {max(index)} but only {len(stamps)} timestamps")
-        times = stamps[index]
-        speeds = []
-        for f in data:
-            fields = f.read_text(errors="replace").split()
-            if len(fields) < 30:
-                raise InputError(f"{f}: an OXTS record has 30 numbers, this one {len(fields)}")
-            try:
-                speeds.append(float(fields[8]))  # vf: forward velocity, m/s
-            except ValueError:
-                raise InputError(f"{f}: field 9 (vf, m/s) is not a number: {fields[8]!r}") from None
-        return _track(path, times, np.asarray(speeds))
+        return _read_oxts(path)
     if not path.is_file():
         raise InputError(f"{path}: no such speed file or OXTS folder")
+    return _read_speed_csv(path)
+
+
+def _read_oxts(path: Path) -> SpeedTrack:
+    """``vf`` of a KITTI OXTS folder's records at its timestamps."""
+    data = sorted((path / "data").glob("*.txt"))
+    if not data or not (path / "timestamps.txt").is_file():
+        raise InputError(f"{path}: an OXTS folder holds data/*.txt and timestamps.txt")
+    stamps = read_kitti_timestamps(path / "timestamps.txt")
+    try:
+        index = [int(f.stem) for f in data]  # a record's number is its line in timestamps.txt
+    except ValueError:
+        raise InputError(f"{path}: OXTS records are named by frame number (0000000000.txt)") from None
+    if max(index) >= len(stamps):
+        raise InputError(f"{path}: record {max(index)} but only {len(stamps)} timestamps")
+    speeds = []
+    for f in data:
+        fields = f.read_text(errors="replace").split()
+        if len(fields) < 30:
+            raise InputError(f"{f}: an OXTS record has 30 numbers, this one {len(fields)}")
+        try:
+            speeds.append(float(fields[8]))  # vf: forward velocity, m/s
+        except ValueError:
+            raise InputError(f"{f}: field 9 (vf, m/s) is not a number: {_cell(fields[8])}") from None
+    return _track(path, stamps[index], np.asarray(speeds))
+
+
+def _csv_rows(path: Path) -> tuple[str, str, list[str], list[tuple[int, list[str]]]]:
+    """(header line, delimiter, lower-case column names, (line number, cells) of each non-blank row)."""
     if path.stat().st_size > _MAX_CSV_BYTES:
         raise InputError(f"{path}: over {_MAX_CSV_BYTES >> 20} MiB; a speed log of a drive is far smaller")
     try:
@@ -125,6 +134,11 @@ def read_speed(path: str | os.PathLike) -> SpeedTrack:
         rows = [(reader.line_num, row) for row in reader if any(cell.strip() for cell in row)]
     except csv.Error as exc:
         raise InputError(f"{path}: not a CSV text file ({type(exc).__name__})") from None
+    return header, delimiter, names, rows
+
+
+def _read_speed_csv(path: Path) -> SpeedTrack:
+    header, delimiter, names, rows = _csv_rows(path)
     unit = next((c for c in SPEED_COLUMNS if c in names), None)
     if "time" not in names or unit is None:
         raise InputError(
@@ -137,17 +151,21 @@ def read_speed(path: str | os.PathLike) -> SpeedTrack:
         cells = [row[i].strip() if i < len(row) else "" for i in (time_at, unit_at)]
         if delimiter != ",":  # a decimal comma (0,5) where the comma is not the delimiter
             cells = [cell.replace(",", ".") if "." not in cell else cell for cell in cells]
+        shown = ", ".join(_cell(c) for c in cells)
         try:
             time, speed = float(cells[0]), float(cells[1]) * SPEED_COLUMNS[unit]
         except ValueError:
-            raise InputError(
-                f"{path}: line {line}: time and {unit} must be numbers, got {cells[0]!r}, {cells[1]!r}"
-            ) from None
+            raise InputError(f"{path}: line {line}: time and {unit} must be numbers, got {shown}") from None
         if not (math.isfinite(time) and math.isfinite(speed)):
-            raise InputError(f"{path}: line {line}: time and {unit} must be finite, got {', '.join(cells)}")
+            raise InputError(f"{path}: line {line}: time and {unit} must be finite, got {shown}")
         times.append(time)
         speeds.append(speed)
     return _track(path, np.asarray(times), np.asarray(speeds))
+
+
+def _cell(text: str) -> str:
+    """A file's cell for a message: quoted, cut to 40 characters (a file may hold anything)."""
+    return repr(text if len(text) <= 40 else text[:37] + "...")
 
 
 def _track(path: Path, times: np.ndarray, speeds: np.ndarray) -> SpeedTrack:

@@ -102,6 +102,69 @@ class PairRow:
     reason: str
 
 
+@dataclass(frozen=True)
+class _Observed:
+    """One frame as a pair needs it: its image (undistorted) and window, the network's input, the
+    road plane's distance in the depth's unit, and, for the motion chosen, its depth or road."""
+
+    name: str
+    time: float
+    image: np.ndarray
+    window: np.ndarray
+    small: np.ndarray
+    offset: float
+    depth: np.ndarray | None
+    road: np.ndarray | None
+
+
+def _observe(pipeline, prior: np.ndarray | None, use_depth: bool, name: str, time: float, rgb) -> _Observed:
+    """Frame ``rgb`` through the pipeline; ``prior``: the road window to keep the road mask in
+    (homography), None for no road; ``use_depth``: keep the depth at the image part (PnP)."""
+    view = pipeline.view
+    image = pipeline.undistorted(rgb)
+    window = view.window(image)
+    result = pipeline.run_prepared(pipeline.prepare_windows([window]))[0]
+    depth = None
+    if use_depth:  # PnP back-projects frame t's keypoints at the image part's resolution
+        r0, r1, c0, c1 = view.part
+        scaled = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
+        with np.errstate(divide="ignore"):
+            depth = 1.0 / view.to_image(scaled, fill=0.0)[r0:r1, c0:c1]
+        depth[~np.isfinite(depth)] = 0
+    plane = result.calibration.plane
+    offset = float(plane.offset) if result.calibration.ok and plane is not None else float("nan")
+    road = None
+    if prior is not None:
+        road = (view.to_image(result.road_mask.astype(np.float32), fill=1.0) > 0.5) & prior
+    return _Observed(name, time, image, window, result.image, offset, depth, road)
+
+
+def _pair_row(
+    a: _Observed, b: _Observed, speed: SpeedTrack, camera, K_window, motion: str, pose_model
+) -> PairRow:
+    """The height one frame pair gives: metres driven over the camera's motion, times the plane distance."""
+    driven = speed.distance(a.time, b.time)
+    offset = a.offset
+    if pose_model is not None:
+        moved, reason = pose_translation(pose_model, a.small, b.small), ""
+    elif motion == "pnp":
+        assert a.depth is not None  # PnP keeps each frame's depth
+        pnp = depth_pnp_translation(a.window, b.window, a.depth, K_window)
+        moved, reason = pnp.distance, ("" if pnp.ok else pnp.reason)
+    else:
+        assert a.road is not None  # the homography keeps each frame's road
+        road_motion = road_plane_motion(
+            a.image, b.image, a.road, camera.K, guess_ratio=driven / camera.camera_height,
+            pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg,
+        )  # fmt: skip
+        moved, reason = road_motion.ratio, ("" if road_motion.ok else road_motion.reason)
+        offset = 1.0  # |t| / d is already over the camera height
+    if not np.isfinite(offset):
+        reason = reason or "no_road"
+    height = driven / moved * offset if not reason and moved > 0 else float("nan")
+    return PairRow(a.name, a.time, b.time, driven, moved, offset, height, reason)
+
+
 def estimate_camera_height(
     pipeline,
     frames: Iterable[tuple[str, float, np.ndarray]],
@@ -143,42 +206,10 @@ def estimate_camera_height(
     previous = None
     rows: list[PairRow] = []
     for name, time, rgb in frames:
-        image = pipeline.undistorted(rgb)
-        window = view.window(image)
-        result = pipeline.run_prepared(pipeline.prepare_windows([window]))[0]
-        depth = None
-        if use_depth:  # PnP back-projects frame t's keypoints at the image part's resolution
-            scaled = disp_to_depth(result.disparity.astype(np.float64))[0].astype(np.float32)
-            with np.errstate(divide="ignore"):
-                depth = 1.0 / view.to_image(scaled, fill=0.0)[r0:r1, c0:c1]
-            depth[~np.isfinite(depth)] = 0
-        plane = result.calibration.plane
-        offset = float(plane.offset) if result.calibration.ok and plane is not None else float("nan")
-        road = (
-            (view.to_image(result.road_mask.astype(np.float32), fill=1.0) > 0.5) & prior if use_road else None
-        )
+        current = _observe(pipeline, prior if use_road else None, use_depth, name, time, rgb)
         if previous is not None:
-            p_name, p_time, p_image, p_window, p_depth, p_offset, p_small, p_road = previous
-            driven = speed.distance(p_time, time)
-            if pose_model is not None:
-                moved, reason = pose_translation(pose_model, p_small, result.image), ""
-            elif motion == "pnp":
-                assert p_depth is not None  # PnP keeps each frame's depth
-                pnp = depth_pnp_translation(p_window, window, p_depth, K_window)
-                moved, reason = pnp.distance, ("" if pnp.ok else pnp.reason)
-            else:
-                assert p_road is not None  # the homography keeps each frame's road
-                road_motion = road_plane_motion(
-                    p_image, image, p_road, camera.K, guess_ratio=driven / camera.camera_height,
-                    pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg,
-                )  # fmt: skip
-                moved, reason = road_motion.ratio, ("" if road_motion.ok else road_motion.reason)
-                p_offset = 1.0  # |t| / d is already over the camera height
-            if not np.isfinite(p_offset):
-                reason = reason or "no_road"
-            height = driven / moved * p_offset if not reason and moved > 0 else float("nan")
-            rows.append(PairRow(p_name, p_time, time, driven, moved, p_offset, height, reason))
-        previous = (name, time, image, window, depth, offset, result.image, road)
+            rows.append(_pair_row(previous, current, speed, camera, K_window, motion, pose_model))
+        previous = current
         if progress is not None:
             progress(1)
     estimate = camera_height_from_motion([r.distance_m for r in rows], [r.translation for r in rows],
@@ -259,6 +290,18 @@ def _frame_times(files, fps: float | None) -> list[float] | None:
     return [float(times[i]) for i in index]
 
 
+def _image_times(source: str, files, fps: float | None) -> list[float]:
+    """Images' times: a KITTI drive's timestamps, else frame k at k / ``fps``."""
+    from ..errors import InputError
+
+    times = _frame_times(files, fps)
+    if times is not None:
+        return times
+    if fps is None:
+        raise InputError(f"{source}: the frames have no timestamps; give --fps")
+    return [k / fps for k in range(len(files))]
+
+
 def _speed_span(track: SpeedTrack, video, info, times, start: float, end: float | None):
     """The speed file must cover the frames' times (a video's from ``start`` to ``end``; ``info`` its
     ``probe_video``). Returns that span (t0, t1) in seconds, or None where a video does not say."""
@@ -298,11 +341,7 @@ def plan_height_run(
     videos = [f for f in files if f.kind == "video"]
     if not videos and (start > 0 or end is not None):
         raise InputError(f"{source}: --start and --end choose a part of a video; this input has none")
-    times = None if videos else _frame_times(files, fps)
-    if times is None and not videos:
-        if fps is None:
-            raise InputError(f"{source}: the frames have no timestamps; give --fps")
-        times = [k / fps for k in range(len(files))]
+    times = None if videos else _image_times(source, files, fps)
     info = None
     if videos:
         from ..io.video import probe_video

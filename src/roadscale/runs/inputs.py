@@ -85,37 +85,43 @@ def discover_inputs(inputs: list[str], cam: int = 2) -> tuple[list[InputFile], P
     """
     files: list[Path] = []
     calib = None
-    exts = IMAGE_EXTS + VIDEO_EXTS
     for item in inputs:
-        path = Path(item)
-        if any(c in item for c in "*?["):
-            matches = sorted(Path(p) for p in glob.glob(item) if p.lower().endswith(exts))
-            if not matches:
-                raise InputError(f"{item}: the pattern matches no image or video")
-            files += matches
-        elif path.is_dir():
-            data = path / f"image_0{cam}" / "data"
-            folder = data if data.is_dir() else path
-            if data.is_dir() and (path.parent / "calib_cam_to_cam.txt").is_file():
-                calib = path.parent / "calib_cam_to_cam.txt"
-            found = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTS)
-            found = found or sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_EXTS)
-            if not found:
-                kinds = f"images ({'/'.join(IMAGE_EXTS)}) or videos ({'/'.join(VIDEO_EXTS)})"
-                raise InputError(f"{path}: no {kinds} in this folder")
-            files += found
-        elif path.is_file():
-            files.append(path)
-        elif path.is_symlink():
-            raise InputError(f"{item}: a link to {os.readlink(path)}, which does not exist")
-        elif path.exists():
-            raise InputError(f"{item}: not a regular file (a pipe or device); give an image, video or folder")
-        else:
-            raise InputError(f"{item}: no such image, video, folder or pattern")
+        found, drive_calib = _files_of(item, cam)
+        files += found
+        calib = drive_calib or calib
     unique: dict[str, Path] = {}
     for file in files:
         unique.setdefault(os.path.realpath(file), file)  # the same file given twice is one input
     return [InputFile(p, "video" if is_video(p) else "image") for p in unique.values()], calib
+
+
+def _files_of(item: str, cam: int) -> tuple[list[Path], Path | None]:
+    """The frames one argument names (a glob, a folder or KITTI drive folder, a file), and a KITTI
+    drive's calibration beside it."""
+    path = Path(item)
+    if any(c in item for c in "*?["):
+        matches = sorted(Path(p) for p in glob.glob(item) if p.lower().endswith(IMAGE_EXTS + VIDEO_EXTS))
+        if not matches:
+            raise InputError(f"{item}: the pattern matches no image or video")
+        return matches, None
+    if path.is_dir():
+        data = path / f"image_0{cam}" / "data"
+        folder = data if data.is_dir() else path
+        beside = path.parent / "calib_cam_to_cam.txt"
+        calib = beside if data.is_dir() and beside.is_file() else None
+        found = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTS)
+        found = found or sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_EXTS)
+        if not found:
+            kinds = f"images ({'/'.join(IMAGE_EXTS)}) or videos ({'/'.join(VIDEO_EXTS)})"
+            raise InputError(f"{path}: no {kinds} in this folder")
+        return found, calib
+    if path.is_file():
+        return [path], None
+    if path.is_symlink():
+        raise InputError(f"{item}: a link to {os.readlink(path)}, which does not exist")
+    if path.exists():
+        raise InputError(f"{item}: not a regular file (a pipe or device); give an image, video or folder")
+    raise InputError(f"{item}: no such image, video, folder or pattern")
 
 
 def check_inputs(files: list[InputFile], end: float | None = None, start: float = 0.0) -> dict[Path, tuple]:
