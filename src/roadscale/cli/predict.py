@@ -14,7 +14,7 @@ from ..nominal import CAMERA_HEIGHT_RANGE, MOUNTING_LIMIT_DEG, NOMINAL_CAMERA_HE
 from ..road_spec import parse_road_spec
 from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
 from ..runs.job import PredictJob, run_job
-from ..runs.predict import OUTPUT_GRIDS, POINTCLOUD_MAX_DEPTH, TEMPORAL_CHOICES, PredictOptions
+from ..runs.predict import FRAME_FILES, OUTPUT_GRIDS, POINTCLOUD_MAX_DEPTH, TEMPORAL_CHOICES, PredictOptions
 from ..runs.stack import StackSpec
 from ..validation import check_choice
 from .common import UserError, check_range, check_video_span, console, parse_intrinsics, reports_errors
@@ -84,6 +84,11 @@ def predict(
     ),
     pointcloud: bool = typer.Option(False, help="Write a coloured metric PLY point cloud per frame."),
     pointcloud_every: int = typer.Option(1, help="With --pointcloud: only every Nth frame."),
+    outputs: str = typer.Option(
+        ",".join(FRAME_FILES),
+        help="Per-frame files to write, comma-separated: depth (.npy), png (16-bit depth), vis, road; "
+        "'none' for the tables only (with --video-out or --pointcloud, no per-frame picture work).",
+    ),
     pointcloud_max_depth: float = typer.Option(
         POINTCLOUD_MAX_DEPTH, help="With --pointcloud: leave out points farther than this, metres (the sky)."
     ),
@@ -126,6 +131,7 @@ def predict(
     check_range("--every", every, 1, 1_000_000)
     check_range("--pointcloud-every", pointcloud_every, 1, 1_000_000)
     check_range("--pointcloud-max-depth", pointcloud_max_depth, 0, 100_000, low_open=True)
+    frame_files = _frame_files(outputs)
     check_video_span(start, end)
     check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
     check_range("--interval-floor", interval_floor, 0, 1, allow_none=True)
@@ -165,6 +171,7 @@ def predict(
             batch_size,
             temporal,
             pointcloud_max_depth=pointcloud_max_depth,
+            files=frame_files,
         ),  # fmt: skip
         selection=VideoSelection(every, start, end),
     )
@@ -194,6 +201,19 @@ def predict(
             f"(or bonnet_row: {row} in its camera file): without it the bonnet may be taken for road "
             "(README, 'Your own camera')"
         )
+
+
+def _frame_files(text: str) -> tuple[str, ...]:
+    """``--outputs``: the per-frame files, in ``FRAME_FILES`` order ('none': no file)."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if names == ["none"]:
+        return ()
+    unknown = [name for name in names if name not in FRAME_FILES]
+    if unknown or not names:
+        raise UserError(
+            f"--outputs must be 'none' or names from {', '.join(FRAME_FILES)} joined by commas, got {text!r}"
+        )
+    return tuple(kind for kind in FRAME_FILES if kind in names)
 
 
 def _camera_options(camera: Path | None, kitti: Path | None, cam: int, intrinsics: str | None) -> dict:

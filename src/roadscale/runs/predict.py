@@ -57,6 +57,10 @@ FUSED_FIELDS = ("fused_scale", "fused_scale_low", "fused_scale_high", "fused_fla
 #: What a predict run writes in its folder (``--overwrite`` removes these first).
 PREDICT_OUTPUTS = ("depth", "vis", "road", "pointcloud", "panels", "calibration.csv", "calibration.json")
 OUTPUT_GRIDS = ("input", "network")
+#: The per-frame files ``--outputs`` chooses among: metric depth as .npy (``depth``) and as KITTI's
+#: 16-bit PNG (``png``), the colour-mapped disparity (``vis``), the road mask (``road``). The point
+#: clouds and the video have options of their own (``--pointcloud``, ``--video-out``).
+FRAME_FILES = ("depth", "png", "vis", "road")
 #: The PLY's default range, metres: KITTI's evaluation cap (``metrics``), beyond which the sky is.
 POINTCLOUD_MAX_DEPTH = 80.0
 #: ``--temporal``: no sequence-level scale, or one of ``temporal.SEQUENCE_MODES``.
@@ -76,6 +80,8 @@ class PredictOptions:
         fused_jitter: the sequence-level intervals' jitter (``temporal.ScaleTracker``).
         pointcloud_max_depth: metres; points farther are left out of the PLY (the sky, and
             depth the network cannot tell apart there; KITTI's evaluation cap).
+        files: which of ``FRAME_FILES`` each frame writes (all by default; none: only the tables,
+            the point clouds and the video asked for, with no per-frame picture work).
     """
 
     output_grid: str = "input"
@@ -85,6 +91,7 @@ class PredictOptions:
     temporal: str = "none"
     fused_jitter: float = DEFAULT_JITTER
     pointcloud_max_depth: float = POINTCLOUD_MAX_DEPTH
+    files: tuple[str, ...] = FRAME_FILES
 
     def settings(self) -> dict:
         """The options that change a frame's files (a resumed run must match them)."""
@@ -92,6 +99,8 @@ class PredictOptions:
                     "panels": self.panels, "batch_size": self.batch_size}  # fmt: skip
         if self.pointcloud_every and self.pointcloud_max_depth != POINTCLOUD_MAX_DEPTH:
             settings["pointcloud_max_depth"] = self.pointcloud_max_depth  # older manifests still resume
+        if tuple(self.files) != FRAME_FILES:
+            settings["files"] = list(self.files)
         return settings
 
 
@@ -119,18 +128,23 @@ def _frame_row(item: FrameItem, result) -> dict:
 
 def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: PredictOptions) -> None:
     name = item.name
+    files = options.files
     depth_npy, depth_png = out / "depth" / f"{name}.npy", out / "depth" / f"{name}.png"
-    metric = result.metric_depth_at_input() if options.output_grid == "input" else result.metric_depth
-    if metric is not None:
-        save_npy(depth_npy, metric.astype(np.float32), durable=False)
-        write_depth_png16(depth_png, metric, durable=False)
-    else:  # a frame redone without a scale must not keep an earlier run's depth
-        depth_npy.unlink(missing_ok=True)
-        depth_png.unlink(missing_ok=True)
+    metric = None
+    if "depth" in files or "png" in files:
+        metric = result.metric_depth_at_input() if options.output_grid == "input" else result.metric_depth
     # Per-frame files are many: atomic renames without an fsync each (see io.atomic_open); the
-    # log line that makes a frame count is written after them.
-    write_png(out / "vis" / f"{name}.png", _disparity_picture(result), durable=False)
-    write_png(out / "road" / f"{name}.png", result.road_mask, durable=False)
+    # log line that makes a frame count is written after them. A frame redone without a scale
+    # must not keep an earlier run's depth.
+    for kind, path, write in (("depth", depth_npy, save_npy), ("png", depth_png, write_depth_png16)):
+        if kind in files and metric is not None:
+            write(path, metric.astype(np.float32) if kind == "depth" else metric, durable=False)
+        elif kind in files:
+            path.unlink(missing_ok=True)
+    if "vis" in files:
+        write_png(out / "vis" / f"{name}.png", _disparity_picture(result), durable=False)
+    if "road" in files:
+        write_png(out / "road" / f"{name}.png", result.road_mask, durable=False)
     ply = out / "pointcloud" / f"{name}.ply"
     if (
         options.pointcloud_every
