@@ -33,3 +33,12 @@ def assert_one_line_refusal(captured, fragment):
     assert len(lines) == 1 and lines[0].startswith("error: "), captured.err
     assert fragment in lines[0], lines[0]
     assert "internal error" not in lines[0]
+
+
+def run_predict(*args, timeout=300):
+    """``roadscale predict ARGS`` in a process of its own (arguments may be paths)."""
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "roadscale", "predict", *map(str, args)]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout)

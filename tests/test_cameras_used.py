@@ -4,10 +4,9 @@ warning once when it is far from the camera the depth network was trained on."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
+from helpers import run_predict
 from PIL import Image
 
 from roadscale.camera import Camera, write_camera_file
@@ -15,11 +14,6 @@ from roadscale.camera.domain import domain_gap
 from roadscale.camera.framing import Framing
 from roadscale.pretrained import shipped_model_folder
 from roadscale.synth import SynthWorld
-
-
-def _run(*args):
-    command = [sys.executable, "-m", "roadscale", "predict", *map(str, args)]
-    return subprocess.run(command, capture_output=True, text=True, timeout=300)
 
 
 def test_the_manifest_and_the_log_say_which_camera_and_which_defaults(tmp_path):
@@ -33,7 +27,7 @@ def test_the_manifest_and_the_log_say_which_camera_and_which_defaults(tmp_path):
     (tmp_path / "cam.yaml").write_text("width: 960\nheight: 540\nfx: 600\nfy: 600\ncx: 479.5\ncy: 269.5\n")
     out = tmp_path / "out"
     common = ["--camera", tmp_path / "cam.yaml", "--depth-model", shipped_model_folder()]
-    proc = _run(tmp_path / "frames", *common, "-o", out)
+    proc = run_predict(tmp_path / "frames", *common, "-o", out)
     assert proc.returncode == 0, proc.stderr
     said = " ".join(proc.stdout.split())  # the console wraps long lines
     assert "gives no camera height, so 1.65 m (KITTI's) is used" in said
@@ -46,7 +40,7 @@ def test_the_manifest_and_the_log_say_which_camera_and_which_defaults(tmp_path):
     assert used["grid"] == [64, 192] and used["framing"] == "crop" and len(used["window"]) == 4
     assert used["far_from_training"] == []
     # Given its height, nothing is said of it; a camera 1.2 m up and pitched 4 deg is far: one warning.
-    again = _run(
+    again = run_predict(
         tmp_path / "frames", *common, "-o", tmp_path / "low", "--camera-height", "1.2", "--pitch", "4"
     )
     assert again.returncode == 0, again.stderr
@@ -78,7 +72,7 @@ def test_pixels_without_depth_are_black_in_the_picture(tmp_path):
         tmp_path / "frames" / "a.png"
     )
     write_camera_file(tmp_path / "frames" / "camera.yaml", camera)
-    proc = _run(tmp_path / "frames", "--depth-model", shipped_model_folder(), "-o", tmp_path / "out",
+    proc = run_predict(tmp_path / "frames", "--depth-model", shipped_model_folder(), "-o", tmp_path / "out",
                 "--output-grid", "network")  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     picture = np.asarray(Image.open(tmp_path / "out" / "vis" / "a.png"))

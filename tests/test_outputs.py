@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
+from helpers import run_predict
 from PIL import Image
 
 from roadscale.camera import Camera, write_camera_file
 from roadscale.pretrained import shipped_model_folder
 from roadscale.synth import SynthWorld
-
-
-def _run(*args):
-    command = [sys.executable, "-m", "roadscale", "predict", *map(str, args)]
-    return subprocess.run(command, capture_output=True, text=True, timeout=300)
 
 
 def test_outputs_writes_only_the_files_asked_for_with_the_same_numbers(tmp_path):
@@ -27,8 +20,8 @@ def test_outputs_writes_only_the_files_asked_for_with_the_same_numbers(tmp_path)
         Image.fromarray(world.render(k, camera.size, camera.K, lidar=False).rgb).save(frames / f"{k}.png")
     write_camera_file(frames / "camera.yaml", camera)
     model = ["--depth-model", shipped_model_folder()]
-    assert _run(frames, *model, "-o", tmp_path / "all").returncode == 0
-    lean = _run(frames, *model, "-o", tmp_path / "lean", "--outputs", "depth")
+    assert run_predict(frames, *model, "-o", tmp_path / "all").returncode == 0
+    lean = run_predict(frames, *model, "-o", tmp_path / "lean", "--outputs", "depth")
     assert lean.returncode == 0, lean.stderr
     written = {
         p.relative_to(tmp_path / "lean").as_posix() for p in (tmp_path / "lean").rglob("*") if p.is_file()
@@ -43,10 +36,10 @@ def test_outputs_writes_only_the_files_asked_for_with_the_same_numbers(tmp_path)
     ).read_text()
     # Only the tables and the video: no per-frame picture at all.
     movie = tmp_path / "depth.mp4"
-    video = _run(frames, *model, "-o", tmp_path / "video", "--outputs", "none", "--video-out", movie)
+    video = run_predict(frames, *model, "-o", tmp_path / "video", "--outputs", "none", "--video-out", movie)
     assert video.returncode == 0, video.stderr
     assert movie.stat().st_size > 0
     assert not any((tmp_path / "video" / sub).exists() for sub in ("depth", "vis", "road"))
     # A run resumed with other outputs is another run: refused, one line naming it.
-    again = _run(frames, *model, "-o", tmp_path / "lean", "--resume")
+    again = run_predict(frames, *model, "-o", tmp_path / "lean", "--resume")
     assert again.returncode == 2 and "files" in again.stderr and len(again.stderr.strip().splitlines()) == 1
