@@ -10,7 +10,7 @@ median (seeded). Frames that stand still (``D_t`` under ``min_distance``) say no
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -57,16 +57,11 @@ def with_method_error(estimate: HeightEstimate, error: tuple[float, float]) -> H
     e_low, e_high = error
     if not (-1 < e_low <= 0 <= e_high):
         raise InputError(f"a method error range must hold 0 and lie above -1, got {error}")
-    return HeightEstimate(
-        estimate.camera_height,
-        estimate.sampling_low / (1 + e_high),
-        estimate.sampling_high / (1 + e_low),
-        estimate.heights,
-        estimate.pairs_used,
-        estimate.pairs,
-        estimate.sampling_low,
-        estimate.sampling_high,
-        (float(e_low), float(e_high)),
+    return replace(
+        estimate,
+        low=estimate.sampling_low / (1 + e_high),
+        high=estimate.sampling_high / (1 + e_low),
+        method_error=(float(e_low), float(e_high)),
     )
 
 

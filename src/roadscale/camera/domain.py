@@ -57,7 +57,7 @@ def domain_gap(camera: Camera, view: FramedView) -> DomainGap:
     if abs(ratio - 1.0) > _HEIGHT_TOLERANCE:
         found.append(
             f"it is {camera.camera_height:g} m above the road, the network learnt {TRAINING_HEIGHT:g} m (a "
-            "camera at 1.30 m doubled the synthetic network's own error, 0.163 -> 0.297 Abs Rel)"
+            "camera at 1.30 m nearly doubled the synthetic network's own error, 0.163 -> 0.297 Abs Rel)"
         )
     mounting = max(abs(camera.pitch_deg), abs(camera.roll_deg))
     if mounting > _MOUNTING_TOLERANCE_DEG:

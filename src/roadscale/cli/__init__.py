@@ -59,16 +59,15 @@ app.command("export-onnx")(export_onnx)
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; usage errors are one line too (``error: ...``, exit 2)."""
-    usage_error, click_exception = CLICK_USAGE_ERROR, CLICK_EXCEPTION
     command = typer.main.get_command(app)
     try:
         code = command.main(args=argv, prog_name="roadscale", standalone_mode=False)
-    except click_exception as exc:
+    except CLICK_EXCEPTION as exc:
         ctx = getattr(exc, "ctx", None)
         if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
             sys.stdout.write(ctx.get_help() + "\n")
             code = EXIT_BAD_INPUT
-        elif isinstance(exc, usage_error):
+        elif isinstance(exc, CLICK_USAGE_ERROR):
             name = " ".join(ctx.command_path.split()[1:]) if ctx is not None else ""
             error_line(f"{exc.format_message()} (see 'roadscale {name + ' ' if name else ''}--help')")
             code = EXIT_BAD_INPUT

@@ -77,12 +77,13 @@ def calibrate_height(
     resolve_depth_model(depth_model, "--depth-model", fetch=False)
     if pose_model is not None and not pose_model.is_dir():
         raise UserError(f"--pose-model {pose_model}: no such checkpoint folder")
-    kitti = calib or discover_inputs([input])[1]
+    files, drive_calib = discover_inputs([input])
+    kitti = calib or drive_calib
     chooser = CameraChooser(
         camera, parse_intrinsics(intrinsics) if intrinsics else None,
         (kitti, 2) if kitti is not None and camera is None and intrinsics is None else None,
     )  # fmt: skip
-    plan = plan_height_run(input, speed, chooser, fps=fps, start=start, end=end, every=every)
+    plan = plan_height_run(input, files, speed, chooser, fps=fps, start=start, end=end, every=every)
     say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
     say(plan.pairs_note())
     stack = build_stack(StackSpec(depth_model, road_source, framing=framing), say=say)

@@ -14,6 +14,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from ..errors import OutputError
+from .atomic import temp_file_pattern
 
 __all__ = [
     "check_output_file",
@@ -167,8 +168,6 @@ def remove_stray_temp_files(folder: str | os.PathLike, run_id: str, own: Iterabl
     ``folder`` itself, and recursively only inside the run's own output folders ``own`` (names in
     ``folder``), never in anything else under it.
     """
-    from .atomic import temp_file_pattern
-
     pattern = temp_file_pattern(run_id)
     folder = Path(folder)
     candidates = list(folder.glob(pattern))

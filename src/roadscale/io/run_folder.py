@@ -189,7 +189,7 @@ class RunFolder:
         self._lock = lock_folder(self.path, self.option, self.run_id, self._own_outputs(old))
         self._lock.__enter__()
         try:
-            self._prepare()
+            self._prepare(old)
         except BaseException:
             self._lock.__exit__(None, None, None)
             raise
@@ -231,15 +231,14 @@ class RunFolder:
             with contextlib.suppress(OSError):  # not empty: something else was written there
                 self.path.rmdir()
 
-    def _prepare(self) -> None:
+    def _prepare(self, old: dict | None) -> None:
+        """Resume or overwrite the run ``old`` (the folder's manifest; None: the folder is empty)."""
         manifest_path = self.path / MANIFEST_NAME
         manifest = {
             "roadscale_run": _FORMAT, "command": self.command, "run_id": self.run_id,
             "outputs": list(self.outputs), "settings": self.settings,
         }  # fmt: skip
-        has_content = self._has_content()
-        if self.resume and has_content:
-            old = self._read_manifest(manifest_path)
+        if self.resume and old is not None:
             changed = _differences(old.get("settings", {}), self.settings)
             if changed:
                 raise ResumeError(
@@ -251,8 +250,7 @@ class RunFolder:
             if old.get("run_id") != self.run_id:  # a run of a version before run ids
                 write_json(manifest_path, {**old, "run_id": self.run_id, "outputs": list(self.outputs)})
             return
-        if self.overwrite and has_content:
-            old = self._read_manifest(manifest_path)
+        if self.overwrite and old is not None:
             old_id = old.get("run_id")
             if isinstance(old_id, str) and old_id.isalnum():
                 remove_stray_temp_files(self.path, old_id, self._own_outputs(old))

@@ -61,12 +61,6 @@ def _open(path: Path):
     return container
 
 
-def _header_duration(container, stream) -> float | None:
-    """Seconds the file says it holds: the stream's duration, else the container's (Matroska and
-    WebM give only the container's), else None."""
-    return _durations(container, stream)[0]
-
-
 def _durations(container, stream) -> tuple[float | None, float]:
     """(seconds the file says it holds, the slack a complete file may fall short of it by).
 
@@ -91,7 +85,7 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
     try:
         stream = container.streams.video[0]
         rate = stream.average_rate or stream.base_rate or Fraction(30)
-        duration = _header_duration(container, stream)
+        duration = _durations(container, stream)[0]
         frames = int(stream.frames or 0)
         # The first frame, decoded: its size as shown (a display matrix may turn it; some headers
         # give no size at all).
@@ -222,14 +216,14 @@ def _decode(container, path: Path, end: float | None = None) -> Iterator[tuple[i
 
 
 def _check_decoded_whole(
-    container, stream, path: Path, count: int, decoded_s: float, end: float | None
+    container, stream, path: Path, index: int, decoded_s: float, end: float | None
 ) -> None:
-    """InputError when decoding stopped before the count or duration the file gives (not after ``end``)."""
+    """InputError when decoding stopped (after ``index`` frames, ``decoded_s`` seconds) before the
+    count or duration the file gives; a cut after ``end`` is not an error."""
     expected = int(stream.frames or 0)
     header_s, slack_s = _durations(container, stream)
     if end is not None and decoded_s >= end - 1e-6:
         return
-    index = count
     # One frame of slack for edit lists; every count and duration the file gives is checked (MKV and
     # WebM give only the container's duration; TS may give none).
     short_count = bool(expected) and index < expected - 1

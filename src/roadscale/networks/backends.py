@@ -48,7 +48,7 @@ __all__ = [
 class Runtime:
     """One inference backend: its name (``--backend``), the packages it needs, the extra that
     installs them, and whether it runs on a GPU. ``load`` gives the callable that runs a module's
-    forward there (a (B, C, H, W) float32 array in, the picked output array out)."""
+    forward there (a (B, C, H, W) float tensor in, the picked output tensor out)."""
 
     name: str
     packages: tuple[str, ...]

@@ -21,9 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..calibration.height import HeightEstimate, camera_height_from_motion, with_method_error
+from ..camera import Camera
+from ..errors import InputError
 from ..geometry.road_prior import RoadWindow
 from ..networks.layers import disp_to_depth
 from ..odometry import SpeedTrack, depth_pnp_translation, road_plane_motion
+from .inputs import InputFile, VideoSelection, check_inputs, iter_frames
 
 __all__ = [
     "PairRow", "estimate_camera_height", "pose_translation", "MOTIONS", "MotionMethod", "POSE_NETWORK",
@@ -240,11 +243,11 @@ class HeightPlan:
         suggested_every: the ``--every`` that gives about 1 m a pair.
     """
 
-    files: list
+    files: list[InputFile]
     sizes: dict
-    camera: object
+    camera: Camera
     times: list[float] | None
-    selection: object
+    selection: VideoSelection
     track: SpeedTrack
     travel_m: float
     typical_speed: float
@@ -268,9 +271,8 @@ class HeightPlan:
         )
 
 
-def _frame_times(files, fps: float | None) -> list[float] | None:
+def _frame_times(files) -> list[float] | None:
     """KITTI frames' own timestamps (image_0X/timestamps.txt beside data/), else None."""
-    from ..errors import InputError
     from ..odometry.speed import read_kitti_timestamps
 
     stamps = files[0].path.parent.parent / "timestamps.txt"
@@ -292,9 +294,7 @@ def _frame_times(files, fps: float | None) -> list[float] | None:
 
 def _image_times(source: str, files, fps: float | None) -> list[float]:
     """Images' times: a KITTI drive's timestamps, else frame k at k / ``fps``."""
-    from ..errors import InputError
-
-    times = _frame_times(files, fps)
+    times = _frame_times(files)
     if times is not None:
         return times
     if fps is None:
@@ -319,21 +319,19 @@ def _speed_span(track: SpeedTrack, video, info, times, start: float, end: float 
 
 
 def plan_height_run(
-    source: str, speed_file, chooser, *, fps: float | None = None, start: float = 0.0,
-    end: float | None = None, every: int = 1,
+    source: str, files: list[InputFile], speed_file, chooser, *, fps: float | None = None,
+    start: float = 0.0, end: float | None = None, every: int = 1,
 ) -> HeightPlan:  # fmt: skip
-    """Everything of a calibrate-height run that needs no network: the frames, their one camera
-    (``chooser``: a ``runs.cameras.CameraChooser``), their times, the speed covering them.
+    """Everything of a calibrate-height run that needs no network: the frames' checks, their one
+    camera (``chooser``: a ``runs.cameras.CameraChooser``), their times, the speed covering them.
 
-    Raises InputError (one line) for frames of several cameras, images without times or ``fps``,
-    a ``start``/``end`` on images, a speed file that does not cover the frames.
+    ``files``: ``source``'s frames (``runs.inputs.discover_inputs``). Raises InputError (one line)
+    for frames of several cameras, images without times or ``fps``, a ``start``/``end`` on images,
+    a speed file that does not cover the frames.
     """
-    from ..errors import InputError
     from ..odometry import read_speed
-    from .inputs import VideoSelection, check_inputs, discover_inputs
 
     track = read_speed(speed_file)
-    files, _ = discover_inputs([source])
     sizes = check_inputs(files, end, start)
     cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}
     if len(set(cameras.values())) != 1:
@@ -368,7 +366,6 @@ def run_height_plan(
     plan: HeightPlan, pipeline, progress: Callable | None = None, pose_model=None, motion: str = "homography"
 ) -> tuple[HeightEstimate, list[PairRow]]:
     """The camera height of a planned drive, through ``pipeline`` (``Stack.pipeline_for(plan.camera)``)."""
-    from .inputs import iter_frames
 
     def frames():
         items = iter_frames(plan.files, lambda path, size: plan.camera, plan.sizes, plan.selection)

@@ -94,7 +94,7 @@ def run_job(
     ``names``: the inputs' output names (default: from their paths; a distributed run passes the
     names the whole input list gives). ``sizes``: ``check_inputs(files)`` when the caller has it.
     """
-    sizes = sizes if sizes is not None else check_inputs(files, job.selection.end)
+    sizes = sizes if sizes is not None else check_inputs(files, job.selection.end, job.selection.start)
     chooser = job.chooser()
     cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}  # every camera checked up front
     run = RunFolder(out, "predict", job.settings(), PREDICT_OUTPUTS, overwrite=overwrite, resume=resume,

@@ -136,11 +136,16 @@ def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: Pred
     # Per-frame files are many: atomic renames without an fsync each (see io.atomic_open); the
     # log line that makes a frame count is written after them. A frame redone without a scale
     # must not keep an earlier run's depth.
-    for kind, path, write in (("depth", depth_npy, save_npy), ("png", depth_png, write_depth_png16)):
-        if kind in files and metric is not None:
-            write(path, metric.astype(np.float32) if kind == "depth" else metric, durable=False)
-        elif kind in files:
-            path.unlink(missing_ok=True)
+    if "depth" in files:
+        if metric is not None:
+            save_npy(depth_npy, metric.astype(np.float32), durable=False)
+        else:
+            depth_npy.unlink(missing_ok=True)
+    if "png" in files:
+        if metric is not None:
+            write_depth_png16(depth_png, metric, durable=False)
+        else:
+            depth_png.unlink(missing_ok=True)
     if "vis" in files:
         write_png(out / "vis" / f"{name}.png", _disparity_picture(result), durable=False)
     if "road" in files:

@@ -5,8 +5,8 @@ framing and the interval floor, built in one place.
 model, its architecture, the device and backend, the road source (parsed once into a
 ``RoadSpec``), the framing and the interval floor. ``build_stack(spec)`` loads everything and
 returns a ``Stack``, whose ``pipeline_for(camera)`` gives the ``MetricDepthPipeline`` of one
-camera (made once per camera) and whose ``notes`` are the lines the run's log says about it
-(backend, interval floor, framing). ``Stack.of`` wraps parts a caller already has (the demo's
+camera (made once per camera); ``build_stack`` tells ``say`` what it chose (backend, interval
+floor, framing). ``Stack.of`` wraps parts a caller already has (the demo's
 loaded network and road source) behind the same object. ``predict``, ``calibrate-height`` and the
 demo's video use it; a new verb that runs the network on a camera's frames uses it too.
 """
@@ -62,7 +62,7 @@ class StackSpec:
 
     @property
     def road(self) -> RoadSpec:
-        """The road source option, parsed (and checked) once."""
+        """The road source option, parsed (and checked: its weights must exist)."""
         return parse_road_spec(self.road_source)
 
     def settings(self) -> dict:
@@ -91,13 +91,10 @@ class Stack:
     """A depth network on its backend, a road source, a framing and the interval floor.
 
     Attributes:
-        model: the ``networks.DepthModel`` (its inference on ``runtime``).
+        model: the ``networks.DepthModel`` (its inference on the chosen backend).
         road: the ``road_sources.RoadSource``.
         framing: the ``camera.Framing`` of the network's grid.
         interval_floor, fused_jitter: the scale intervals' floor and the sequence-level jitter.
-        runtime: the depth network's backend ("torch", "onnx", "openvino").
-        checkpoint: the checkpoint folder (None where the caller gave a loaded network).
-        notes: what the run's log says about the stack, one line each.
     """
 
     model: Any
@@ -105,16 +102,12 @@ class Stack:
     framing: Framing
     interval_floor: float
     fused_jitter: float
-    runtime: str = "torch"
-    checkpoint: Path | None = None
-    notes: list[str] = field(default_factory=list)
     _pipelines: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def of(cls, model, road, framing="auto", interval_floor: float | None = None) -> Stack:
         """A stack of parts already loaded (a network object, a road source)."""
         from ..calibration.floors import DEFAULT_FLOOR
-        from ..camera import Framing
 
         floor = DEFAULT_FLOOR if interval_floor is None else interval_floor
         grid = (model.height, model.width)
@@ -148,7 +141,7 @@ class Stack:
 
 def build_stack(spec: StackSpec, say: Callable[[str], None] = lambda text: None) -> Stack:
     """Load ``spec``'s networks on their backend (a release downloads now; ``say`` is told its licence,
-    and each of the stack's ``notes``)."""
+    and what was chosen: the backend, the interval floor, the framing)."""
     from ..calibration.floors import resolve_interval
     from ..camera import Framing
     from ..networks import load_depth_model
@@ -178,7 +171,7 @@ def build_stack(spec: StackSpec, say: Callable[[str], None] = lambda text: None)
         notes.append(auto_framing_note(framing))
     for note in notes:
         say(note)
-    return Stack(model, road, framing, floor, jitter, runtime, Path(folder), notes)
+    return Stack(model, road, framing, floor, jitter)
 
 
 def auto_framing_note(framing) -> str:
