@@ -29,7 +29,7 @@ from roadscale.camera import Camera, Framing
 from roadscale.ground import GroundDetector
 from roadscale.kitti import KittiFrames
 from roadscale.kitti.split import read_split_file
-from roadscale.metrics import evaluate_scaled, median_scale
+from roadscale.metrics import clamp_depth, evaluate_metric, evaluate_scaled, median_scale
 from roadscale.networks import load_depth_model
 from roadscale.networks.layers import disp_to_depth
 from roadscale.pipeline import MetricDepthPipeline
@@ -75,26 +75,40 @@ def score_frame(pipeline: MetricDepthPipeline, image: np.ndarray, gt: np.ndarray
     row = {"gt_scale": gt_scale, "gt_median": evaluate_scaled(gt, pred, gt_scale, mask).abs_rel,
            "ok": result.calibration.ok, "pred": pred, "gt": gt, "mask": mask}  # fmt: skip
     if result.calibration.ok:
+        metric = clamp_depth(result.calibration.metric_depth(pred))
         row["scale"] = result.calibration.scale
-        row["ours"] = evaluate_scaled(gt, pred, result.calibration.scale, mask).abs_rel
+        row["ours"] = evaluate_metric(gt, metric, mask).abs_rel
+        # median(ours) / median(LiDAR): for a scale-only calibration, our scale / the GT-median scale
+        row["ratio"] = float(np.median(metric[mask]) / np.median(gt[mask]))
+        row["covered"] = result.calibration.scale_low <= gt_scale <= result.calibration.scale_high
+        row["width"] = (
+            result.calibration.scale_high - result.calibration.scale_low
+        ) / result.calibration.scale
     return row
 
 
 def summarise(rows: list[dict]) -> str:
     """The table cells every framing benchmark prints: GT-median Abs Rel | ours | ours / GT-median |
-    our scale / GT-median scale, median (IQR) | frames with a scale."""
+    median(ours) / median(LiDAR) per frame, median (IQR) (for a scale: our scale / the GT-median
+    scale) | the scale interval's coverage of the GT-median scale (median width) | frames with a scale."""
     ok = [r for r in rows if r["ok"]]
     gt_med = float(np.mean([r["gt_median"] for r in rows]))
     ours = float(np.mean([r["ours"] for r in ok])) if ok else float("nan")
     gt_med_ok = float(np.mean([r["gt_median"] for r in ok])) if ok else float("nan")
-    ratio = np.array([r["scale"] / r["gt_scale"] for r in ok])
+    ratio = np.array([r["ratio"] for r in ok])
     q1, q2, q3 = np.percentile(ratio, [25, 50, 75]) if len(ratio) else (np.nan,) * 3
+    coverage = float(np.mean([r["covered"] for r in ok])) if ok else float("nan")
+    width = float(np.median([r["width"] for r in ok])) if ok else float("nan")
     return (f"{gt_med:.4f} | {ours:.4f} | {ours / gt_med_ok:.3f}x | {q2:.3f} ({q1:.3f}-{q3:.3f}) | "
-            f"{len(ok)}/{len(rows)}")  # fmt: skip
+            f"{coverage:.2f} ({width:.0%}) | {len(ok)}/{len(rows)}")  # fmt: skip
 
 
-def evaluate(frames: KittiFrames, camera: Camera, model, framing: str, window) -> list[dict]:
-    pipeline = MetricDepthPipeline(model, GroundRoad(GroundDetector()), camera, framing)
+def evaluate(
+    frames: KittiFrames, camera: Camera, model, framing: str, window, calibration: str
+) -> list[dict]:
+    pipeline = MetricDepthPipeline(
+        model, GroundRoad(GroundDetector()), camera, framing, calibration=calibration
+    )
     return [
         score_frame(pipeline, frames.image(i), frames.ground_truth(i)[0], window) for i in range(len(frames))
     ]
@@ -107,35 +121,43 @@ def main() -> None:
     parser.add_argument("--root", type=Path, default=None, help="keep the rendered drives here")
     parser.add_argument("--depth-model", type=Path, default=None, help="checkpoint folder (default: shipped)")
     parser.add_argument("--framings", default="crop,squash,focal", help="comma-separated; crop first")
+    parser.add_argument("--calibrations", default="scale,scale+shift", help="comma-separated kinds")
     args = parser.parse_args()
     root_dir = args.root or Path(tempfile.mkdtemp(prefix="roadscale-cameras-"))
     model = load_depth_model(args.depth_model) if args.depth_model else load_shipped_depth_model()
     framings = args.framings.split(",")
+    calibrations = args.calibrations.split(",")
     if framings[0] != "crop":
         parser.error("--framings must start with crop (the one-KITTI-scale row is crop's)")
     results = {}
     for k, (name, camera) in enumerate(CAMERAS.items()):
         window = crop_window((model.height, model.width), camera)
-        results[name] = {framing: [] for framing in framings}
+        results[name] = {(f, c): [] for f in framings for c in calibrations}
         for d in range(args.drives):
             seed = 320 + args.drives * k + d
             frames = render(root_dir / f"camera{k}_drive{d}", seed, camera, args.frames)
-            for framing in results[name]:
-                results[name][framing] += evaluate(frames, camera, model, framing, window)
-    kitti_scale = float(np.median([r["gt_scale"] for r in results[next(iter(CAMERAS))]["crop"]]))
+            for framing, calibration in results[name]:
+                results[name][framing, calibration] += evaluate(
+                    frames, camera, model, framing, window, calibration
+                )
+    kitti_scale = float(
+        np.median([r["gt_scale"] for r in results[next(iter(CAMERAS))]["crop", calibrations[0]]])
+    )
     print(f"{args.drives} drives x {args.frames} frames a camera; one KITTI scale = {kitti_scale:.3f} "
           "(KITTI-like camera, crop)\n")  # fmt: skip
     print(
-        "| camera | framing | GT-median Abs Rel | ours Abs Rel | ours / GT-median | our scale / GT-median "
-        "scale: median (IQR) | frames with a scale | one KITTI scale: Abs Rel | KITTI scale / GT-median |"
+        "| camera | framing | calibration | GT-median Abs Rel | ours Abs Rel | ours / GT-median | "
+        "median(ours) / median(LiDAR): median (IQR) | interval coverage (width) | frames with a scale | "
+        "one KITTI scale: "
+        "Abs Rel | KITTI scale / GT-median |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, by_framing in results.items():
-        for framing, rows in by_framing.items():
+        for (framing, calibration), rows in by_framing.items():
             one = float(np.mean([evaluate_scaled(r["gt"], r["pred"], kitti_scale, r["mask"]).abs_rel
                                  for r in rows]))  # fmt: skip
             transfer = float(np.median([kitti_scale / r["gt_scale"] for r in rows]))
-            print(f"| {name} | {framing} | {summarise(rows)} | {one:.3f} | {transfer:.3f} |")
+            print(f"| {name} | {framing} | {calibration} | {summarise(rows)} | {one:.3f} | {transfer:.3f} |")
 
 
 if __name__ == "__main__":

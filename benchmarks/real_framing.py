@@ -61,26 +61,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shared", type=Path, default=Path("../shared"))
     parser.add_argument("--framings", default="focal,crop,squash,pad")
+    parser.add_argument("--calibrations", default="scale,scale+shift", help="comma-separated kinds")
+    parser.add_argument("--road-source", default=None, help="default: road-segmentation-adas")
     args = parser.parse_args()
     frames = frames_of(args.shared)
     model = load_depth_model(args.shared / "models" / "rtmonodepth-s" / "mono_640x192")
     adas = args.shared / "models" / "road-segmentation-adas-0001" / "road-segmentation-adas-0001.xml"
-    road = road_source_from_spec(f"adas:{adas}")
+    road = road_source_from_spec(args.road_source or f"adas:{adas}")
     grid = (model.height, model.width)
-    print(f"{len(frames)} real KITTI frames; RT-MonoDepth-S 640x192; road: road-segmentation-adas\n")
-    print("| cut | framing | GT-median Abs Rel | ours Abs Rel | ours / GT-median | "
-          "our scale / GT-median scale: median (IQR) | frames with a scale |")  # fmt: skip
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    road_name = args.road_source or "road-segmentation-adas"
+    print(f"{len(frames)} real KITTI frames; RT-MonoDepth-S 640x192; road: {road_name}\n")
+    print(
+        "| cut | framing | calibration | GT-median Abs Rel | ours Abs Rel | ours / GT-median | "
+        "median(ours) / median(LiDAR): median (IQR) | interval coverage (width) | frames with a scale |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, width in CUTS.items():
         for framing in args.framings.split(","):
-            pipeline, rows = None, []
-            for i in range(len(frames)):
-                image, camera, gt = cut(frames, i, width)
-                if pipeline is None or pipeline.camera != camera:
-                    pipeline = MetricDepthPipeline(model, road, camera, framing)
-                    window = crop_window(grid, camera)
-                rows.append(score_frame(pipeline, image, gt, window))
-            print(f"| {name} | {framing} | {summarise(rows)} |", flush=True)
+            for calibration in args.calibrations.split(","):
+                pipeline, rows = None, []
+                for i in range(len(frames)):
+                    image, camera, gt = cut(frames, i, width)
+                    if pipeline is None or pipeline.camera != camera:
+                        pipeline = MetricDepthPipeline(model, road, camera, framing, calibration=calibration)
+                        window = crop_window(grid, camera)
+                    rows.append(score_frame(pipeline, image, gt, window))
+                print(f"| {name} | {framing} | {calibration} | {summarise(rows)} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,8 @@ CASES = [
      2, "--framing"),
     ("every-zero", ["predict", "@IMG", "--depth-model", "shipped", "--every", "0", "-o", "@TMP/o4"], 2,
      "--every"),
+    ("calibration-bogus", ["predict", "@IMG", "--depth-model", "shipped", "--calibration", "shift",
+                           "-o", "@TMP/o4c"], 2, "--calibration"),
     ("adas-without-openvino", ["predict", "@IMG", "--depth-model", "shipped", "--camera", "@GOODCAM",
                                "--road-source", "adas:@TMP/model.xml", "-o", "@TMP/o5"], 2, "adas"),
     ("onnx-backend-missing", ["predict", "@IMG", "--depth-model", "shipped", "--camera", "@GOODCAM",

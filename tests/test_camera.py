@@ -407,6 +407,22 @@ def test_focal_framing_shows_the_network_its_training_focal_length():
         Framing((192, 640), "focal", training_focal=(0.0, 1.92))
 
 
+def test_focal_framing_never_pads_under_the_road():
+    """A near-square narrow lens (2464x2056, f 3894): the training placement of the horizon would
+    put the window's bottom 67 rows below the image, a black band where the road is. The window
+    moves up instead: the grid's bottom row is image, every row of the image's road is shown."""
+    lens = Camera(3894.0, 3894.0, 1231.5, 1027.5, 2464, 2056)
+    view = Framing((192, 640), "focal").view(lens)
+    assert view.top + view.height == 2056 and view.top > 0
+    valid = view.valid_grid()
+    assert valid[-1].any() and valid[:, valid.shape[1] // 2].all()
+    # A lens that leaves room below keeps the training placement (KITTI's 46% down).
+    kittiish = Camera(1266.0, 1266.0, 799.5, 449.5, 1600, 900)
+    view = Framing((192, 640), "focal").view(kittiish)
+    assert view.top + view.height < 900
+    assert abs((449.5 + 0.5 - view.top) / view.height - 0.461) < 0.01
+
+
 def test_auto_framing_is_focal_for_a_640_wide_network_and_crop_for_the_shipped_one():
     assert Framing((192, 640)).mode == "focal" and Framing((320, 1024)).mode == "focal"
     assert Framing((64, 192)).mode == "crop"

@@ -61,6 +61,10 @@ def test_evaluate_recovers_the_scales(pseudo):
     results = json.loads((out / "results.json").read_text())
     assert results["table1"]["gt_median"]["abs_rel"] == pytest.approx(0.0, abs=1e-6)
     assert results["table1"]["road"]["frames_used"] == len(entries)
+    # The LiDAR's own depth has no shift to find: scale + shift stays within a few percent of it (the
+    # camera's pitch to the road, -0.4 to +0.1 deg here, reads as a shift of -pitch / h).
+    shifted = results["table1"]["road_scale_shift"]
+    assert shifted["frames_used"] == len(entries) and shifted["abs_rel"] < 0.03
     assert set(results["ablation_distance"]) == {"6", "10", "15", "20", "25", "30", "40", "60", "80"}
     assert (out / "figure1.png").stat().st_size > 10_000
     assert "Table 1" in (out / "results.md").read_text()

@@ -18,6 +18,8 @@ from .errors import InputError
 from .imaging import resize_bilinear
 
 __all__ = [
+    "clamp_depth",
+    "evaluate_metric",
     "METRIC_NAMES",
     "MIN_DEPTH",
     "MAX_DEPTH",
@@ -172,3 +174,26 @@ def evaluate_scaled(
         raise InputError("the ground truth has no valid pixel inside the evaluation mask")
     scaled = np.clip(pred[mask] * scale, min_depth, max_depth)
     return compute_errors(gt[mask], scaled)
+
+
+def clamp_depth(metric: np.ndarray, min_depth: float = MIN_DEPTH, max_depth: float = MAX_DEPTH) -> np.ndarray:
+    """Monodepth2's clamp of a metric depth map, with NaN (no depth: beyond a shifted calibration's
+    horizon, ``Calibration.metric_depth``) taken as the farthest, ``max_depth``."""
+    metric = np.asarray(metric, dtype=np.float64)
+    return np.clip(np.where(np.isnan(metric), max_depth, metric), min_depth, max_depth)
+
+
+def evaluate_metric(
+    gt: np.ndarray,
+    metric: np.ndarray,
+    mask: np.ndarray,
+    min_depth: float = MIN_DEPTH,
+    max_depth: float = MAX_DEPTH,
+) -> DepthErrors:
+    """Errors of a metric depth map (H, W, metres; NaN = beyond the horizon) on ``mask``'s pixels."""
+    gt = np.asarray(gt, dtype=np.float64)
+    if gt.shape != np.shape(metric):
+        raise InputError(f"gt {gt.shape} and metric depth {np.shape(metric)} must have the same shape")
+    if not mask.any():
+        raise InputError("the ground truth has no valid pixel inside the evaluation mask")
+    return compute_errors(gt[mask], clamp_depth(np.asarray(metric)[mask], min_depth, max_depth))

@@ -17,8 +17,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .calibration import Calibration, Reason, RoadCalibrator
+from .calibration import Calibration, CalibrationKind, Reason, RoadCalibrator
 from .calibration.floors import DEFAULT_FLOOR
+from .calibration.result import resolve_calibration
 from .camera import Camera, FramedView, Framing, Undistorter
 from .errors import InputError
 from .networks.layers import disp_to_depth
@@ -136,8 +137,7 @@ class FrameResult:
             return None
         scaled_disparity = disp_to_depth(self.disparity.astype(np.float64))[0]
         full = self.view.to_image(scaled_disparity.astype(np.float32))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return (self.calibration.scale / full).astype(np.float32)
+        return self.calibration.metric_depth_of_inverse(full).astype(np.float32)
 
 
 class MetricDepthPipeline:
@@ -154,10 +154,13 @@ class MetricDepthPipeline:
         calibrator: defaults to ``RoadCalibrator`` with the camera's height and mounting.
         interval_floor: the default calibrator's interval floor (``calibration.floors``: the depth
             network's measured one, ``interval_floor_for``).
+        calibration: the default calibrator's ``CalibrationKind`` (scale, or scale + shift with the
+            camera's mounting as the horizon), or "auto" (``calibration.resolve_calibration``).
     """
 
     def __init__(self, depth_model, road_source, camera: Camera, framing="auto", calibrator=None,
-                 interval_floor: float = DEFAULT_FLOOR):  # fmt: skip
+                 interval_floor: float = DEFAULT_FLOOR,
+                 calibration: CalibrationKind | str = CalibrationKind.SCALE):  # fmt: skip
         if not isinstance(camera, Camera):
             raise InputError(f"camera must be a roadscale.Camera, got {type(camera).__name__}")
         self.depth_model = depth_model
@@ -177,6 +180,7 @@ class MetricDepthPipeline:
             expected_pitch_deg=camera.pitch_deg,
             expected_roll_deg=camera.roll_deg,
             interval_floor=interval_floor,
+            kind=resolve_calibration(calibration, depth_model.width),
         )
 
     @property

@@ -6,12 +6,14 @@ loop runs them all.
 
 from .baselines import FixedRoadPlane, GTMedianScale, GTSingleScale, RawScale
 from .frame import Frame
-from .result import Calibration, CalibrationFailed, Reason
+from .result import CALIBRATION_KINDS, Calibration, CalibrationFailed, CalibrationKind, Reason
 from .road import RoadCalibrator
 
 __all__ = [
+    "CALIBRATION_KINDS",
     "Calibration",
     "CalibrationFailed",
+    "CalibrationKind",
     "FixedRoadPlane",
     "Frame",
     "GTMedianScale",

@@ -24,7 +24,8 @@ from ..validation import check_choice, check_fields
 from .confidence import block_ids, scale_interval
 from .floors import DEFAULT_FLOOR
 from .frame import Frame
-from .result import Calibration, Reason
+from .result import Calibration, CalibrationKind, Reason
+from .shift import fit_scale_and_shift
 
 __all__ = ["RoadCalibrator"]
 
@@ -46,6 +47,7 @@ _FIELD_RANGES = (
     ("max_fit_points", 3, None, False, True),
     ("interval_level", 0.0, 1.0, False, False),
     ("interval_floor", 0.0, 1.0, False, False),
+    ("max_shift_deg", 0.0, 90.0, True, False),
 )
 
 
@@ -91,6 +93,14 @@ class RoadCalibrator:
             (``calibration.floors.DEFAULT_FLOOR``, 0.056: measured on synthetic calibration drives
             210-219 with the shipped network for 90% coverage, ``scripts/interval_floor.py``;
             never on training or evaluation frames).
+        kind: ``CalibrationKind.SCALE`` (the paper) or ``SCALE_SHIFT``: after the plane's checks,
+            the scale and the network's inverse-depth shift from the plane's inlier road points and
+            the expected mounting (``roadscale.calibration.shift``); the interval keeps the plane's
+            relative width.
+        max_shift_deg: a shift that explains more tilt of the scale-only plane than this
+            (``ShiftFit.horizon_tilt_deg``) is not believed: the frame keeps its scale-only
+            calibration (``kind`` "scale" in the result). A car's camera is within a degree or two
+            of its mounting; larger tilts are a slope ahead or a bad road mask.
     """
 
     camera_height: float = NOMINAL_CAMERA_HEIGHT
@@ -109,6 +119,8 @@ class RoadCalibrator:
     max_fit_points: int = 4096
     interval_level: float = 0.9
     interval_floor: float = DEFAULT_FLOOR
+    kind: CalibrationKind = CalibrationKind.SCALE
+    max_shift_deg: float = 5.0
     _window: RoadWindow = field(init=False, repr=False, compare=False)
 
     name = "road"
@@ -128,6 +140,8 @@ class RoadCalibrator:
             ),  # fmt: skip
         )
         check_choice("method", self.method, FIT_METHODS)
+        check_choice("kind", self.kind, tuple(k.value for k in CalibrationKind))
+        object.__setattr__(self, "kind", CalibrationKind(self.kind))
 
     @property
     def window(self) -> RoadWindow:
@@ -164,6 +178,7 @@ class RoadCalibrator:
         extra: dict[str, Any] = {"num_points": len(flat), "camera_height": float(self.camera_height)}
         if len(flat) < self.min_points:
             return Calibration.failed(self.name, Reason.TOO_FEW_POINTS, **extra)
+        window = flat
         if len(flat) > self.max_fit_points:  # the seeded subset first: only its pixels are back-projected
             rng = np.random.default_rng(self.seed)
             flat = flat[np.sort(rng.choice(len(flat), self.max_fit_points, replace=False))]
@@ -209,7 +224,26 @@ class RoadCalibrator:
                 points[inl] / unit, block_ids(rows[inl], cols[inl]), scale, self.interval_level,
                 self.interval_floor,
             )  # fmt: skip
+        if self.kind is CalibrationKind.SCALE_SHIFT:
+            # Every window pixel, not the plane's subset: a seeded subset of positions changes
+            # wholesale when the mask gains one pixel, and the shift fit needs no subset to be fast.
+            return self._with_shift(scale, backproject_pixels(depth, K, window, checked=True), extra)
         return Calibration(scale=scale, ok=True, method=self.name, **extra)
+
+    def _with_shift(self, plane_scale: float, inliers: np.ndarray, extra: dict[str, Any]) -> Calibration:
+        """The scale-only calibration refined to scale + shift, or kept when the shift is not believed."""
+        expected = normal_from_pitch_roll(self.expected_pitch_deg, self.expected_roll_deg)
+        fit = fit_scale_and_shift(inliers, expected, self.camera_height, plane_scale)
+        if fit is None or abs(fit.horizon_tilt_deg) > self.max_shift_deg:
+            return Calibration(scale=plane_scale, ok=True, method=self.name, **extra)
+        ratio = fit.scale / plane_scale
+        if "scale_low" in extra:
+            extra["scale_low"] *= ratio
+            extra["scale_high"] *= ratio
+        return Calibration(
+            scale=fit.scale, ok=True, method=self.name, kind=CalibrationKind.SCALE_SHIFT,
+            shift=fit.shift, shift_std=fit.shift_std, **extra,
+        )  # fmt: skip
 
     def estimate(self, frame: Frame) -> Calibration:
         """The common scaling interface (see ``roadscale.calibration.baselines``)."""

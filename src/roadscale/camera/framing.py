@@ -23,7 +23,8 @@ of another focal length cropped to ``w x h`` a magnified one.
 - ``focal``: the image resized so that the network sees it at its training focal length
   (objects the size, and the road rows where, it learnt them), principal point and horizon
   where the training images had them; what falls outside the grid is cropped, what the
-  image does not cover is padding. A narrow lens is shown smaller with black around it, a
+  image does not cover is padding, but never under the image's bottom row (the window moves
+  up instead: the road stays in view). A narrow lens is shown smaller with black around it, a
   wide one is cropped to its centre.
 
 ``FramedView.camera`` is the camera of the network's grid: K of the window's image part, resized
@@ -259,7 +260,11 @@ def _focal_window(framing: Framing, camera: Camera) -> tuple[int, int, int, int]
         width, left = W, 0
     if abs(height - H) <= 0.01 * H and abs(top) <= 0.01 * H:
         height, top = H, 0
-    return top, left, height, width
+    # Never padding under the image's bottom row: that is where the road is, and a black band there
+    # hides it from the network and the road source (a 2464x2056 lens at f 3894, horizon placed at
+    # the training images' 46%, lost its bottom 67 rows: Abs Rel 0.403 against 0.198 with its
+    # horizon at its own row). The window moves up instead; what it lacks is padded above.
+    return min(top, H - height), left, height, width
 
 
 def _aspect_window(framing: Framing, camera: Camera, inside: bool) -> tuple[int, int, int, int]:

@@ -8,7 +8,8 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from ..calibration import RoadCalibrator
+from ..calibration import CalibrationKind, RoadCalibrator
+from ..calibration.result import resolve_calibration
 from ..calibration.road import FIT_METHODS
 from ..geometry import rescale_intrinsics
 from ..io import depth_from_disparity, read_depth_file, read_mask_png, save_npy, write_json
@@ -19,6 +20,8 @@ from ..validation import check_choice
 from .common import (
     EXIT_NO_SCALE,
     UserError,
+    calibration_option,
+    check_calibration,
     check_height,
     check_range,
     console,
@@ -43,6 +46,8 @@ def _print(cal, truth: dict | None = None) -> None:
         ("roll (deg)", f"{cal.roll_deg:+.3f}", truth and f"{truth['roll_deg']:+.3f}"),
         ("road points", str(cal.num_points), None),
         ("inlier ratio", f"{cal.inlier_ratio:.3f}", None),
+        ("calibration", str(cal.kind), None),
+        ("shift (1/m)", f"{cal.shift:+.5f}", truth and "0"),
     ]
     for name, est, true in rows:
         table.add_row(name, est, *([true or ""] if truth else []))
@@ -68,6 +73,7 @@ def calibrate(
     max_distance: float = typer.Option(ROAD_MAX_DISTANCE, help="Flat-road window: max Z, metres."),
     max_lateral: float = typer.Option(ROAD_MAX_LATERAL, help="Flat-road window: max |X|, metres."),
     method: str = typer.Option("lmeds", help="Plane fit: lmeds, ransac or lstsq."),
+    calibration: str = calibration_option(CalibrationKind.SCALE.value),
     output: Path = typer.Option(None, "--output", "-o", help="Write the metric depth (.npy)."),
     json_out: Path = typer.Option(None, "--json", help="Write the calibration as JSON."),
     example: bool = typer.Option(
@@ -84,6 +90,7 @@ def calibrate(
     check_range("--max-distance", max_distance, 0, 1000, low_open=True)
     check_range("--max-lateral", max_lateral, 0, 1000, low_open=True)
     check_choice("--method", method, FIT_METHODS)
+    check_calibration(calibration)
     check_range("--seed", seed, 0, 2**63 - 1)
     inputs = [p for p in (depth_file, road_mask) if p is not None]
     if output is not None:
@@ -111,6 +118,7 @@ def calibrate(
         max_lateral=max_lateral,
         method=method,
         seed=seed,
+        kind=resolve_calibration(calibration, depth.shape[1]),
     )
     cal = calibrator.calibrate(depth, mask, K)
     _print(cal, truth)

@@ -157,6 +157,25 @@ def check_range(option: str, value, low=None, high=None, *, low_open=False, allo
     return value
 
 
+def calibration_option(default: str):
+    """The ``--calibration`` option of the verbs that calibrate a road (``calibration.CALIBRATION_KINDS``)."""
+    from ..calibration.result import CALIBRATION_KINDS, SHIFT_MIN_NETWORK_WIDTH
+
+    kinds = "; ".join(f"'{kind}': {what}" for kind, what in CALIBRATION_KINDS.items())
+    auto = f"; 'auto': scale+shift for networks {SHIFT_MIN_NETWORK_WIDTH} or more pixels wide, else scale"
+    return typer.Option(
+        default, help=f"What the road calibrates: {kinds}{auto if default == 'auto' else ''}."
+    )
+
+
+def check_calibration(value: str) -> str:
+    """``value`` if it names a ``CalibrationKind``, else a one-line error listing them."""
+    from ..calibration.result import CALIBRATION_CHOICES
+    from ..validation import check_choice
+
+    return check_choice("--calibration", value, CALIBRATION_CHOICES)
+
+
 def check_video_span(start: float, end: float | None) -> None:
     """--start (>= 0) and --end (after it, or None: to the end), seconds of a video."""
     check_range("--start", start, 0, None)

@@ -15,9 +15,18 @@ from ..road_spec import parse_road_spec
 from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
 from ..runs.job import PredictJob, run_job
 from ..runs.predict import FRAME_FILES, OUTPUT_GRIDS, POINTCLOUD_MAX_DEPTH, TEMPORAL_CHOICES, PredictOptions
-from ..runs.stack import StackSpec
+from ..runs.stack import DEFAULT_CALIBRATION, StackSpec
 from ..validation import check_choice
-from .common import UserError, check_range, check_video_span, console, parse_intrinsics, reports_errors
+from .common import (
+    UserError,
+    calibration_option,
+    check_calibration,
+    check_range,
+    check_video_span,
+    console,
+    parse_intrinsics,
+    reports_errors,
+)
 
 DEVICES = ("auto", "cpu", "cuda")
 
@@ -73,6 +82,7 @@ def predict(
         "aspect, horizon placed as in training), 'pad', 'squash' (the whole image resized); 'auto': "
         "focal for networks 320 or more pixels wide, crop for smaller ones.",
     ),
+    calibration: str = calibration_option(DEFAULT_CALIBRATION),
     output_grid: str = typer.Option(
         "input", help="Metric depth at the 'input' image's resolution, or on the 'network' grid."
     ),
@@ -138,6 +148,7 @@ def predict(
     check_choice("--device", device, DEVICES)
     check_choice("--temporal", temporal, TEMPORAL_CHOICES)
     check_choice("--framing", framing, FRAMINGS)
+    check_calibration(calibration)
     check_choice("--output-grid", output_grid, OUTPUT_GRIDS)
     parse_road_spec(road_source, "--road-source", allow=("ground",))
     if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
@@ -154,7 +165,7 @@ def predict(
         if ray is not None:
             raise UserError("--video-out writes one video of one run: not with --ray")
         check_output_file(video_out, "--video-out", inputs=[f.path for f in files], suffixes=(".mp4",))
-    stack = StackSpec(depth_model, road_source, arch, framing, device, backend, interval_floor)
+    stack = StackSpec(depth_model, road_source, arch, framing, device, backend, interval_floor, calibration)
     job = PredictJob(
         stack=stack,
         **_camera_options(camera, calib or drive_calib, cam, intrinsics),

@@ -21,7 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..calibration import FixedRoadPlane, GTMedianScale
+from ..calibration import CalibrationKind, FixedRoadPlane, GTMedianScale
 from . import paper
 
 __all__ = ["Row", "PAPER_ROWS", "DEMO_ROWS", "ROAD", "ORACLE"]
@@ -65,6 +65,10 @@ def _road_calibrator(config):
     return config.calibrator()
 
 
+def _road_scale_shift(config):
+    return config.calibrator(kind=CalibrationKind.SCALE_SHIFT)
+
+
 def _fixed_plane(config):
     return FixedRoadPlane(config.camera_height, config.max_distance, config.max_lateral, config.min_points)
 
@@ -96,6 +100,10 @@ ROAD_PLANE = Row(
     "road", paper.ROW_LABELS["road"], "method", _road_calibrator, ROAD, fill_failures=True,
     paper=paper.TABLE1["road"],
 )  # fmt: skip
+ROAD_SHIFT = Row(
+    "road_scale_shift", "(d) ours, scale + shift", "method",
+    _road_scale_shift, ROAD, fill_failures=True,
+)  # fmt: skip
 ORACLE_PLANE = Row("oracle", "(d) ours, road from an oracle", "method", _road_calibrator, ORACLE)
 ROAD_SEQUENCE = Row(
     "road_sequence", "(d) ours, sequence (offline fusion of the road scales)", "method", road=ROAD,
@@ -120,6 +128,7 @@ PAPER_ROWS = (
     GT_SINGLE_TEST,
     FIXED_PLANE,
     ROAD_PLANE,
+    ROAD_SHIFT,
     ROAD_SEQUENCE,
     ROAD_ONLINE,
     DNET,
@@ -131,6 +140,7 @@ DEMO_ROWS = (
     GT_SINGLE_TEST,
     FIXED_PLANE,
     ROAD_PLANE,
+    ROAD_SHIFT,
     ROAD_SEQUENCE,
     ROAD_ONLINE,
     ORACLE_PLANE,

@@ -18,12 +18,19 @@ from typing import TypedDict
 
 import numpy as np
 
-from ..calibration import Calibration, Reason, RoadCalibrator
+from ..calibration import Calibration, CalibrationKind, Reason, RoadCalibrator
 from ..calibration.floors import DEFAULT_FLOOR, DEFAULT_JITTER
 from ..calibration.frame import Frame
 from ..errors import InputError
 from ..io import atomic_open, write_json
-from ..metrics import METRIC_NAMES, DepthErrors, compute_errors, evaluation_mask, resize_prediction
+from ..metrics import (
+    METRIC_NAMES,
+    DepthErrors,
+    clamp_depth,
+    compute_errors,
+    evaluation_mask,
+    resize_prediction,
+)
 from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..temporal import fuse_groups
 from . import paper
@@ -62,13 +69,19 @@ class EvalConfig:
     min_depth: float = 1e-3
     max_depth: float = 80.0
     crop: str | None = "garg"
+    #: the mounting the scale + shift row takes as the horizon (KITTI's camera: level)
+    pitch_deg: float = 0.0
+    roll_deg: float = 0.0
 
     def __post_init__(self):
         if self.on_failure not in FAILURE_POLICIES:
             raise InputError(f"on_failure must be one of {FAILURE_POLICIES}, got {self.on_failure!r}")
 
-    def calibrator(self, max_distance=None, max_lateral=None) -> RoadCalibrator:
+    def calibrator(self, max_distance=None, max_lateral=None, kind=CalibrationKind.SCALE) -> RoadCalibrator:
         return RoadCalibrator(
+            kind=kind,
+            expected_pitch_deg=self.pitch_deg,
+            expected_roll_deg=self.roll_deg,
             camera_height=self.camera_height,
             max_distance=self.max_distance if max_distance is None else max_distance,
             max_lateral=self.max_lateral if max_lateral is None else max_lateral,
@@ -194,11 +207,19 @@ def _frame_stage(
     return record, gt_values.astype(np.float32), pred_values.astype(np.float32)
 
 
-def _errors(gt: np.ndarray, pred: np.ndarray, scale: float, config: EvalConfig) -> DepthErrors | None:
+def _shift_of(record: dict) -> float:
+    """A row's inverse-depth shift on a frame (1/m; 0 for a scale-only calibration)."""
+    shift = record.get("shift")
+    return 0.0 if shift is None or not record.get("ok") else float(shift)
+
+
+def _errors(
+    gt: np.ndarray, pred: np.ndarray, scale: float, config: EvalConfig, shift: float = 0.0
+) -> DepthErrors | None:
     if not (math.isfinite(scale) and scale > 0) or gt.size == 0:
         return None
-    scaled = np.clip(pred.astype(np.float64) * scale, config.min_depth, config.max_depth)
-    return compute_errors(gt.astype(np.float64), scaled)
+    metric = Calibration(scale=scale, ok=True, method="", shift=shift).metric_depth(pred)
+    return compute_errors(gt.astype(np.float64), clamp_depth(metric, config.min_depth, config.max_depth))
 
 
 def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> list[float]:
@@ -328,7 +349,8 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
     per_row_errors: dict[str, list[DepthErrors | None]] = {}
     for row in rows:
         if row.key in row_scales:
-            per_row_errors[row.key] = _frame_errors(arrays, row_scales[row.key], config)
+            shifts = _row_shifts(records, sequences, config, row)
+            per_row_errors[row.key] = _frame_errors(arrays, row_scales[row.key], config, shifts)
             table[row.key] = _summarise(per_row_errors[row.key], len(records))
             table[row.key]["paper"] = row.paper
 
@@ -388,8 +410,25 @@ def _row_scales(records, sequences, config: EvalConfig, rows, single_test: float
     return row_scales, fused
 
 
-def _frame_errors(arrays, scales: list[float], config: EvalConfig) -> list[DepthErrors | None]:
-    return [_errors(gt, pred, s, config) for (gt, pred), s in zip(arrays, scales, strict=True)]
+def _row_shifts(records, sequences, config: EvalConfig, row: Row) -> list[float] | None:
+    """A per-frame row's inverse-depth shifts (failed frames filled as its scales are), or None when
+    the row has none (a scale-only, set-level or sequence row)."""
+    if row.estimator is None or row.fuse is not None or row.set_scale is not None:
+        return None
+    shifts = [_shift_of(r[row.key]) for r in records]
+    if not any(shifts):
+        return None
+    if not row.fill_failures:
+        return shifts
+    marked = [s if r[row.key]["ok"] else math.nan for s, r in zip(shifts, records, strict=True)]
+    return [0.0 if math.isnan(s) else s for s in _apply_policy(marked, sequences, config.on_failure)]
+
+
+def _frame_errors(
+    arrays, scales: list[float], config: EvalConfig, shifts: list[float] | None = None
+) -> list[DepthErrors | None]:
+    shifts = shifts or [0.0] * len(scales)
+    return [_errors(gt, pred, s, config, b) for (gt, pred), s, b in zip(arrays, scales, shifts, strict=True)]
 
 
 def _failure_counts(records: list[dict], key: str) -> dict[str, int]:

@@ -12,6 +12,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from ..calibration.result import CalibrationKind
+from ..calibration.shift import HORIZON_NOTE
 from ..io.paths import file_sha256
 from ..io.run_folder import RunFolder
 from .cameras import CameraChooser
@@ -69,7 +71,7 @@ class PredictJob:
                 "start": self.selection.start,
                 "end": self.selection.end,
             },
-            **{k: stack[k] for k in ("device", "backend", "interval_floor")},
+            **{k: stack[k] for k in ("device", "backend", "interval_floor", "calibration")},
             **self.options.settings(),
             # only when given: manifests written before the option existed still resume
             **({"bonnet_row": self.overrides["bonnet_row"]} if self.overrides.get("bonnet_row") else {}),
@@ -124,7 +126,10 @@ def _cameras_used(files, chooser, stack, names, say) -> dict:
         use = chooser.used[file.path]
         shown, warning = stack.describe(use.camera)
         used[name] = {**use.record(), **shown}
-        for line in [f"camera: {note}" for note in use.notes()] + ([warning] if warning else []):
+        notes = [f"camera: {note}" for note in use.notes()] + ([warning] if warning else [])
+        if stack.calibration is CalibrationKind.SCALE_SHIFT and "pitch_deg" in use.nominal:
+            notes.append(f"calibration: {use.source}: {HORIZON_NOTE}")
+        for line in notes:
             if line not in said:
                 said.add(line)
                 say(line)

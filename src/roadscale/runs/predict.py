@@ -49,8 +49,8 @@ __all__ = [
 
 ROW_FIELDS = (
     "frame", "image", "frame_index", "timestamp", "camera", "ok", "reason", "scale", "scale_low",
-    "scale_high", "pitch_deg", "roll_deg", "num_points", "inlier_ratio", "normal_x", "normal_y",
-    "normal_z", "offset",
+    "scale_high", "calibration", "shift", "shift_std", "pitch_deg", "roll_deg", "num_points",
+    "inlier_ratio", "normal_x", "normal_y", "normal_z", "offset",
 )  # fmt: skip
 #: The columns ``--temporal`` adds (the sequence-level scale, ``roadscale.temporal``).
 FUSED_FIELDS = ("fused_scale", "fused_scale_low", "fused_scale_high", "fused_flag")

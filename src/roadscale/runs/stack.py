@@ -18,13 +18,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..calibration.result import CALIBRATION_KINDS, CalibrationKind, resolve_calibration
 from ..camera.framing import Framing
 from ..errors import InputError
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..road_sources import RoadSource
 from ..road_spec import RoadSpec, parse_road_spec
 
-__all__ = ["StackSpec", "Stack", "build_stack", "choose_device"]
+__all__ = ["StackSpec", "Stack", "build_stack", "choose_device", "DEFAULT_CALIBRATION"]
+
+#: What ``predict`` calibrates unless told (``--calibration``; ``calibration.resolve_calibration``).
+DEFAULT_CALIBRATION = "auto"
 
 
 def choose_device(name: str) -> str:
@@ -50,6 +54,7 @@ class StackSpec:
         device: "auto", "cpu" or "cuda".
         backend: "auto" or a ``networks.backends.BACKENDS`` name.
         interval_floor: the scale intervals' floor (None: the network's measured one).
+        calibration: "auto" or a ``calibration.CalibrationKind`` value ("scale", "scale+shift").
     """
 
     depth_model: str
@@ -59,6 +64,7 @@ class StackSpec:
     device: str = "auto"
     backend: str = "auto"
     interval_floor: float | None = None
+    calibration: str = DEFAULT_CALIBRATION
 
     @property
     def road(self) -> RoadSpec:
@@ -83,6 +89,7 @@ class StackSpec:
             "device": self.device,
             "backend": self.backend,
             "interval_floor": self.interval_floor,
+            "calibration": self.calibration,
         }
 
 
@@ -95,6 +102,7 @@ class Stack:
         road: the ``road_sources.RoadSource``.
         framing: the ``camera.Framing`` of the network's grid.
         interval_floor, fused_jitter: the scale intervals' floor and the sequence-level jitter.
+        calibration: what the road calibrates (``CalibrationKind``).
     """
 
     model: Any
@@ -102,18 +110,19 @@ class Stack:
     framing: Framing
     interval_floor: float
     fused_jitter: float
+    calibration: CalibrationKind
     _pipelines: dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def of(cls, model, road, framing="auto", interval_floor: float | None = None) -> Stack:
+    def of(cls, model, road, framing="auto", interval_floor: float | None = None,
+           calibration: str = DEFAULT_CALIBRATION) -> Stack:  # fmt: skip
         """A stack of parts already loaded (a network object, a road source)."""
         from ..calibration.floors import DEFAULT_FLOOR
 
         floor = DEFAULT_FLOOR if interval_floor is None else interval_floor
         grid = (model.height, model.width)
-        return cls(
-            model, road, framing if isinstance(framing, Framing) else Framing(grid, framing), floor, floor
-        )
+        framing = framing if isinstance(framing, Framing) else Framing(grid, framing)
+        return cls(model, road, framing, floor, floor, resolve_calibration(calibration, model.width))
 
     def describe(self, camera) -> tuple[dict, str | None]:
         """How the network is shown ``camera``: the manifest's record (framing, window in the image,
@@ -125,6 +134,7 @@ class Stack:
         record = {
             "framing": self.framing.mode, "window": [view.top, view.left, view.height, view.width],
             "grid": list(view.grid), "far_from_training": list(gap.differences),
+            "calibration": str(self.calibration),
         }  # fmt: skip
         return record, (gap.warning(camera.name) if gap.far else None)
 
@@ -134,8 +144,9 @@ class Stack:
             from ..pipeline import MetricDepthPipeline
 
             self._pipelines[camera] = MetricDepthPipeline(
-                self.model, self.road, camera, self.framing, interval_floor=self.interval_floor
-            )
+                self.model, self.road, camera, self.framing, interval_floor=self.interval_floor,
+                calibration=self.calibration,
+            )  # fmt: skip
         return self._pipelines[camera]
 
 
@@ -171,7 +182,14 @@ def build_stack(spec: StackSpec, say: Callable[[str], None] = lambda text: None)
         notes.append(auto_framing_note(framing))
     for note in notes:
         say(note)
-    return Stack(model, road, framing, floor, jitter)
+    calibration = resolve_calibration(spec.calibration, model.width)
+    how = (
+        f"auto, for a {model.width}-pixel-wide network; --calibration to choose: "
+        if spec.calibration == "auto"
+        else ""
+    )
+    say(f"calibration: {calibration} ({how}{CALIBRATION_KINDS[calibration]})")
+    return Stack(model, road, framing, floor, jitter, calibration)
 
 
 def auto_framing_note(framing) -> str:
