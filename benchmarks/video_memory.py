@@ -37,7 +37,7 @@ def _frames(n: int, source: list[np.ndarray]):
         yield cv2.resize(source[k % len(source)], (1920, 1080), interpolation=cv2.INTER_LINEAR)
 
 
-def _peak_rss_of(args: list[str]) -> tuple[float, float]:
+def peak_rss_of(args: list[str]) -> tuple[float, float]:
     """(peak RSS in MiB, wall seconds) of one child process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     start = time.perf_counter()
@@ -68,7 +68,7 @@ def main() -> None:
         out = str(work / f"out_{label}")
         cmd = [sys.executable, "-m", "roadscale", "predict", str(video), "--depth-model", model, "-o", out,
                "--output-grid", "network"]  # fmt: skip
-        peak, seconds = _peak_rss_of(cmd)
+        peak, seconds = peak_rss_of(cmd)
         ram = n * 1920 * 1080 * 3 / 2**30
         print(f"| {label} 1080p | {n} | {ram:.1f} GiB | {peak:.0f} MiB | {seconds:.0f} | {n / seconds:.1f} |")
 

@@ -43,6 +43,8 @@ CASES = [
                      "-o", "@TMP/o7"], 2, "ray"),
     ("segformer-missing", ["predict", "@IMG", "--depth-model", "shipped", "--camera", "@GOODCAM",
                            "--road-source", "segformer:@TMP", "-o", "@TMP/o8"], 2, "transformers"),
+    ("bag-without-rosbags", ["predict", "@TMP/drive.bag", "--depth-model", "shipped", "-o", "@TMP/o10"], 2,
+     "roadscale[ros]"),
     ("no-such-input", ["predict", "@TMP/none.png", "--depth-model", "shipped", "-o", "@TMP/o9"], 2,
      "none.png"),
     ("unknown-option", ["predict", "--colour", "red"], 2, "--colour"),
@@ -83,6 +85,7 @@ def _workspace(root: Path) -> dict[str, str]:
     (root / "cam.yaml").write_text("width: 320\nheight: 96\nfxx: 200\nfy: 200\ncx: 160\ncy: 48\n")
     (root / "good.yaml").write_text("width: 320\nheight: 96\nfx: 200\nfy: 200\ncx: 160\ncy: 48\n")
     (root / "model.xml").write_text("<net/>")
+    (root / "drive.bag").write_bytes(b"#ROSBAG V2.0\n")
     (root / "config.json").write_text("{}")
     return {"@TMP": str(root), "@IMG": str(root / "frame.png"), "@CAM": str(root / "cam.yaml"),
             "@GOODCAM": str(root / "good.yaml")}  # fmt: skip

@@ -25,6 +25,7 @@ __all__ = [
     "RunLockedError",
     "ResumeError",
     "DegenerateFitError",
+    "require_packages",
 ]
 
 
@@ -54,3 +55,13 @@ class ResumeError(OutputError):
 
 class DegenerateFitError(RoadscaleError, ValueError):
     """The points do not determine a plane (too few, coincident or collinear)."""
+
+
+def require_packages(what: str, packages: tuple[str, ...], extra: str) -> None:
+    """InputError naming the extra to install when one of ``packages`` is not installed (an optional
+    dependency: OpenVINO, ONNX Runtime, Ray, rosbags)."""
+    import importlib.util
+
+    missing = [p for p in packages if importlib.util.find_spec(p) is None]
+    if missing:
+        raise InputError(f"{what} needs {' and '.join(missing)}: pip install 'roadscale[{extra}]'")

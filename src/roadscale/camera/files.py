@@ -120,6 +120,27 @@ def read_camera_file(
     return Camera(**fields, name=str(path))
 
 
+def camera_from_mapping(
+    data: dict, source: str, defaults: dict | None = None, nominal: list[str] | None = None
+) -> Camera:
+    """The ``Camera`` of a camera-info mapping that came from somewhere other than a file (a bag's
+    ``sensor_msgs/CameraInfo``: width, height, k, d, distortion_model), read as a ROS camera file
+    is; ``source`` names it in messages, ``defaults`` and ``nominal`` as for ``read_camera_file``."""
+    defaults = defaults or {}
+    where = Path(source)
+    try:
+        fields = _from_ros(where, data)
+    except InputError as exc:
+        message = str(exc)
+        raise InputError(message if message.startswith(source) else f"{source}: {message}") from None
+    if nominal is not None:
+        nominal += [k for k in _OPTIONAL if k not in fields and k not in defaults]
+    for key in _OPTIONAL:
+        fields.setdefault(key, defaults.get(key, NOMINAL_CAMERA_HEIGHT if key == "camera_height" else 0.0))
+    _check_principal_point(where, fields)
+    return Camera(**fields, name=source)
+
+
 def _camera_text(path: Path) -> str:
     """A camera file's text, bounded before any parser sees it (size, encoding, nesting)."""
     if not path.is_file():

@@ -86,9 +86,17 @@ def predict(
     output_grid: str = typer.Option(
         "input", help="Metric depth at the 'input' image's resolution, or on the 'network' grid."
     ),
-    every: int = typer.Option(1, help="Videos: keep every Nth frame."),
-    start: float = typer.Option(0.0, help="Videos: first second to process."),
-    end: float = typer.Option(None, help="Videos: stop at this second (default: the end)."),
+    every: int = typer.Option(1, help="Videos and bags: keep every Nth frame."),
+    start: float = typer.Option(0.0, help="Videos and bags: first second to process (from the first frame)."),
+    end: float = typer.Option(None, help="Videos and bags: stop at this second (default: the end)."),
+    topic: str = typer.Option(
+        None, help="ROS bags: the image topic (sensor_msgs Image or CompressedImage; default: the only one)."
+    ),
+    camera_info_topic: str = typer.Option(
+        None,
+        help="ROS bags: the sensor_msgs CameraInfo topic that is the camera (default: the image topic's "
+        "camera_info; --camera, --calib or --intrinsics instead of it).",
+    ),
     video_out: Path = typer.Option(
         None, help="Write a colourised metric-depth MP4 (scale, pitch, roll, a metres colour bar)."
     ),
@@ -160,7 +168,7 @@ def predict(
 
     resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a path or a known release
     files, drive_calib = discover_inputs(inputs, cam)
-    sizes = check_inputs(files, end, start)
+    sizes = check_inputs(files, end, start, topic, camera_info_topic)
     if video_out is not None:
         if ray is not None:
             raise UserError("--video-out writes one video of one run: not with --ray")
@@ -184,7 +192,7 @@ def predict(
             pointcloud_max_depth=pointcloud_max_depth,
             files=frame_files,
         ),  # fmt: skip
-        selection=VideoSelection(every, start, end),
+        selection=VideoSelection(every, start, end, topic, camera_info_topic),
     )
     chooser = job.chooser()
     for f in files:  # every camera checked before anything is written

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..errors import InputError
+from ..errors import InputError, require_packages
 from .weights import cache_dir
 
 __all__ = [
@@ -122,13 +122,6 @@ RUNTIMES: dict[str, Runtime] = {
 BACKENDS = tuple(RUNTIMES)
 #: Fastest first, as measured on CPU (module docstring).
 _CPU_PREFERENCE = ("openvino", "onnx", "torch")
-
-
-def require_packages(what: str, packages: tuple[str, ...], extra: str) -> None:
-    """InputError naming the extra to install when one of ``packages`` is not installed."""
-    missing = [p for p in packages if importlib.util.find_spec(p) is None]
-    if missing:
-        raise InputError(f"{what} needs {' and '.join(missing)}: pip install 'roadscale[{extra}]'")
 
 
 def available_backends() -> tuple[str, ...]:

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..camera import Camera, read_camera_file
 from ..errors import InputError
+from ..io.bag import is_bag
 from ..io.video import is_video
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 
@@ -29,7 +30,8 @@ _SUFFIXES = (".yaml", ".yml", ".xml")
 
 def camera_file_beside(path: Path) -> Path | None:
     """The camera file that belongs to one input, if there is one (module docstring)."""
-    candidates = [path.with_suffix(s) for s in _SUFFIXES] if is_video(path) else []
+    one_file = is_video(path) or is_bag(path)  # a video's or bag's own: drive.yaml beside drive.mp4
+    candidates = [path.with_suffix(s) for s in _SUFFIXES] if one_file else []
     candidates += [path.parent / f"camera{s}" for s in (*_SUFFIXES, ".json")]
     return next((c for c in candidates if c.is_file()), None)
 
@@ -91,6 +93,8 @@ class CameraChooser:
         overrides: camera_height / pitch_deg / roll_deg / bonnet_row from the command line (None:
             keep the file's).
         beside: look for a camera file beside each input.
+        bag_topics: (image topic, CameraInfo topic) of bag inputs (None: found in the bag): a bag
+            with no camera file given takes its CameraInfo.
     """
 
     camera_file: Path | None = None
@@ -98,6 +102,7 @@ class CameraChooser:
     kitti_calib: tuple[Path, int] | None = None
     overrides: dict = field(default_factory=dict)
     beside: bool = True
+    bag_topics: tuple[str | None, str | None] = (None, None)
     _cache: dict = field(default_factory=dict, repr=False)
     #: What each input's camera came from, by input path (filled as inputs are asked for).
     used: dict = field(default_factory=dict, repr=False)
@@ -122,6 +127,23 @@ class CameraChooser:
             self._cache[key] = camera, tuple(nominal)
         return self._cache[key]
 
+    def _bag_camera(self, path: Path) -> tuple[Camera, tuple[str, ...], str]:
+        """The camera of a bag's CameraInfo topic (``io.bag.probe_bag``), or an error saying there is none."""
+        from ..camera.files import camera_from_mapping
+        from ..io.bag import probe_bag
+
+        info = probe_bag(path, *self.bag_topics)
+        if info.camera_info is None:
+            raise InputError(
+                f"{path}: the bag has no CameraInfo for {info.topic}; give --camera-info-topic, or "
+                "--camera FILE / --intrinsics fx,fy,cx,cy"
+            )
+        source = f"{path}:{info.info_topic}"
+        defaults = {k: v for k, v in self.overrides.items() if v is not None}
+        nominal: list[str] = []
+        camera = camera_from_mapping(info.camera_info, source, defaults, nominal)
+        return camera, tuple(nominal), source
+
     def __call__(self, path: Path, size: tuple[int, int]) -> Camera:
         own = camera_file_beside(path) if self.beside else None
         if own is not None:
@@ -137,6 +159,8 @@ class CameraChooser:
             defaults = {"camera_height": NOMINAL_CAMERA_HEIGHT, "pitch_deg": 0.0, "roll_deg": 0.0}
             camera, source = Camera.from_K(self.K, size, **defaults, name="--intrinsics"), "--intrinsics"
             nominal = tuple(k for k in defaults if self.overrides.get(k) is None)
+        elif is_bag(path):
+            camera, nominal, source = self._bag_camera(path)
         else:
             raise InputError(
                 f"{path}: no camera; give --camera FILE (README, 'Your own camera'), --intrinsics "

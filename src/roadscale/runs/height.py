@@ -331,6 +331,12 @@ def plan_height_run(
     """
     from ..odometry import read_speed
 
+    bags = [f.path for f in files if f.kind == "bag"]
+    if bags:
+        raise InputError(
+            f"{bags[0]}: calibrate-height reads videos and image folders, not yet bags; give the "
+            "bag's frames as a video or images (roadscale predict reads the bag itself)"
+        )
     track = read_speed(speed_file)
     sizes = check_inputs(files, end, start)
     cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}

@@ -1,5 +1,5 @@
-"""The inputs of a run: image files, folders, globs, KITTI drive folders and videos, as one stream
-of frames (videos decoded one frame at a time).
+"""The inputs of a run: image files, folders, globs, KITTI drive folders, videos and ROS bags, as
+one stream of frames (videos and bags decoded one frame at a time).
 
 Each frame is a ``FrameItem`` with a stable ``name`` (its output files' stem), a ``key``
 (the input's absolute path, content SHA-256, frame index and camera: a resumed run
@@ -22,8 +22,9 @@ import numpy as np
 from ..camera import Camera
 from ..errors import InputError
 from ..io import read_rgb
+from ..io.bag import BAG_SUFFIXES, is_bag
 from ..io.images import probe_image
-from ..io.paths import file_sha256
+from ..io.paths import file_sha256, files_sha256
 from ..io.video import VIDEO_EXTS, check_video_complete, is_video, iter_video_frames, probe_video
 
 __all__ = [
@@ -44,7 +45,8 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
 @dataclass(frozen=True)
 class InputFile:
-    """One input file: an image, or a video (``kind`` "image" or "video")."""
+    """One input: an image, a video or a ROS bag (``kind`` "image", "video" or "bag"; a ROS 2 bag is
+    its folder)."""
 
     path: Path
     kind: str
@@ -52,11 +54,15 @@ class InputFile:
 
 @dataclass(frozen=True)
 class VideoSelection:
-    """Which frames of a video: every Nth, from ``start`` to ``end`` seconds (None: to the end)."""
+    """Which frames of a video or bag: every Nth, from ``start`` to ``end`` seconds (None: to the
+    end); of a bag, the image ``topic`` and the ``info_topic`` of its CameraInfo (None: found as
+    ``io.bag.probe_bag`` finds them)."""
 
     every: int = 1
     start: float = 0.0
     end: float | None = None
+    topic: str | None = None
+    info_topic: str | None = None
 
 
 @dataclass
@@ -92,7 +98,18 @@ def discover_inputs(inputs: list[str], cam: int = 2) -> tuple[list[InputFile], P
     unique: dict[str, Path] = {}
     for file in files:
         unique.setdefault(os.path.realpath(file), file)  # the same file given twice is one input
-    return [InputFile(p, "video" if is_video(p) else "image") for p in unique.values()], calib
+    return [InputFile(p, _kind_of(p)) for p in unique.values()], calib
+
+
+def _kind_of(path: Path) -> str:
+    return "bag" if is_bag(path) else "video" if is_video(path) else "image"
+
+
+def input_sha256(path: Path) -> str:
+    """The content digest of an input: its file's, or a ROS 2 bag folder's files' together."""
+    if path.is_dir():
+        return files_sha256(sorted(p for p in path.rglob("*") if p.is_file()))
+    return file_sha256(path)
 
 
 def _files_of(item: str, cam: int) -> tuple[list[Path], Path | None]:
@@ -100,10 +117,13 @@ def _files_of(item: str, cam: int) -> tuple[list[Path], Path | None]:
     drive's calibration beside it."""
     path = Path(item)
     if any(c in item for c in "*?["):
-        matches = sorted(Path(p) for p in glob.glob(item) if p.lower().endswith(IMAGE_EXTS + VIDEO_EXTS))
+        suffixes = IMAGE_EXTS + VIDEO_EXTS + BAG_SUFFIXES
+        matches = sorted(Path(p) for p in glob.glob(item) if p.lower().endswith(suffixes))
         if not matches:
-            raise InputError(f"{item}: the pattern matches no image or video")
+            raise InputError(f"{item}: the pattern matches no image, video or bag")
         return matches, None
+    if path.is_dir() and is_bag(path):  # a ROS 2 bag: a folder with its metadata.yaml
+        return [path], None
     if path.is_dir():
         data = path / f"image_0{cam}" / "data"
         folder = data if data.is_dir() else path
@@ -121,19 +141,27 @@ def _files_of(item: str, cam: int) -> tuple[list[Path], Path | None]:
         raise InputError(f"{item}: a link to {os.readlink(path)}, which does not exist")
     if path.exists():
         raise InputError(f"{item}: not a regular file (a pipe or device); give an image, video or folder")
-    raise InputError(f"{item}: no such image, video, folder or pattern")
+    raise InputError(f"{item}: no such image, video, bag, folder or pattern")
 
 
-def check_inputs(files: list[InputFile], end: float | None = None, start: float = 0.0) -> dict[Path, tuple]:
+def check_inputs(
+    files: list[InputFile], end: float | None = None, start: float = 0.0,
+    topic: str | None = None, info_topic: str | None = None,
+) -> dict[Path, tuple]:  # fmt: skip
     """Read every input's header (a bad file fails the run before anything is written); a video
     also has its end checked (``io.video.check_video_complete``) and must last past ``start``
-    (``start``, ``end``: --start and --end, seconds).
+    (``start``, ``end``: --start and --end, seconds); a bag has its image topic chosen
+    (``topic``, ``info_topic``: --topic and --camera-info-topic) and its first image read.
 
-    Returns {path: (height, width)} of every input (a video's frame size).
+    Returns {path: (height, width)} of every input (a video's or bag's frame size).
     """
     sizes: dict[Path, tuple] = {}
     for file in files:
-        if file.kind == "video":
+        if file.kind == "bag":
+            from ..io.bag import probe_bag
+
+            sizes[file.path] = probe_bag(file.path, topic, info_topic).size
+        elif file.kind == "video":
             info = probe_video(file.path)
             if info.duration_s is not None and start >= info.duration_s:
                 raise InputError(
@@ -178,14 +206,28 @@ def iter_frames(
     names = names or input_names([f.path for f in files])
     for file, name in zip(files, names, strict=True):
         camera = camera_for(file.path, sizes[file.path])
-        base = f"{os.path.abspath(file.path)}|{file_sha256(file.path)}|{camera_identity(camera)}"
+        base = f"{os.path.abspath(file.path)}|{input_sha256(file.path)}|{camera_identity(camera)}"
         if file.kind == "image":
             yield FrameItem(name, file.path, base, str(file.path.parent), camera)
+            continue
+        if file.kind == "bag":
+            yield from _bag_items(file.path, name, base, camera, selection)
             continue
         frames = iter_video_frames(file.path, selection.every, selection.start, selection.end)
         for index, time, rgb in frames:
             yield FrameItem(f"{name}_{index:06d}", file.path, f"{base}|{index}", str(file.path), camera,
                             index=index, timestamp=round(time, 6), rgb=rgb)  # fmt: skip
+
+
+def _bag_items(path: Path, name: str, base: str, camera: Camera, selection: VideoSelection):
+    """The frames of one bag (its image topic's messages, stamped by their headers)."""
+    from ..io.bag import iter_bag_frames, probe_bag
+
+    topic = probe_bag(path, selection.topic, selection.info_topic).topic
+    frames = iter_bag_frames(path, topic, selection.every, selection.start, selection.end)
+    for index, stamp, rgb in frames:
+        yield FrameItem(f"{name}_{index:06d}", path, f"{base}|{topic}|{index}", str(path), camera,
+                        index=index, timestamp=round(stamp, 9), rgb=rgb)  # fmt: skip
 
 
 def estimate_frames(files: list[InputFile], selection: VideoSelection) -> int | None:
@@ -194,6 +236,13 @@ def estimate_frames(files: list[InputFile], selection: VideoSelection) -> int | 
     for file in files:
         if file.kind == "image":
             total += 1
+            continue
+        if file.kind == "bag":
+            from ..io.bag import probe_bag
+
+            if selection.start > 0 or selection.end is not None:
+                return None  # the stamps decide: not counted before decoding
+            total += -(-probe_bag(file.path, selection.topic, selection.info_topic).count // selection.every)
             continue
         info = probe_video(file.path)
         count = info.frames or (round(info.duration_s * info.fps) if info.duration_s else 0)

@@ -53,8 +53,9 @@ class PredictJob:
             K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
         calib = (Path(self.kitti_calib[0]), self.kitti_calib[1]) if self.kitti_calib else None
         return CameraChooser(
-            Path(self.camera_file) if self.camera_file else None, K, calib, dict(self.overrides)
-        )
+            Path(self.camera_file) if self.camera_file else None, K, calib, dict(self.overrides),
+            bag_topics=(self.selection.topic, self.selection.info_topic),
+        )  # fmt: skip
 
     def settings(self) -> dict:
         """What the run folder's manifest records (``--resume`` refuses other values)."""
@@ -70,7 +71,13 @@ class PredictJob:
                 "every": self.selection.every,
                 "start": self.selection.start,
                 "end": self.selection.end,
-            },
+                # only when given: manifests written before bags were read still resume
+                **{
+                    k: v
+                    for k, v in (("topic", self.selection.topic), ("info_topic", self.selection.info_topic))
+                    if v is not None
+                },
+            },  # fmt: skip
             **{k: stack[k] for k in ("device", "backend", "interval_floor", "calibration")},
             **self.options.settings(),
             # only when given: manifests written before the option existed still resume
@@ -111,7 +118,7 @@ def run_job(
         options = replace(job.options, fused_jitter=stack.fused_jitter)
         result = run_predict(items, run, stack.pipeline_for, options, progress, total)
         if video_out is not None:
-            write_video(run.path, result.rows, video_out, _video_fps(files, job.selection.every))
+            write_video(run.path, result.rows, video_out, _video_fps(files, job.selection))
     return result
 
 
@@ -136,11 +143,17 @@ def _cameras_used(files, chooser, stack, names, say) -> dict:
     return used
 
 
-def _video_fps(files: list[InputFile], every: int) -> float:
-    """The output video's frame rate: the first input video's, divided by --every (images: 10)."""
+def _video_fps(files: list[InputFile], selection: VideoSelection) -> float:
+    """The output video's frame rate: the first input video's or bag's, divided by --every (images: 10)."""
+    every = selection.every
     from ..io.video import probe_video
 
     for f in files:
         if f.kind == "video":
             return probe_video(f.path).fps / every
+        if f.kind == "bag":
+            from ..io.bag import probe_bag
+
+            rate = probe_bag(f.path, selection.topic, selection.info_topic).rate
+            return (rate or 10.0) / every
     return 10.0
