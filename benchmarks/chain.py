@@ -22,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,11 @@ def bare_network_ms(images: list[np.ndarray]) -> float:
     return 1e3 * (time.perf_counter() - start) / len(images)
 
 
-def chain(paths: list[Path], road_spec: str, backend: str, output_grid: str = "input") -> tuple[float, dict]:
+def chain(
+    paths: list[Path], road_spec: str, backend: str, output_grid: str = "input", road_every: int = 1,
+    files: tuple[str, ...] | None = None, scales: list | None = None,
+) -> tuple[float, dict]:  # fmt: skip
+    """ms a frame of the whole chain and of each stage; ``scales`` (a list) gets each frame's scale."""
     from roadscale.camera import read_camera_file
     from roadscale.io.run_folder import RunFolder
     from roadscale.networks import load_depth_model
@@ -86,22 +91,27 @@ def chain(paths: list[Path], road_spec: str, backend: str, output_grid: str = "i
     timer = StageTimer(enabled=True)
     pipeline = MetricDepthPipeline(model, road, camera)
     pipeline.timer = timer
-    files = [InputFile(p, "image") for p in paths]
-    sizes = check_inputs(files)
+    inputs = [InputFile(p, "image") for p in paths]
+    sizes = check_inputs(inputs)
+    batch = max(BATCH, road_every)
     # A warm-up pass over one batch (first-call allocations), then the measured run.
     for attempt in ("warm", "measured"):
         out = Path(tempfile.mkdtemp(prefix="roadscale-chain-"))
         run = RunFolder(out, "predict", {}, PREDICT_OUTPUTS)
-        chosen = files[:BATCH] if attempt == "warm" else files
+        chosen = inputs[:batch] if attempt == "warm" else inputs
         items = iter_frames(chosen, lambda path, size: camera, sizes)
         if attempt == "measured":
             timer.seconds.clear()
         start = time.perf_counter()
         with run:
-            options = PredictOptions(output_grid=output_grid, batch_size=BATCH)
-            run_predict(items, run, lambda cam: pipeline, options, timer=timer)
+            options = PredictOptions(output_grid=output_grid, batch_size=batch, road_every=road_every)
+            if files is not None:
+                options = replace(options, files=files)
+            result = run_predict(items, run, lambda cam: pipeline, options, timer=timer)
         wall = time.perf_counter() - start
-    n = len(files)
+    if scales is not None:
+        scales += [float(row["scale"]) for row in result.rows]
+    n = len(inputs)
     return 1e3 * wall / n, {stage: 1e3 * s / n for stage, s in timer.seconds.items()}
 
 
@@ -119,6 +129,7 @@ def startup_s(road_spec: str, backend: str) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=40)
+    parser.add_argument("--road-every-only", action="store_true", help="only the --road-every rows")
     args = parser.parse_args()
     from roadscale.io import read_rgb
 
@@ -129,6 +140,9 @@ def main() -> None:
     bare = bare_network_ms(images)
     print(f"{len(paths)} real KITTI frames (1242x375 PNG), batches of {BATCH}, this machine's CPU")
     print(f"bare torch RT-MonoDepth-S 640x192, frames resized in memory: {bare:.1f} ms a frame\n")
+    if args.road_every_only:
+        road_every_rows(paths, bare)
+        return
     print(
         "| road model | backend | chain ms / frame | frames/s | / bare torch network | stages, ms / frame "
         "(overlapping) | start-up s (process / after import) |"
@@ -153,6 +167,26 @@ def main() -> None:
         f"| road-segmentation-adas @ 192x640, --output-grid network | openvino | {per_frame:.1f} | "
         f"{1e3 / per_frame:.1f} | {per_frame / bare:.2f}x | {stage_text} | {whole:.1f} / {inner:.1f} |"
     )
+    print()
+    road_every_rows(paths, bare)
+
+
+def road_every_rows(paths: list[Path], bare: float) -> None:
+    """``--road-every N``: adas on OpenVINO, the depth files only (no per-frame pictures); the scale
+    against every-frame segmentation's (N = 1) on the same frames."""
+    print("| --road-every | chain ms / frame | frames/s | / bare torch network | road ms / frame | scale vs "
+          "every frame: median, worst |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- | --- |")
+    reference: list[float] = []
+    for every in (1, 2, 4, 8):
+        scales: list[float] = []
+        per_frame, stages = chain(paths, f"adas:{ADAS}", "openvino", road_every=every, files=("depth",),
+                                  scales=scales)  # fmt: skip
+        reference = reference or scales
+        change = np.abs(np.array(scales) / np.array(reference) - 1) * 100
+        cells = f"{stages.get('road', 0.0):.1f} | {np.median(change):.2f}%, {change.max():.2f}%"
+        print(f"| {every} | {per_frame:.1f} | {1e3 / per_frame:.1f} | {per_frame / bare:.2f}x | {cells} |",
+              flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":

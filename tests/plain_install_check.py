@@ -32,6 +32,8 @@ CASES = [
      2, "--framing"),
     ("every-zero", ["predict", "@IMG", "--depth-model", "shipped", "--every", "0", "-o", "@TMP/o4"], 2,
      "--every"),
+    ("road-every-zero", ["predict", "@IMG", "--depth-model", "shipped", "--road-every", "0",
+                         "-o", "@TMP/o4r"], 2, "--road-every"),
     ("calibration-bogus", ["predict", "@IMG", "--depth-model", "shipped", "--calibration", "shift",
                            "-o", "@TMP/o4c"], 2, "--calibration"),
     ("adas-without-openvino", ["predict", "@IMG", "--depth-model", "shipped", "--camera", "@GOODCAM",

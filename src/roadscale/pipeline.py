@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     import torch
 
 __all__ = [
-    "MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", "BLANK_IMAGE_IQR",
+    "MetricDepthPipeline", "FrameResult", "PreparedBatch", "StageTimer", "BLANK_IMAGE_IQR", "road_schedule",
     "NOISE_CORRELATION", "is_blank",
 ]  # fmt: skip
 
@@ -99,11 +99,33 @@ class StageTimer:
 @dataclass
 class PreparedBatch:
     """Images ready for the network: the image parts of the framed windows (input resolution, no
-    padding) and the (B, 3, h, w) tensor."""
+    padding) and the (B, 3, h, w) tensor; ``road_frames``: which frames run the road source (the
+    others take the latest mask before them in the batch; None: every frame)."""
 
     windows: list
     tensor: torch.Tensor
     road_masks: list | None = None
+    road_frames: list[bool] | None = None
+
+
+def road_schedule(sequences: list[str], every: int) -> list[bool]:
+    """Which frames of a batch run the road source under ``--road-every``: the first of each run of
+    one sequence's frames, and every ``every``-th after it (the schedule of a batch depends on that
+    batch alone, so a resumed run recomputes a batch exactly as an uninterrupted one did)."""
+    flags, previous, since = [], None, 0
+    for sequence in sequences:
+        since = 0 if sequence != previous else since + 1
+        flags.append(since % every == 0)
+        previous = sequence
+    return flags
+
+
+def _scheduled(flags: list[bool] | None, count: int, compute) -> list:
+    """``compute(i)`` for each scheduled frame i, the latest result before it for the others."""
+    out: list = []
+    for i in range(count):
+        out.append(compute(i) if flags is None or flags[i] or not out else out[-1])
+    return out
 
 
 @dataclass
@@ -155,12 +177,13 @@ class MetricDepthPipeline:
         interval_floor: the default calibrator's interval floor (``calibration.floors``: the depth
             network's measured one, ``interval_floor_for``).
         calibration: the default calibrator's ``CalibrationKind`` (scale, or scale + shift with the
-            camera's mounting as the horizon), or "auto" (``calibration.resolve_calibration``).
+            camera's mounting as the horizon), or "auto" (the default, as ``predict``'s:
+            ``calibration.resolve_calibration``).
     """
 
     def __init__(self, depth_model, road_source, camera: Camera, framing="auto", calibrator=None,
                  interval_floor: float = DEFAULT_FLOOR,
-                 calibration: CalibrationKind | str = CalibrationKind.SCALE):  # fmt: skip
+                 calibration: CalibrationKind | str = "auto"):  # fmt: skip
         if not isinstance(camera, Camera):
             raise InputError(f"camera must be a roadscale.Camera, got {type(camera).__name__}")
         self.depth_model = depth_model
@@ -202,11 +225,14 @@ class MetricDepthPipeline:
         """Process a batch of (H, W, 3) uint8 images of the camera's size (one network call)."""
         return self.run_prepared(self.prepare_batch(images))
 
-    def prepare_batch(self, images: list[np.ndarray]) -> PreparedBatch:
-        """The CPU work before the network (undistort, frame, resize once): a reader thread may do it."""
-        return self.prepare_windows([self.prepare(image) for image in images])
+    def prepare_batch(self, images: list[np.ndarray], road_frames: list[bool] | None = None) -> PreparedBatch:
+        """The CPU work before the network (undistort, frame, resize once): a reader thread may do it.
+        ``road_frames``: which frames run the road source (``road_schedule``; None: all)."""
+        return self.prepare_windows([self.prepare(image) for image in images], road_frames)
 
-    def prepare_windows(self, windows: list[np.ndarray]) -> PreparedBatch:
+    def prepare_windows(
+        self, windows: list[np.ndarray], road_frames: list[bool] | None = None
+    ) -> PreparedBatch:
         """``prepare_batch`` of windows already framed (``prepare``'s outputs)."""
         from .networks.models import images_to_tensor
 
@@ -214,18 +240,21 @@ class MetricDepthPipeline:
         # Only the image part is resized (a narrow lens's focal window is mostly padding: resizing
         # its black too cost 300 ms a 2464x2056 frame).
         batch = PreparedBatch(
-            windows, images_to_tensor(np.stack([self.view.to_grid(w) for w in windows]), grid)
-        )
+            windows, images_to_tensor(np.stack([self.view.to_grid(w) for w in windows]), grid),
+            road_frames=road_frames,
+        )  # fmt: skip
         if isinstance(self.road_source, ImageRoadSource):
             # A road source that looks at the image alone runs here, beside the depth network of
             # the previous batch when a reader thread prepares batches (runs.predict). It sees the
             # image part only: padding would take its input pixels from the road.
+            r0, r1, c0, c1 = self.view.grid_part
+            source = self.road_source
+
+            def mask_of(i: int) -> np.ndarray:
+                return self.view.mask_to_grid(source.image_mask(windows[i], (r1 - r0, c1 - c0)))
+
             with self.timer("road"):
-                r0, r1, c0, c1 = self.view.grid_part
-                batch.road_masks = [
-                    self.view.mask_to_grid(self.road_source.image_mask(w, (r1 - r0, c1 - c0)))
-                    for w in windows
-                ]
+                batch.road_masks = _scheduled(road_frames, len(windows), mask_of)
         return batch
 
     def run_prepared(self, batch: PreparedBatch) -> list[FrameResult]:
@@ -238,13 +267,19 @@ class MetricDepthPipeline:
         network_images = (tensor.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
         results = []
         masks = batch.road_masks or [None] * len(windows)
-        for window, disparity, small, ready in zip(windows, disparities, network_images, masks, strict=True):
+        latest = None  # the depth-based road source's latest mask in this batch (--road-every)
+        for i, (window, disparity, small, ready) in enumerate(
+            zip(windows, disparities, network_images, masks, strict=True)
+        ):
             depth = disp_to_depth(disparity.astype(np.float64))[1]
             mask = ready
-            if mask is None:
-                with timer("road"):
-                    frame = RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
-                    mask = self.road_source.road_mask(frame)
+            if batch.road_masks is None:
+                if batch.road_frames is None or batch.road_frames[i] or latest is None:
+                    with timer("road"):
+                        frame = RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
+                        latest = self.road_source.road_mask(frame)
+                        latest = np.zeros(grid, dtype=bool) if latest is None else latest
+                mask = latest
             mask = (np.zeros(grid, dtype=bool) if mask is None else mask) & self._valid
             with timer("calibrate"):
                 if is_blank(small, self._valid):

@@ -110,7 +110,13 @@ def predict(
     pointcloud_max_depth: float = typer.Option(
         POINTCLOUD_MAX_DEPTH, help="With --pointcloud: leave out points farther than this, metres (the sky)."
     ),
-    batch_size: int = typer.Option(4, help="Frames per network call."),
+    batch_size: int = typer.Option(4, help="Frames per network call (at least --road-every)."),
+    road_every: int = typer.Option(
+        1,
+        help="Run the road source on every Nth frame of a sequence (a video, a bag, a folder's images); "
+        "the frames between reuse its mask, each calibrated on its own depth. The batch grows to N "
+        "frames where it is smaller (docs/networks.md: speed and the scale's cost).",
+    ),
     device: str = typer.Option("auto", help="auto, cpu or cuda."),
     backend: str = typer.Option(
         "auto",
@@ -147,6 +153,7 @@ def predict(
     check_range("--batch-size", batch_size, 1, 1024)
     check_range("--cam", cam, 0, 3)
     check_range("--every", every, 1, 1_000_000)
+    check_range("--road-every", road_every, 1, 1000)
     check_range("--pointcloud-every", pointcloud_every, 1, 1_000_000)
     check_range("--pointcloud-max-depth", pointcloud_max_depth, 0, 100_000, low_open=True)
     frame_files = _frame_files(outputs)
@@ -187,10 +194,11 @@ def predict(
             output_grid,
             pointcloud_every if pointcloud else 0,
             video_out is not None,
-            batch_size,
+            max(batch_size, road_every),
             temporal,
             pointcloud_max_depth=pointcloud_max_depth,
             files=frame_files,
+            road_every=road_every,
         ),  # fmt: skip
         selection=VideoSelection(every, start, end, topic, camera_info_topic),
     )

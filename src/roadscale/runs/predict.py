@@ -33,6 +33,7 @@ from ..camera.bonnet import StaticBottomBand
 from ..errors import InputError
 from ..io import colorize, save_npy, write_bytes, write_depth_png16, write_json, write_png, write_text
 from ..io.run_folder import RunFolder
+from ..pipeline import road_schedule
 from ..temporal import SEQUENCE_MODES
 from .inputs import FrameItem
 
@@ -82,6 +83,9 @@ class PredictOptions:
             depth the network cannot tell apart there; KITTI's evaluation cap).
         files: which of ``FRAME_FILES`` each frame writes (all by default; none: only the tables,
             the point clouds and the video asked for, with no per-frame picture work).
+        road_every: the road source runs on every Nth frame of a sequence within a batch
+            (``pipeline.road_schedule``); the frames between take its mask, their scale still
+            calibrated on their own depth. 1: every frame.
     """
 
     output_grid: str = "input"
@@ -92,6 +96,7 @@ class PredictOptions:
     fused_jitter: float = DEFAULT_JITTER
     pointcloud_max_depth: float = POINTCLOUD_MAX_DEPTH
     files: tuple[str, ...] = FRAME_FILES
+    road_every: int = 1
 
     def settings(self) -> dict:
         """The options that change a frame's files (a resumed run must match them)."""
@@ -101,6 +106,8 @@ class PredictOptions:
             settings["pointcloud_max_depth"] = self.pointcloud_max_depth  # older manifests still resume
         if tuple(self.files) != FRAME_FILES:
             settings["files"] = list(self.files)
+        if self.road_every != 1:
+            settings["road_every"] = self.road_every
         return settings
 
 
@@ -294,6 +301,11 @@ def run_predict(
                 continue
         return False
 
+    def schedule(batch, members: list[int]) -> list[bool] | None:
+        if options.road_every == 1:
+            return None
+        return road_schedule([batch[i].group for i in members], options.road_every)
+
     def reader() -> None:
         # Batches are fixed slices of the frame stream, and a batch is computed whole or not at
         # all: the network's output depends on a batch's make-up in the last bit, so a resumed run
@@ -314,7 +326,9 @@ def run_predict(
                         prepared = {
                             camera: (
                                 members,
-                                pipeline(camera).prepare_batch([batch[i].load() for i in members]),
+                                pipeline(camera).prepare_batch(
+                                    [batch[i].load() for i in members], schedule(batch, members)
+                                ),
                             )
                             for camera, members in by_camera.items()
                         }
