@@ -104,33 +104,13 @@ def fit_scale_and_shift(
         return None
     x, y = true_inverse[ahead], relative_inverse[ahead]
     # relative_inverse = a * true_inverse + b, with a = scale, b = -scale * shift.
-    a, b = initial_scale, 0.0
-    design = np.stack([x, np.ones_like(x)], axis=1) / y[:, None]
-    target = np.ones_like(y)  # y / y: the relative residual is (y - a x - b) / y
-    weights = np.ones_like(y)
-    sigma = math.nan
-    for _ in range(iterations):
-        residual = target - design @ np.array([a, b])
-        sigma = _MAD_TO_SIGMA * float(np.median(np.abs(residual)))
-        if not sigma > 0:
-            break
-        u = residual / (_BIWEIGHT_C * sigma)
-        weights = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
-        if weights.sum() < 10:
-            return None
-        wd = design * weights[:, None]
-        normal_matrix = design.T @ wd
-        if np.linalg.cond(normal_matrix) > 1e12:
-            return None
-        a_new, b_new = np.linalg.solve(normal_matrix, wd.T @ target)
-        converged = abs(a_new - a) <= 1e-10 * abs(a) and abs(b_new - b) <= 1e-10 * max(abs(a), 1e-300)
-        a, b = float(a_new), float(b_new)
-        if converged:
-            break
-    if not (a > 0 and math.isfinite(b)):
+    design = np.stack([x, np.ones_like(x)], axis=1) / y[:, None]  # rows / y: relative residuals
+    fitted = _biweight_line(design, initial_scale, iterations)
+    if fitted is None:
         return None
+    a, b, weights, sigma = fitted
     used = weights > 0
-    residual = target - design @ np.array([a, b])
+    residual = 1.0 - design @ np.array([a, b])
     dof = max(int(used.sum()) - 2, 1)
     variance = float((weights * residual**2).sum()) / dof
     try:
@@ -149,3 +129,32 @@ def fit_scale_and_shift(
         num_points=int(used.sum()),
         horizon_tilt_deg=math.degrees(math.atan(camera_height * shift)),
     )
+
+
+def _biweight_line(design: np.ndarray, initial_scale: float, iterations: int):
+    """(a, b, weights, sigma) of the Tukey-biweight fit ``design @ (a, b) ~ 1`` started at
+    (``initial_scale``, 0), or None where too few points keep a weight or the system is singular."""
+    a, b = initial_scale, 0.0
+    weights = np.ones(len(design))
+    sigma = math.nan
+    for _ in range(iterations):
+        residual = 1.0 - design @ np.array([a, b])
+        sigma = _MAD_TO_SIGMA * float(np.median(np.abs(residual)))
+        if not sigma > 0:
+            break
+        u = residual / (_BIWEIGHT_C * sigma)
+        weights = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+        if weights.sum() < 10:
+            return None
+        weighted = design * weights[:, None]
+        normal_matrix = design.T @ weighted
+        if np.linalg.cond(normal_matrix) > 1e12:
+            return None
+        a_new, b_new = np.linalg.solve(normal_matrix, weighted.sum(axis=0))
+        converged = abs(a_new - a) <= 1e-10 * abs(a) and abs(b_new - b) <= 1e-10 * max(abs(a), 1e-300)
+        a, b = float(a_new), float(b_new)
+        if converged:
+            break
+    if not (a > 0 and math.isfinite(b)):
+        return None
+    return a, b, weights, sigma

@@ -318,6 +318,17 @@ def _speed_span(track: SpeedTrack, video, info, times, start: float, end: float 
     return span
 
 
+def _refuse_bags(files: list[InputFile]) -> None:
+    """calibrate-height's frames need times on the speed file's clock; a bag's header stamps are not
+    mapped onto it yet (issue 28)."""
+    bags = [f.path for f in files if f.kind == "bag"]
+    if bags:
+        raise InputError(
+            f"{bags[0]}: calibrate-height reads videos and image folders, not yet bags; give the "
+            "bag's frames as a video or images (roadscale predict reads the bag itself)"
+        )
+
+
 def plan_height_run(
     source: str, files: list[InputFile], speed_file, chooser, *, fps: float | None = None,
     start: float = 0.0, end: float | None = None, every: int = 1,
@@ -331,12 +342,7 @@ def plan_height_run(
     """
     from ..odometry import read_speed
 
-    bags = [f.path for f in files if f.kind == "bag"]
-    if bags:
-        raise InputError(
-            f"{bags[0]}: calibrate-height reads videos and image folders, not yet bags; give the "
-            "bag's frames as a video or images (roadscale predict reads the bag itself)"
-        )
+    _refuse_bags(files)
     track = read_speed(speed_file)
     sizes = check_inputs(files, end, start)
     cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}

@@ -125,16 +125,7 @@ def _files_of(item: str, cam: int) -> tuple[list[Path], Path | None]:
     if path.is_dir() and is_bag(path):  # a ROS 2 bag: a folder with its metadata.yaml
         return [path], None
     if path.is_dir():
-        data = path / f"image_0{cam}" / "data"
-        folder = data if data.is_dir() else path
-        beside = path.parent / "calib_cam_to_cam.txt"
-        calib = beside if data.is_dir() and beside.is_file() else None
-        found = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTS)
-        found = found or sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_EXTS)
-        if not found:
-            kinds = f"images ({'/'.join(IMAGE_EXTS)}) or videos ({'/'.join(VIDEO_EXTS)})"
-            raise InputError(f"{path}: no {kinds} in this folder")
-        return found, calib
+        return _folder_files(path, cam)
     if path.is_file():
         return [path], None
     if path.is_symlink():
@@ -142,6 +133,20 @@ def _files_of(item: str, cam: int) -> tuple[list[Path], Path | None]:
     if path.exists():
         raise InputError(f"{item}: not a regular file (a pipe or device); give an image, video or folder")
     raise InputError(f"{item}: no such image, video, bag, folder or pattern")
+
+
+def _folder_files(path: Path, cam: int) -> tuple[list[Path], Path | None]:
+    """A folder's images (else its videos), or a KITTI drive folder's camera ``cam`` and calibration."""
+    data = path / f"image_0{cam}" / "data"
+    folder = data if data.is_dir() else path
+    beside = path.parent / "calib_cam_to_cam.txt"
+    calib = beside if data.is_dir() and beside.is_file() else None
+    found = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTS)
+    found = found or sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_EXTS)
+    if not found:
+        kinds = f"images ({'/'.join(IMAGE_EXTS)}) or videos ({'/'.join(VIDEO_EXTS)})"
+        raise InputError(f"{path}: no {kinds} in this folder")
+    return found, calib
 
 
 def check_inputs(

@@ -403,6 +403,14 @@ def run_predict(
         threads[0].join()
     if failures:
         raise failures[0]
+    return _finish(run, rows, groups, keys, options, bands, computed)
+
+
+def _finish(
+    run: RunFolder, rows, groups, keys, options: PredictOptions, bands, computed: int
+) -> PredictOutputs:
+    """A run's tables (with the sequence-level scales asked for), its compacted log, and the static
+    bottom bands found (``camera.bonnet``)."""
     if not rows:
         raise InputError("no frames to process")
     run.compact(keys)  # the log of a finished run is the same whatever interrupted it

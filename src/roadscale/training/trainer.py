@@ -261,19 +261,41 @@ class Trainer:
                 ):
                     self._tensorboard.add_scalar(key, row[key], row["step"])
 
+    def _open_logs(self) -> None:
+        """The run's config.json and, where tensorboard is installed, its event log (rank 0 only)."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        self._tensorboard = None
+        if self.rank != 0:
+            return
+        write_json(self.out / "config.json", self.config.as_dict())
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tensorboard = SummaryWriter(str(self.out / "tensorboard"))
+        except ImportError:  # tensorboard is optional: the CSV log has the same scalars
+            pass
+
+    def _step(self, inputs: dict, frozen: bool) -> float:
+        """One optimiser step on a batch; its loss."""
+        inputs = {k: v.to(self.device) if torch.is_tensor(v) else v for k, v in inputs.items()}
+        disparities, poses = self.model(inputs)
+        losses = compute_losses(inputs, disparities, poses, self.config)
+        self.optimizer.zero_grad()
+        losses["loss"].backward()
+        if frozen:
+            # No gradient, no Adam step (DDP still averages the rest): a fresh pose network
+            # learns the motion on the trained depth network before it may change it.
+            for module in (self.system.depth_encoder, self.system.depth_decoder):
+                for p in module.parameters():
+                    p.grad = None
+        self.optimizer.step()
+        self.step += 1
+        return float(losses["loss"].detach())
+
     def train(self) -> dict:
         c = self.config
         main = self.rank == 0
-        self.out.mkdir(parents=True, exist_ok=True)
-        self._tensorboard = None
-        if main:
-            write_json(self.out / "config.json", c.as_dict())
-            try:
-                from torch.utils.tensorboard import SummaryWriter
-
-                self._tensorboard = SummaryWriter(str(self.out / "tensorboard"))
-            except ImportError:  # tensorboard is optional: the CSV log has the same scalars
-                pass
+        self._open_logs()
         loader_args = dict(batch_size=c.batch_size, num_workers=c.num_workers, drop_last=True)
         start, last = time.perf_counter(), {}
         self.system.train()
@@ -289,20 +311,7 @@ class Trainer:
                                 generator=generator, **loader_args)  # fmt: skip
             bar = tqdm(loader, desc=f"epoch {self.epoch}", unit="batch", disable=not main, leave=False)
             for inputs in bar:
-                inputs = {k: v.to(self.device) if torch.is_tensor(v) else v for k, v in inputs.items()}
-                disparities, poses = self.model(inputs)
-                losses = compute_losses(inputs, disparities, poses, c)
-                self.optimizer.zero_grad()
-                losses["loss"].backward()
-                if frozen:
-                    # No gradient, no Adam step (DDP still averages the rest): a fresh pose network
-                    # learns the motion on the trained depth network before it may change it.
-                    for module in (self.system.depth_encoder, self.system.depth_decoder):
-                        for p in module.parameters():
-                            p.grad = None
-                self.optimizer.step()
-                self.step += 1
-                loss = float(losses["loss"].detach())
+                loss = self._step(inputs, frozen)
                 bar.set_postfix(loss=f"{loss:.4f}")
                 last = {"step": self.step, "epoch": self.epoch, "loss": loss,
                         "lr": self.optimizer.param_groups[0]["lr"], "val_abs_rel": "",
