@@ -47,6 +47,8 @@ CASES = [
                            "--road-source", "segformer:@TMP", "-o", "@TMP/o8"], 2, "transformers"),
     ("bag-without-rosbags", ["predict", "@TMP/drive.bag", "--depth-model", "shipped", "-o", "@TMP/o10"], 2,
      "roadscale[ros]"),
+    ("mcap-out-without-rosbags", ["predict", "@IMG", "--depth-model", "shipped", "--mcap-out", "@TMP/d.mcap",
+                                  "-o", "@TMP/o11"], 2, "roadscale[ros]"),
     ("no-such-input", ["predict", "@TMP/none.png", "--depth-model", "shipped", "-o", "@TMP/o9"], 2,
      "none.png"),
     ("unknown-option", ["predict", "--colour", "red"], 2, "--colour"),

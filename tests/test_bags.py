@@ -189,3 +189,36 @@ def test_a_camera_file_beside_the_bag_wins_and_calibrate_height_says_it_reads_no
         SimpleNamespace(err=proc.stderr, out=proc.stdout), "reads videos and image folders"
     )
     assert not camera.exists()
+
+
+@requires_shared
+def test_mcap_out_holds_the_runs_metres_with_the_frames_stamps(tmp_path, kitti_frames):
+    """--mcap-out, read back with rosbags: a 32FC1 depth image per frame equal to depth/NAME.npy, its
+    CameraInfo, and the calibration row as JSON, each at the input message's header stamp."""
+    from rosbags.highlevel import AnyReader
+
+    bag = write_bag(tmp_path / "drive.bag", kitti_frames, "ros1", "jpeg")
+    out, mcap = tmp_path / "out", tmp_path / "depth.mcap"
+    proc = run_predict(bag, "--depth-model", MODEL, "--outputs", "none", "--mcap-out", mcap, "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader(open(out / "calibration.csv")))
+    depths, infos, calibrations = {}, {}, {}
+    with AnyReader([mcap]) as reader:
+        for connection, time_ns, raw in reader.messages():
+            message = reader.deserialize(raw, connection.msgtype)
+            stamp = time_ns * 1e-9
+            header = getattr(message, "header", None)  # the images' header stamps are the log times
+            assert header is None or header.stamp.sec + header.stamp.nanosec * 1e-9 == pytest.approx(stamp)
+            if connection.topic == "/roadscale/depth":
+                assert message.encoding == "32FC1"
+                depths[round(stamp, 3)] = np.frombuffer(bytes(message.data), "<f4").reshape(375, 1242)
+            elif connection.topic == "/roadscale/camera_info":
+                infos[round(stamp, 3)] = np.asarray(message.k).reshape(3, 3)
+            else:
+                calibrations[round(stamp, 3)] = json.loads(message.data)
+    assert sorted(depths) == sorted(infos) == sorted(calibrations) == [100.0, 100.1, 100.2]
+    for k, row in enumerate(rows):
+        stamp = round(float(row["timestamp"]), 3)
+        assert np.array_equal(depths[stamp], np.load(out / "depth" / f"drive_{k:06d}.npy"), equal_nan=True)
+        assert infos[stamp][0, 0] == pytest.approx(721.5377)
+        assert calibrations[stamp]["scale"] == pytest.approx(float(row["scale"]), rel=1e-12)

@@ -100,6 +100,11 @@ def predict(
     video_out: Path = typer.Option(
         None, help="Write a colourised metric-depth MP4 (scale, pitch, roll, a metres colour bar)."
     ),
+    mcap_out: Path = typer.Option(
+        None,
+        help="Write the metric depth as a ROS 2 MCAP file beside the drive: sensor_msgs/Image 32FC1, its "
+        "CameraInfo and the calibration as JSON, with the frames' stamps (docs/robotics.md; the ros extra).",
+    ),
     pointcloud: bool = typer.Option(False, help="Write a coloured metric PLY point cloud per frame."),
     pointcloud_every: int = typer.Option(1, help="With --pointcloud: only every Nth frame."),
     outputs: str = typer.Option(
@@ -180,6 +185,15 @@ def predict(
         if ray is not None:
             raise UserError("--video-out writes one video of one run: not with --ray")
         check_output_file(video_out, "--video-out", inputs=[f.path for f in files], suffixes=(".mp4",))
+    if mcap_out is not None:
+        if ray is not None:
+            raise UserError("--mcap-out writes one file of one run: not with --ray")
+        from ..errors import require_packages
+
+        require_packages("--mcap-out", ("rosbags",), "ros")
+        check_output_file(mcap_out, "--mcap-out", inputs=[f.path for f in files], suffixes=(".mcap",))
+        if "depth" not in frame_files:  # the MCAP is made from the depth files
+            frame_files = tuple(kind for kind in ("depth", *frame_files) if kind in FRAME_FILES)
     stack = StackSpec(depth_model, road_source, arch, framing, device, backend, interval_floor, calibration)
     job = PredictJob(
         stack=stack,
@@ -219,7 +233,7 @@ def predict(
                             say=say)  # fmt: skip
     else:
         result = run_job(job, files, out, resume=resume, overwrite=overwrite, sizes=sizes,
-                         video_out=video_out, progress=progress, say=say)  # fmt: skip
+                         video_out=video_out, mcap_out=mcap_out, progress=progress, say=say)  # fmt: skip
     say(_summary_line(result, out, video_out))
     for group, row in result.static_bands.items():
         say(

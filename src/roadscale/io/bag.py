@@ -29,6 +29,10 @@ __all__ = [
     "iter_bag_frames",
     "decode_image",
     "write_image_bag",
+    "write_depth_mcap",
+    "DEPTH_TOPIC",
+    "DEPTH_INFO_TOPIC",
+    "CALIBRATION_TOPIC",
 ]
 
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
@@ -356,3 +360,60 @@ def _info_message(store, ros1: bool, header, size: tuple[int, int], K: np.ndarra
     Info = store.types[_CAMERA_INFO]
     return Info(header=header, height=size[0], width=size[1], distortion_model="plumb_bob", binning_x=0,
                 binning_y=0, roi=roi, **matrices)  # fmt: skip
+
+
+#: The topics ``write_depth_mcap`` writes.
+DEPTH_TOPIC = "/roadscale/depth"
+DEPTH_INFO_TOPIC = "/roadscale/camera_info"
+CALIBRATION_TOPIC = "/roadscale/calibration"
+
+
+def write_depth_mcap(path: str | os.PathLike, frames) -> int:
+    """Write metric depth as a ROS 2 MCAP file that plays beside the original drive (Foxglove, rosbags,
+    ``ros2 bag play``), atomically; returns the frames written.
+
+    ``frames`` yields (stamp in seconds, (H, W) float32 metres with NaN where there is none, or None
+    for a frame with no scale, (3, 3) K of that grid, the frame's calibration as a JSON-able dict).
+    Each frame is a ``sensor_msgs/Image`` 32FC1 on ``DEPTH_TOPIC`` and its ``CameraInfo`` on
+    ``DEPTH_INFO_TOPIC`` (none for a frame with no scale), and a ``std_msgs/String`` holding the
+    calibration's JSON on ``CALIBRATION_TOPIC``, all with the frame's stamp.
+    """
+    import json
+    import shutil
+    import tempfile
+
+    require_packages("--mcap-out", ("rosbags",), "ros")
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    Image, Info = store.types[_IMAGE], store.types[_CAMERA_INFO]
+    String = store.types["std_msgs/msg/String"]
+    folder = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    count = 0
+    try:
+        bag = folder / "bag"
+        with Writer2(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            depth_conn = writer.add_connection(DEPTH_TOPIC, Image.__msgtype__, typestore=store)
+            info_conn = writer.add_connection(DEPTH_INFO_TOPIC, Info.__msgtype__, typestore=store)
+            text_conn = writer.add_connection(CALIBRATION_TOPIC, String.__msgtype__, typestore=store)
+            for k, (stamp, depth, K, calibration) in enumerate(frames):
+                time_ns = round(stamp * 1e9)
+                header = _header(store, False, k, time_ns)
+                if depth is not None:
+                    metres = np.ascontiguousarray(depth, dtype="<f4")
+                    height, width = metres.shape
+                    image = Image(header=header, height=height, width=width, encoding="32FC1", is_bigendian=0,
+                                  step=width * 4, data=metres.view(np.uint8).ravel())  # fmt: skip
+                    writer.write(depth_conn, time_ns, store.serialize_cdr(image, Image.__msgtype__))
+                    info = _info_message(store, False, header, (height, width), K, (0.0,) * 5)
+                    writer.write(info_conn, time_ns, store.serialize_cdr(info, Info.__msgtype__))
+                text = String(data=json.dumps(calibration, sort_keys=True, default=float))
+                writer.write(text_conn, time_ns, store.serialize_cdr(text, String.__msgtype__))
+                count += 1
+        os.replace(next(bag.glob("*.mcap")), path)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)  # ours: made above
+    return count

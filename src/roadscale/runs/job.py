@@ -18,7 +18,7 @@ from ..io.paths import file_sha256
 from ..io.run_folder import RunFolder
 from .cameras import CameraChooser
 from .inputs import InputFile, VideoSelection, check_inputs, estimate_frames, iter_frames
-from .predict import PREDICT_OUTPUTS, PredictOptions, PredictOutputs, run_predict, write_video
+from .predict import PREDICT_OUTPUTS, PredictOptions, PredictOutputs, run_predict, write_mcap, write_video
 from .stack import StackSpec, auto_framing_note, build_stack  # noqa: F401 (auto_framing_note: re-exported)
 
 __all__ = ["PredictJob", "auto_framing_note", "run_job"]
@@ -95,6 +95,7 @@ def run_job(
     names: list[str] | None = None,
     sizes: dict | None = None,
     video_out: Path | None = None,
+    mcap_out: Path | None = None,
     progress: Callable | None = None,
     say: Callable[[str], None] = lambda text: None,
 ) -> PredictOutputs:
@@ -119,6 +120,15 @@ def run_job(
         result = run_predict(items, run, stack.pipeline_for, options, progress, total)
         if video_out is not None:
             write_video(run.path, result.rows, video_out, _video_fps(files, job.selection))
+        if mcap_out is not None:
+
+            def K_of(row: dict):
+                camera = cameras[Path(row["image"])]
+                if job.options.output_grid == "input":
+                    return camera.undistorted().K
+                return stack.pipeline_for(camera).K
+
+            write_mcap(run.path, result.rows, mcap_out, K_of)
     return result
 
 

@@ -425,6 +425,26 @@ def _finish(
     return PredictOutputs(rows=rows, computed=computed, reused=len(rows) - computed, static_bands=static)
 
 
+def write_mcap(out: Path, rows: list[dict], mcap_path: Path, K_of: Callable[[dict], np.ndarray]) -> int:
+    """``--mcap-out``: the frames' metric depth (``depth/NAME.npy``), their grid's K (``K_of(row)``) and
+    calibration rows, in row order, as one MCAP file (``io.bag.write_depth_mcap``). A frame's time is
+    its ``timestamp`` (a video's seconds, a bag's header stamp), else its place in the run at 10 a second."""
+    import math
+
+    from ..io.bag import write_depth_mcap
+
+    def frames():
+        for ordinal, row in enumerate(rows):
+            path = out / "depth" / f"{row['frame']}.npy"
+            depth = np.load(path) if row["ok"] and path.is_file() else None
+            stamp = row.get("timestamp")
+            stamp = ordinal / 10.0 if stamp in (None, "") else float(stamp)
+            clean = {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}
+            yield stamp, depth, K_of(row), clean
+
+    return write_depth_mcap(mcap_path, frames())
+
+
 def write_video(out: Path, rows: list[dict], video_path: Path, fps: float) -> int:
     """``--video-out``: the frames' panels (``panels/NAME.jpg``), in row order, as one MP4."""
     from PIL import Image
