@@ -34,10 +34,11 @@ CALIBRATION_KINDS: dict[CalibrationKind, str] = {
 }
 #: What ``--calibration`` accepts: a kind, or "auto" (``resolve_calibration``).
 CALIBRATION_CHOICES = ("auto", *(kind.value for kind in CalibrationKind))
-#: auto: the narrowest network that gets scale + shift. Measured (docs/evaluation.md): RT-MonoDepth-S
-#: at 640x192 gains with the shift on KITTI frames and every lens cut of them (Abs Rel 0.91-0.96x the
-#: GT-median row's against 0.96-1.12x scale-only); the shipped 64x192 network loses on three of four
-#: synthetic cameras (its road is a few hundred grid pixels: too short a lever for the shift).
+#: auto: the narrowest network that gets scale + shift. Measured (docs/evaluation.md, docs/cameras.md):
+#: RT-MonoDepth-S at 640x192 gains with the shift on KITTI frames and every lens cut of them in focal
+#: framing (Abs Rel 0.86-0.96x the GT-median row's against 0.87-1.12x scale-only); the shipped 64x192
+#: network loses on three of four synthetic cameras (its road is a few hundred grid pixels: too
+#: short a lever for the shift).
 SHIFT_MIN_NETWORK_WIDTH = 320
 
 
@@ -64,7 +65,6 @@ class Reason(StrEnum):
     TOO_FEW_INLIERS = "too_few_inliers"
     ROAD_NOT_PLANAR = "road_not_planar"
     DISAGREES_WITH_FLAT_ROAD = "disagrees_with_flat_road"
-    SHIFT_IMPLAUSIBLE = "shift_implausible"
     NO_GROUND_TRUTH = "no_ground_truth"
     NO_ROAD_MASK = "no_road_mask"
     NOT_FITTED = "not_fitted"
@@ -148,8 +148,8 @@ class Calibration:
 
     @staticmethod
     def _depth_of_inverse(inverse: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(inverse > 0, 1.0 / inverse, np.nan)
+        """1 / ``inverse`` where it is positive, NaN elsewhere (called inside an errstate block)."""
+        return np.where(inverse > 0, 1.0 / inverse, np.nan)
 
     def _checked_scale(self) -> float:
         if not self.ok:

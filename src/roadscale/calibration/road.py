@@ -94,7 +94,7 @@ class RoadCalibrator:
             210-219 with the shipped network for 90% coverage, ``scripts/interval_floor.py``;
             never on training or evaluation frames).
         kind: ``CalibrationKind.SCALE`` (the paper) or ``SCALE_SHIFT``: after the plane's checks,
-            the scale and the network's inverse-depth shift from the plane's inlier road points and
+            the scale and the network's inverse-depth shift from every road pixel of the window and
             the expected mounting (``roadscale.calibration.shift``); the interval keeps the plane's
             relative width.
         max_shift_deg: a shift that explains more tilt of the scale-only plane than this
@@ -230,10 +230,11 @@ class RoadCalibrator:
             return self._with_shift(scale, backproject_pixels(depth, K, window, checked=True), extra)
         return Calibration(scale=scale, ok=True, method=self.name, **extra)
 
-    def _with_shift(self, plane_scale: float, inliers: np.ndarray, extra: dict[str, Any]) -> Calibration:
-        """The scale-only calibration refined to scale + shift, or kept when the shift is not believed."""
+    def _with_shift(self, plane_scale: float, points: np.ndarray, extra: dict[str, Any]) -> Calibration:
+        """The scale-only calibration refined to scale + shift on the window's road ``points`` (N, 3),
+        or kept when the shift is not believed."""
         expected = normal_from_pitch_roll(self.expected_pitch_deg, self.expected_roll_deg)
-        fit = fit_scale_and_shift(inliers, expected, self.camera_height, plane_scale)
+        fit = fit_scale_and_shift(points, expected, self.camera_height, plane_scale)
         if fit is None or abs(fit.horizon_tilt_deg) > self.max_shift_deg:
             return Calibration(scale=plane_scale, ok=True, method=self.name, **extra)
         ratio = fit.scale / plane_scale

@@ -14,7 +14,7 @@ depth against their true inverse depth gives the scale and the shift together.
 The horizon is the whole of it: a mounting pitch off by ``e`` radians moves the fitted shift by
 ``e / h`` (1 deg at 1.65 m: 0.0106 1/m, a third of the inverse depth at 30 m). On KITTI's frames
 here the LiDAR's road is level within 0.45 deg (drive 0060), and a pitch assumed 0.5 deg off
-costs 1-7% Abs Rel, 1 deg off more than the shift gains (docs/evaluation.md).
+costs 1-8% Abs Rel, 1 deg off more than the shift gains (docs/evaluation.md).
 """
 
 from __future__ import annotations

@@ -112,12 +112,20 @@ def read_camera_file(
         raise InputError(message if message.startswith(str(path)) else f"{path}: {message}") from None
     except RecursionError:  # the parsers recurse once a level: a file nested thousands deep
         raise InputError(f"{path}: nested too deeply to be a camera file (a few flat fields are)") from None
+    return _camera_of_fields(path, fields, defaults, nominal, str(path))
+
+
+def _camera_of_fields(
+    path: Path, fields: dict, defaults: dict, nominal: list[str] | None, name: str
+) -> Camera:
+    """The ``Camera`` of a file's (or message's) fields: the optional ones it lacks from ``defaults``,
+    else the nominal values (their names appended to ``nominal``), the principal point checked."""
     if nominal is not None:
         nominal += [k for k in _OPTIONAL if k not in fields and k not in defaults]
     for key in _OPTIONAL:
         fields.setdefault(key, defaults.get(key, NOMINAL_CAMERA_HEIGHT if key == "camera_height" else 0.0))
     _check_principal_point(path, fields)
-    return Camera(**fields, name=str(path))
+    return Camera(**fields, name=name)
 
 
 def camera_from_mapping(
@@ -133,12 +141,7 @@ def camera_from_mapping(
     except InputError as exc:
         message = str(exc)
         raise InputError(message if message.startswith(source) else f"{source}: {message}") from None
-    if nominal is not None:
-        nominal += [k for k in _OPTIONAL if k not in fields and k not in defaults]
-    for key in _OPTIONAL:
-        fields.setdefault(key, defaults.get(key, NOMINAL_CAMERA_HEIGHT if key == "camera_height" else 0.0))
-    _check_principal_point(where, fields)
-    return Camera(**fields, name=source)
+    return _camera_of_fields(where, fields, defaults, nominal, source)
 
 
 def _camera_text(path: Path) -> str:

@@ -11,6 +11,7 @@ message at a time (bounded memory), every Nth between two times, with the messag
 
 from __future__ import annotations
 
+import functools
 import io
 import os
 from collections.abc import Iterator
@@ -119,11 +120,25 @@ def _stamp(msg, fallback_ns: int) -> float:
 def probe_bag(path: str | os.PathLike, topic: str | None = None, info_topic: str | None = None) -> BagInfo:
     """The image topic, its size and count, and the camera of a bag (see the module docstring).
 
+    A run asks several times (the size, the camera, the frame count, the topic to read, the video's
+    rate): the answer is kept for the bag's files as they are (their sizes and modification times).
+
     Raises:
         InputError: no image topic, several and no ``topic``, an unknown ``topic`` or
             ``info_topic``, an unreadable or empty bag, an image encoding not read here.
     """
     path = Path(path)
+    return _probe_cached(path, _files_state(path), topic, info_topic)
+
+
+def _files_state(path: Path) -> tuple:
+    """(name, size, mtime) of a bag's file, or of each file of a ROS 2 bag folder."""
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    return tuple((str(p), p.stat().st_size, p.stat().st_mtime_ns) for p in files if p.exists())
+
+
+@functools.lru_cache(maxsize=16)
+def _probe_cached(path: Path, state: tuple, topic: str | None, info_topic: str | None) -> BagInfo:
     try:
         with _reader(path) as reader:
             images = [c for c in reader.connections if c.msgtype in (_IMAGE, _COMPRESSED)]
