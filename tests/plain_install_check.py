@@ -49,6 +49,12 @@ CASES = [
      "roadscale[ros]"),
     ("mcap-out-without-rosbags", ["predict", "@IMG", "--depth-model", "shipped", "--mcap-out", "@TMP/d.mcap",
                                   "-o", "@TMP/o11"], 2, "roadscale[ros]"),
+    ("rerun-without-rerun-sdk", ["predict", "@IMG", "--depth-model", "shipped", "--rerun", "@TMP/d.rrd",
+                                 "-o", "@TMP/o12"], 2, "roadscale[rerun]"),
+    ("height-bag-without-rosbags", ["calibrate-height", "@TMP/drive.bag", "--depth-model", "shipped"], 2,
+     "roadscale[ros]"),
+    ("height-gpx-one-point", ["calibrate-height", "@IMG", "--speed", "@TMP/one.gpx", "--depth-model",
+                              "shipped"], 2, "1 track point(s)"),
     ("no-such-input", ["predict", "@TMP/none.png", "--depth-model", "shipped", "-o", "@TMP/o9"], 2,
      "none.png"),
     ("unknown-option", ["predict", "--colour", "red"], 2, "--colour"),
@@ -91,6 +97,10 @@ def _workspace(root: Path) -> dict[str, str]:
     (root / "model.xml").write_text("<net/>")
     (root / "drive.bag").write_bytes(b"#ROSBAG V2.0\n")
     (root / "config.json").write_text("{}")
+    (root / "one.gpx").write_text(
+        '<gpx><trk><trkseg><trkpt lat="0" lon="0"><time>2026-01-01T00:00:00Z</time>'
+        "</trkpt></trkseg></trk></gpx>"
+    )
     return {"@TMP": str(root), "@IMG": str(root / "frame.png"), "@CAM": str(root / "cam.yaml"),
             "@GOODCAM": str(root / "good.yaml")}  # fmt: skip
 

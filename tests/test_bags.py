@@ -171,7 +171,7 @@ def test_a_ros2_bag_folder_is_one_input_and_probed(tmp_path):
     shutil.rmtree(bag)
 
 
-def test_a_camera_file_beside_the_bag_wins_and_calibrate_height_says_it_reads_no_bags(tmp_path):
+def test_a_camera_file_beside_the_bag_wins_and_calibrate_height_asks_for_a_speed_the_bag_lacks(tmp_path):
     bag = write_bag(tmp_path / "drive.bag", _small_frames(2), "ros1")
     (tmp_path / "drive.yaml").write_text("width: 320\nheight: 96\nfx: 250\nfy: 250\ncx: 160\ncy: 48\n")
     out = tmp_path / "out"
@@ -179,14 +179,13 @@ def test_a_camera_file_beside_the_bag_wins_and_calibrate_height_says_it_reads_no
     assert proc.returncode == 0, proc.stderr
     used = next(iter(json.loads((out / "manifest.json").read_text())["cameras"].values()))
     assert used["source"] == str(tmp_path / "drive.yaml") and used["camera"]["fx"] == 250.0
-    (tmp_path / "speed.csv").write_text("time,speed\n0,10\n1,10\n")
-    speed, camera = tmp_path / "speed.csv", tmp_path / "cam.yaml"
-    command = [sys.executable, "-m", "roadscale", "calibrate-height", str(bag), "--speed", str(speed),
-               "--depth-model", "shipped", "-o", str(camera)]  # fmt: skip
+    camera = tmp_path / "cam.yaml"
+    command = [sys.executable, "-m", "roadscale", "calibrate-height", str(bag), "--depth-model", "shipped",
+               "-o", str(camera)]  # fmt: skip
     proc = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2
     assert_one_line_refusal(
-        SimpleNamespace(err=proc.stderr, out=proc.stdout), "reads videos and image folders"
+        SimpleNamespace(err=proc.stderr, out=proc.stdout), "no speed topic (nav_msgs/Odometry"
     )
     assert not camera.exists()
 
@@ -194,15 +193,19 @@ def test_a_camera_file_beside_the_bag_wins_and_calibrate_height_says_it_reads_no
 @requires_shared
 def test_mcap_out_holds_the_runs_metres_with_the_frames_stamps(tmp_path, kitti_frames):
     """--mcap-out, read back with rosbags: a 32FC1 depth image per frame equal to depth/NAME.npy, its
-    CameraInfo, and the calibration row as JSON, each at the input message's header stamp."""
+    CameraInfo, the calibration row as JSON, and the frames' PLY clouds as PointCloud2, each at the
+    input message's header stamp."""
     from rosbags.highlevel import AnyReader
+
+    from roadscale.io.pointcloud import read_ply
 
     bag = write_bag(tmp_path / "drive.bag", kitti_frames, "ros1", "jpeg")
     out, mcap = tmp_path / "out", tmp_path / "depth.mcap"
-    proc = run_predict(bag, "--depth-model", MODEL, "--outputs", "none", "--mcap-out", mcap, "-o", out)
+    proc = run_predict(bag, "--depth-model", MODEL, "--outputs", "none", "--mcap-out", mcap, "-o", out,
+                       "--pointcloud", "--pointcloud-every", "2")  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     rows = list(csv.DictReader(open(out / "calibration.csv")))
-    depths, infos, calibrations = {}, {}, {}
+    depths, infos, calibrations, clouds = {}, {}, {}, {}
     with AnyReader([mcap]) as reader:
         for connection, time_ns, raw in reader.messages():
             message = reader.deserialize(raw, connection.msgtype)
@@ -214,9 +217,17 @@ def test_mcap_out_holds_the_runs_metres_with_the_frames_stamps(tmp_path, kitti_f
                 depths[round(stamp, 3)] = np.frombuffer(bytes(message.data), "<f4").reshape(375, 1242)
             elif connection.topic == "/roadscale/camera_info":
                 infos[round(stamp, 3)] = np.asarray(message.k).reshape(3, 3)
+            elif connection.topic == "/roadscale/points":
+                assert [f.name for f in message.fields] == ["x", "y", "z", "rgb"] and message.point_step == 16
+                clouds[round(stamp, 3)] = np.frombuffer(bytes(message.data), "<f4").reshape(-1, 4)
             else:
                 calibrations[round(stamp, 3)] = json.loads(message.data)
     assert sorted(depths) == sorted(infos) == sorted(calibrations) == [100.0, 100.1, 100.2]
+    assert sorted(clouds) == [100.0, 100.2]  # --pointcloud-every 2
+    points, colours = read_ply(out / "pointcloud" / "drive_000002.ply")
+    assert len(points) > 10000 and np.array_equal(clouds[100.2][:, :3], points)
+    packed = clouds[100.2][:, 3].view("<u4")
+    assert np.array_equal(np.stack([packed >> 16, (packed >> 8) & 255, packed & 255], 1), colours)
     for k, row in enumerate(rows):
         stamp = round(float(row["timestamp"]), 3)
         assert np.array_equal(depths[stamp], np.load(out / "depth" / f"drive_{k:06d}.npy"), equal_nan=True)

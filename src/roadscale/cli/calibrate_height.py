@@ -16,11 +16,21 @@ from .common import UserError, check_range, check_video_span, console, parse_int
 @reports_errors
 def calibrate_height(
     input: str = typer.Argument(
-        ..., help="A KITTI drive folder, a folder of images or a video of one drive."
+        ..., help="A KITTI drive folder, a folder of images, a video or a ROS bag of one drive."
     ),
     speed: Path = typer.Option(
-        ...,
-        help="Speed: a CSV with time (s) and speed (m/s; or speed_kmh, speed_mph), or a KITTI OXTS folder.",
+        None,
+        help="Speed: a CSV with time (s) and speed (m/s; or speed_kmh, speed_mph), a GPX track, an NMEA "
+        "log, a ROS bag (Odometry, TwistStamped or NavSatFix) or a KITTI OXTS folder (default: the "
+        "input bag's own speed topic).",
+    ),
+    speed_topic: str = typer.Option(None, help="A bag's speed topic (default: its only one)."),
+    speed_offset: float = typer.Option(
+        0.0, help="Seconds to add to the speed's times to put them on the frames' clock."
+    ),
+    topic: str = typer.Option(None, help="ROS bags: the image topic (default: the only one)."),
+    camera_info_topic: str = typer.Option(
+        None, help="ROS bags: the CameraInfo topic (default: the image topic's camera_info)."
     ),
     depth_model: str = typer.Option(
         ..., help="Checkpoint folder, official release name, or shipped (the package's own)."
@@ -60,16 +70,14 @@ def calibrate_height(
     if motion != "homography" and pose_model is not None:
         raise UserError("give --motion pnp or --pose-model, not both")
     method = POSE_NETWORK if pose_model is not None else MOTIONS[motion]
-    check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
-    check_video_span(start, end)
-    check_range("--every", every, 1, 1000)
+    _check_numbers(fps, start, end, every, speed_offset)
     parse_road_spec(road_source, "--road-source", allow=("ground",))
     if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
         raise UserError("give one of --camera, --calib and --intrinsics")
     if out is not None:
-        check_output_file(out, "--out", inputs=[input, speed, camera, calib], suffixes=(".yaml", ".yml"))
+        given = [p for p in (input, speed, camera, calib) if p is not None]
+        check_output_file(out, "--out", inputs=given, suffixes=(".yaml", ".yml"))
     from ..networks.downloads import resolve_depth_model
-    from ..runs.cameras import CameraChooser
     from ..runs.height import plan_height_run, run_height_plan
     from ..runs.inputs import discover_inputs, estimate_frames
     from ..runs.stack import StackSpec, build_stack
@@ -78,13 +86,13 @@ def calibrate_height(
     if pose_model is not None and not pose_model.is_dir():
         raise UserError(f"--pose-model {pose_model}: no such checkpoint folder")
     files, drive_calib = discover_inputs([input])
-    kitti = calib or drive_calib
-    chooser = CameraChooser(
-        camera, parse_intrinsics(intrinsics) if intrinsics else None,
-        (kitti, 2) if kitti is not None and camera is None and intrinsics is None else None,
-    )  # fmt: skip
-    plan = plan_height_run(input, files, speed, chooser, fps=fps, start=start, end=end, every=every)
+    chooser = _chooser(camera, calib or drive_calib, intrinsics, (topic, camera_info_topic))
+    plan = plan_height_run(input, files, speed, chooser, fps=fps, start=start, end=end, every=every,
+                           topic=topic, info_topic=camera_info_topic, speed_topic=speed_topic,
+                           speed_offset=speed_offset)  # fmt: skip
     say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
+    for note in plan.track.notes:
+        say(f"speed: {note}")
     say(plan.pairs_note())
     stack = build_stack(StackSpec(depth_model, road_source, framing=framing), say=say)
     pose = None
@@ -103,9 +111,25 @@ def calibrate_height(
     if out is not None:
         from ..camera import write_camera_file
 
-        note = f"camera height measured by roadscale calibrate-height from {input} and {speed}"
+        note = f"camera height measured by roadscale calibrate-height from {input} and {speed or input}"
         write_camera_file(out, replace(plan.camera, camera_height=round(estimate.camera_height, 4)), note)
         say(f"wrote {out} (predict --camera reads it)")
+
+
+def _chooser(camera: Path | None, kitti: Path | None, intrinsics: str | None, bag_topics: tuple):
+    """The drive's camera: a camera file, intrinsics, a KITTI calibration, or a bag's CameraInfo."""
+    from ..runs.cameras import CameraChooser
+
+    use_kitti = kitti is not None and camera is None and intrinsics is None
+    K = parse_intrinsics(intrinsics) if intrinsics else None
+    return CameraChooser(camera, K, (kitti, 2) if use_kitti else None, bag_topics=bag_topics)
+
+
+def _check_numbers(fps, start, end, every, speed_offset) -> None:
+    check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
+    check_video_span(start, end)
+    check_range("--every", every, 1, 1000)
+    check_range("--speed-offset", speed_offset, -1e6, 1e6)
 
 
 __all__ = ["calibrate_height"]

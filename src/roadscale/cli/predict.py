@@ -105,6 +105,11 @@ def predict(
         help="Write the metric depth as a ROS 2 MCAP file beside the drive: sensor_msgs/Image 32FC1, its "
         "CameraInfo and the calibration as JSON, with the frames' stamps (docs/robotics.md; the ros extra).",
     ),
+    rerun: str = typer.Option(
+        None,
+        help="Write a Rerun recording (.rrd: image, metric depth, road, points, road plane, scale, pitch "
+        "and roll on the frames' timeline), or 'spawn' to show it in a Rerun viewer (the rerun extra).",
+    ),
     pointcloud: bool = typer.Option(False, help="Write a coloured metric PLY point cloud per frame."),
     pointcloud_every: int = typer.Option(1, help="With --pointcloud: only every Nth frame."),
     outputs: str = typer.Option(
@@ -181,19 +186,7 @@ def predict(
     resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a path or a known release
     files, drive_calib = discover_inputs(inputs, cam)
     sizes = check_inputs(files, end, start, topic, camera_info_topic)
-    if video_out is not None:
-        if ray is not None:
-            raise UserError("--video-out writes one video of one run: not with --ray")
-        check_output_file(video_out, "--video-out", inputs=[f.path for f in files], suffixes=(".mp4",))
-    if mcap_out is not None:
-        if ray is not None:
-            raise UserError("--mcap-out writes one file of one run: not with --ray")
-        from ..errors import require_packages
-
-        require_packages("--mcap-out", ("rosbags",), "ros")
-        check_output_file(mcap_out, "--mcap-out", inputs=[f.path for f in files], suffixes=(".mcap",))
-        if "depth" not in frame_files:  # the MCAP is made from the depth files
-            frame_files = tuple(kind for kind in ("depth", *frame_files) if kind in FRAME_FILES)
+    frame_files = _check_run_files(files, ray, video_out, mcap_out, rerun, frame_files)
     stack = StackSpec(depth_model, road_source, arch, framing, device, backend, interval_floor, calibration)
     job = PredictJob(
         stack=stack,
@@ -233,7 +226,8 @@ def predict(
                             say=say)  # fmt: skip
     else:
         result = run_job(job, files, out, resume=resume, overwrite=overwrite, sizes=sizes,
-                         video_out=video_out, mcap_out=mcap_out, progress=progress, say=say)  # fmt: skip
+                         video_out=video_out, mcap_out=mcap_out, rerun=rerun, progress=progress,
+                         say=say)  # fmt: skip
     say(_summary_line(result, out, video_out))
     for group, row in result.static_bands.items():
         say(
@@ -278,6 +272,30 @@ def _summary_line(result, out: Path, video_out: Path | None) -> str:
         f"{len(rows)} frames: {len(rows) - len(failed)} calibrated, {len(failed)} without a scale{reasons}"
         f"{reused}; outputs in {os.fspath(out)}{video}"
     )
+
+
+def _check_run_files(files, ray, video_out, mcap_out, rerun, frame_files) -> tuple[str, ...]:
+    """The one-file outputs of a run (--video-out, --mcap-out, --rerun) checked before any model
+    loads; the per-frame files they need added to ``frame_files``."""
+    from ..errors import require_packages
+
+    inputs = [f.path for f in files]
+    for option, value, suffix in (("--video-out", video_out, ".mp4"), ("--mcap-out", mcap_out, ".mcap"),
+                                  ("--rerun", rerun, ".rrd")):  # fmt: skip
+        if value is None:
+            continue
+        if ray is not None:
+            raise UserError(f"{option} writes one file of one run: not with --ray")
+        if option == "--rerun":
+            require_packages("--rerun", ("rerun",), "rerun")
+            if value == "spawn":
+                continue
+        if option == "--mcap-out":
+            require_packages("--mcap-out", ("rosbags",), "ros")
+        check_output_file(Path(value), option, inputs=inputs, suffixes=(suffix,))
+    if mcap_out is not None and "depth" not in frame_files:  # the MCAP is made from the depth files
+        frame_files = tuple(kind for kind in ("depth", *frame_files) if kind in FRAME_FILES)
+    return frame_files
 
 
 __all__ = ["predict"]

@@ -34,6 +34,10 @@ __all__ = [
     "DEPTH_TOPIC",
     "DEPTH_INFO_TOPIC",
     "CALIBRATION_TOPIC",
+    "POINTS_TOPIC",
+    "SPEED_TYPES",
+    "SpeedMessages",
+    "read_speed_topic",
 ]
 
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
@@ -308,13 +312,16 @@ def write_image_bag(
     distortion: tuple[float, ...] = (0.0,) * 5,
     start: float = 100.0,
     rate: float = 10.0,
+    speeds=None,
+    speed_topic: str = "/odom",
 ) -> Path:
     """Write (H, W, 3) uint8 RGB ``frames`` as a bag, the way a camera driver records them: a ROS 2 bag
     folder (``kind`` "ros2": SQLite, "mcap": MCAP) or a ROS 1 ``.bag``; each frame on every one of
     ``topics`` as a ``sensor_msgs/Image`` (``encoding`` rgb8 or bgr8) or ``CompressedImage`` ("png",
     "jpeg"), stamped ``start + k / rate`` seconds, beside a ``CameraInfo`` of ``K`` (3, 3) and
-    ``distortion`` (plumb_bob) on ``info_topic`` (None: none). For tests, benchmarks and converting
-    image folders; returns ``path``."""
+    ``distortion`` (plumb_bob) on ``info_topic`` (None: none), and with ``speeds`` (m/s, one a
+    frame) a ``nav_msgs/Odometry`` on ``speed_topic`` moving forward at that speed. For tests,
+    benchmarks and converting image folders; returns ``path``."""
     require_packages("writing a bag", ("rosbags",), "ros")
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import StoragePlugin
@@ -334,6 +341,9 @@ def write_image_bag(
             writer.add_connection(info_topic, Info.__msgtype__, typestore=store) if info_topic else None
         )
         image_conns = [writer.add_connection(topic, Image.__msgtype__, typestore=store) for topic in topics]
+        Odometry = store.types["nav_msgs/msg/Odometry"]
+        odom_conn = None if speeds is None else writer.add_connection(speed_topic, Odometry.__msgtype__,
+                                                                      typestore=store)  # fmt: skip
         for k, rgb in enumerate(frames):
             time_ns = round((start + k / rate) * 1e9)
             header = _header(store, ros1, k, time_ns)
@@ -343,7 +353,27 @@ def write_image_bag(
                 writer.write(info_conn, time_ns, serialize(info, Info.__msgtype__))
             for conn in image_conns:
                 writer.write(conn, time_ns, serialize(image, Image.__msgtype__))
+            if odom_conn is not None:
+                odometry = _odometry_message(store, header, float(speeds[k]))
+                writer.write(odom_conn, time_ns, serialize(odometry, Odometry.__msgtype__))
     return path
+
+
+def _odometry_message(store, header, speed: float):
+    types = store.types
+    vector = types["geometry_msgs/msg/Vector3"]
+    origin = types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0)
+    level = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    pose = types["geometry_msgs/msg/Pose"](position=origin, orientation=level)
+    twist = types["geometry_msgs/msg/Twist"](
+        linear=vector(x=speed, y=0.0, z=0.0), angular=vector(x=0.0, y=0.0, z=0.0)
+    )
+    covariance = np.zeros(36)
+    return types["nav_msgs/msg/Odometry"](
+        header=header, child_frame_id="base_link",
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=covariance),
+        twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=covariance),
+    )  # fmt: skip
 
 
 def _header(store, ros1: bool, k: int, time_ns: int):
@@ -377,10 +407,110 @@ def _info_message(store, ros1: bool, header, size: tuple[int, int], K: np.ndarra
                 binning_y=0, roi=roi, **matrices)  # fmt: skip
 
 
+#: Message types a speed is read from: the path to the linear velocity (m/s) in each, or None
+#: for a position (NavSatFix: degrees, the speed from successive fixes).
+SPEED_TYPES = {
+    "nav_msgs/msg/Odometry": ("twist", "twist", "linear"),
+    "geometry_msgs/msg/TwistStamped": ("twist", "linear"),
+    "geometry_msgs/msg/TwistWithCovarianceStamped": ("twist", "twist", "linear"),
+    "sensor_msgs/msg/NavSatFix": None,
+}
+
+
+@dataclass(frozen=True)
+class SpeedMessages:
+    """The messages of a bag's speed topic: header stamps (N,) seconds, and either speeds (N,) m/s
+    (the linear velocity's norm: an odometry's twist is in the robot's frame, its norm is the
+    speed in any) or positions (N, 2) latitude and longitude in degrees (NavSatFix); ``skipped``
+    counts fixes without a position (status NO_FIX)."""
+
+    topic: str
+    msgtype: str
+    times: np.ndarray
+    speeds: np.ndarray | None
+    positions: np.ndarray | None
+    skipped: int = 0
+
+
+def _speed_topic(path: Path, connections, topic: str | None) -> str:
+    names = sorted({c.topic for c in connections if c.msgtype in SPEED_TYPES})
+    if topic is not None:
+        return _named(path, "speed (Odometry, TwistStamped or NavSatFix)", topic, names)
+    if not names:
+        raise InputError(
+            f"{path}: no speed topic (nav_msgs/Odometry, geometry_msgs/TwistStamped, "
+            "TwistWithCovarianceStamped or sensor_msgs/NavSatFix); give --speed a CSV, GPX or NMEA log"
+        )
+    if len(names) > 1:
+        raise InputError(
+            f"{path}: {len(names)} speed topics ({', '.join(names)}); choose one with --speed-topic"
+        )
+    return names[0]
+
+
+def read_speed_topic(path: str | os.PathLike, topic: str | None = None) -> SpeedMessages:
+    """The speed messages of a bag (``topic``, or its only speed topic; ``SPEED_TYPES``), one
+    message at a time.
+
+    Raises:
+        InputError: no speed topic, several and no ``topic``, an unreadable bag.
+    """
+    path = Path(path)
+    times: list[float] = []
+    values: list = []
+    skipped = 0
+    try:
+        with _reader(path) as reader:
+            chosen = _speed_topic(path, reader.connections, topic)
+            conns = [c for c in reader.connections if c.topic == chosen]
+            msgtype = conns[0].msgtype
+            route = SPEED_TYPES[msgtype]
+            for connection, time_ns, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, connection.msgtype)
+                if route is None:
+                    if int(msg.status.status) < 0:  # NavSatStatus.STATUS_NO_FIX
+                        skipped += 1
+                        continue
+                    values.append((float(msg.latitude), float(msg.longitude)))
+                else:
+                    vector = functools.reduce(getattr, route, msg)
+                    values.append(float(np.linalg.norm([vector.x, vector.y, vector.z])))
+                times.append(_stamp(msg, time_ns))
+    except InputError:
+        raise
+    except _open_errors() as exc:
+        raise _bag_error(path, exc) from None
+    array = np.asarray(values, dtype=np.float64)
+    positions = array.reshape(-1, 2) if route is None else None
+    return SpeedMessages(
+        chosen, msgtype, np.asarray(times), None if route is None else array, positions, skipped
+    )
+
+
 #: The topics ``write_depth_mcap`` writes.
 DEPTH_TOPIC = "/roadscale/depth"
 DEPTH_INFO_TOPIC = "/roadscale/camera_info"
 CALIBRATION_TOPIC = "/roadscale/calibration"
+POINTS_TOPIC = "/roadscale/points"
+
+
+def _cloud_message(store, header, points: np.ndarray, colours: np.ndarray):
+    """A ``sensor_msgs/PointCloud2`` of (N, 3) metres and (N, 3) uint8 colours: x, y, z float32 and
+    rgb as one float32 holding 0x00RRGGBB (the packing RViz and Foxglove read), 16 bytes a point."""
+    Field = store.types["sensor_msgs/msg/PointField"]
+    record = np.empty(len(points), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgb", "<u4")])
+    for i, name in enumerate("xyz"):
+        record[name] = points[:, i]
+    c = colours.astype(np.uint32)
+    record["rgb"] = (c[:, 0] << 16) | (c[:, 1] << 8) | c[:, 2]
+    fields = [
+        Field(name=n, offset=4 * i, datatype=Field.FLOAT32, count=1)
+        for i, n in enumerate(("x", "y", "z", "rgb"))
+    ]
+    return store.types["sensor_msgs/msg/PointCloud2"](
+        header=header, height=1, width=len(points), fields=fields, is_bigendian=False, point_step=16,
+        row_step=16 * len(points), data=record.view(np.uint8).ravel(), is_dense=True,
+    )  # fmt: skip
 
 
 def write_depth_mcap(path: str | os.PathLike, frames) -> int:
@@ -388,10 +518,12 @@ def write_depth_mcap(path: str | os.PathLike, frames) -> int:
     ``ros2 bag play``), atomically; returns the frames written.
 
     ``frames`` yields (stamp in seconds, (H, W) float32 metres with NaN where there is none, or None
-    for a frame with no scale, (3, 3) K of that grid, the frame's calibration as a JSON-able dict).
+    for a frame with no scale, (3, 3) K of that grid, the frame's calibration as a JSON-able dict,
+    a point cloud ((N, 3) float32 metres, (N, 3) uint8 colours) or None).
     Each frame is a ``sensor_msgs/Image`` 32FC1 on ``DEPTH_TOPIC`` and its ``CameraInfo`` on
-    ``DEPTH_INFO_TOPIC`` (none for a frame with no scale), and a ``std_msgs/String`` holding the
-    calibration's JSON on ``CALIBRATION_TOPIC``, all with the frame's stamp.
+    ``DEPTH_INFO_TOPIC`` (none for a frame with no scale), a ``std_msgs/String`` holding the
+    calibration's JSON on ``CALIBRATION_TOPIC``, and its cloud as a ``sensor_msgs/PointCloud2`` on
+    ``POINTS_TOPIC`` (``_cloud_message``), all with the frame's stamp.
     """
     import json
     import shutil
@@ -414,7 +546,9 @@ def write_depth_mcap(path: str | os.PathLike, frames) -> int:
             depth_conn = writer.add_connection(DEPTH_TOPIC, Image.__msgtype__, typestore=store)
             info_conn = writer.add_connection(DEPTH_INFO_TOPIC, Info.__msgtype__, typestore=store)
             text_conn = writer.add_connection(CALIBRATION_TOPIC, String.__msgtype__, typestore=store)
-            for k, (stamp, depth, K, calibration) in enumerate(frames):
+            Cloud = store.types["sensor_msgs/msg/PointCloud2"]
+            cloud_conn = writer.add_connection(POINTS_TOPIC, Cloud.__msgtype__, typestore=store)
+            for k, (stamp, depth, K, calibration, cloud) in enumerate(frames):
                 time_ns = round(stamp * 1e9)
                 header = _header(store, False, k, time_ns)
                 if depth is not None:
@@ -427,6 +561,9 @@ def write_depth_mcap(path: str | os.PathLike, frames) -> int:
                     writer.write(info_conn, time_ns, store.serialize_cdr(info, Info.__msgtype__))
                 text = String(data=json.dumps(calibration, sort_keys=True, default=float))
                 writer.write(text_conn, time_ns, store.serialize_cdr(text, String.__msgtype__))
+                if cloud is not None:
+                    message = _cloud_message(store, header, *cloud)
+                    writer.write(cloud_conn, time_ns, store.serialize_cdr(message, Cloud.__msgtype__))
                 count += 1
         os.replace(next(bag.glob("*.mcap")), path)
     finally:

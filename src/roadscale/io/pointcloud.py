@@ -10,7 +10,7 @@ from ..errors import InputError
 from ..geometry.backproject import normalized_coordinates
 from .atomic import atomic_open
 
-__all__ = ["depth_to_points", "write_ply"]
+__all__ = ["depth_to_points", "write_ply", "read_ply"]
 
 
 def depth_to_points(
@@ -49,3 +49,13 @@ def write_ply(path: str | os.PathLike, points: np.ndarray, colours: np.ndarray) 
     data = PlyData([PlyElement.describe(vertex, "vertex")], byte_order="<", comments=[comment])
     with atomic_open(path, "wb", durable=False) as f:
         data.write(f)
+
+
+def read_ply(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) float32 points and (N, 3) uint8 colours of a PLY as ``write_ply`` writes it."""
+    from plyfile import PlyData
+
+    vertex = PlyData.read(str(path))["vertex"].data
+    points = np.stack([vertex[name] for name in "xyz"], axis=1).astype(np.float32)
+    colours = np.stack([vertex[name] for name in ("red", "green", "blue")], axis=1).astype(np.uint8)
+    return points, colours

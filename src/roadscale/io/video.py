@@ -36,13 +36,16 @@ def is_video(path: str | os.PathLike) -> bool:
 
 @dataclass(frozen=True)
 class VideoInfo:
-    """What a video's header says: frame size (height, width), frames/s, frame count (0: unknown)."""
+    """What a video's header says: frame size (height, width), frames/s, frame count (0: unknown),
+    duration, and the UTC time its recording began (``creation_time``, epoch seconds) where the
+    container records one."""
 
     height: int
     width: int
     fps: float
     frames: int
     duration_s: float | None
+    creation_time: float | None = None
 
 
 def _open(path: Path):
@@ -94,9 +97,26 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
             raise InputError(f"{path}: the video has no frames")
         height, width = first[2].shape[:2]
         check_frame_size(path, height, width, "video's frame")
-        return VideoInfo(int(height), int(width), float(rate), frames, duration)
+        created = _creation_time(container.metadata) or _creation_time(stream.metadata)
+        return VideoInfo(int(height), int(width), float(rate), frames, duration, created)
     finally:
         container.close()
+
+
+def _creation_time(metadata) -> float | None:
+    """A container's ``creation_time`` tag (ISO 8601, as MP4 and MKV muxers write it) as epoch
+    seconds; None where absent, unreadable, or FFmpeg's zero date (1904 or 1970: none recorded)."""
+    from datetime import UTC, datetime
+
+    text = (metadata or {}).get("creation_time")
+    if not text:
+        return None
+    try:
+        stamp = datetime.fromisoformat(str(text).strip())
+    except ValueError:
+        return None
+    stamp = stamp if stamp.tzinfo else stamp.replace(tzinfo=UTC)
+    return stamp.timestamp() if stamp.year > 1971 else None
 
 
 def _frames_after(container, stream, seconds: float, limit: int) -> list[float]:
@@ -285,8 +305,14 @@ def iter_video_frames(
         container.close()
 
 
-def write_mp4(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float, crf: int = 23) -> int:
-    """Encode (H, W, 3) uint8 RGB frames (H, W even) as an H.264 MP4, atomically; returns the count."""
+def write_mp4(
+    path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float, crf: int = 23,
+    creation_time: str | None = None,
+) -> int:  # fmt: skip
+    """Encode (H, W, 3) uint8 RGB frames (H, W even) as an H.264 MP4, atomically; returns the count.
+
+    ``creation_time``: an ISO 8601 UTC time recorded as the container's ``creation_time`` (as a
+    dashcam records when it began), or None for none."""
     import av
 
     path = Path(path)
@@ -297,6 +323,8 @@ def write_mp4(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float,
     count = 0
     try:
         container = av.open(tmp, mode="w", format="mp4")
+        if creation_time is not None:
+            container.metadata["creation_time"] = creation_time
         try:
             stream = None
             for rgb in frames:

@@ -25,7 +25,7 @@ from ..camera import Camera
 from ..errors import InputError
 from ..geometry.road_prior import RoadWindow
 from ..networks.layers import disp_to_depth
-from ..odometry import SpeedTrack, depth_pnp_translation, road_plane_motion
+from ..odometry import FrameClock, SpeedTrack, depth_pnp_translation, onto_frames_clock, road_plane_motion
 from .inputs import InputFile, VideoSelection, check_inputs, iter_frames
 
 __all__ = [
@@ -292,84 +292,95 @@ def _frame_times(files) -> list[float] | None:
     return [float(times[i]) for i in index]
 
 
-def _image_times(source: str, files, fps: float | None) -> list[float]:
-    """Images' times: a KITTI drive's timestamps, else frame k at k / ``fps``."""
-    times = _frame_times(files)
-    if times is not None:
-        return times
-    if fps is None:
+@dataclass(frozen=True)
+class _Drive:
+    """The frames' clock and span: ``clock`` (``odometry.FrameClock``), the images' times (None for
+    a video or bag, whose frames carry their own), the span the speed must cover (None where a
+    video does not say), and the time between successive frames (s)."""
+
+    clock: FrameClock
+    times: list[float] | None
+    span: tuple[float, float] | None
+    interval: float
+
+
+def _stream_drive(stream: InputFile, start: float, end: float | None, topics: tuple) -> _Drive:
+    """A video's or bag's clock and span from ``start`` to ``end`` (seconds after its first frame)."""
+    if stream.kind == "bag":
+        from ..io.bag import probe_bag
+
+        info = probe_bag(stream.path, *topics)
+        recorded = (info.count - 1) / info.rate if info.rate else 0.0
+        last = recorded if end is None else min(end, recorded)
+        stamps = (info.first_stamp + start, info.first_stamp + last)
+        return _Drive(FrameClock(True, info.first_stamp), None, stamps, 1.0 / info.rate if info.rate else 0.0)
+    from ..io.video import probe_video
+
+    video = probe_video(stream.path)
+    duration = video.duration_s  # past --start: runs.inputs.check_inputs
+    stop = end if duration is None else (duration if end is None else min(end, duration))
+    span = (start, stop) if stop is not None else None
+    return _Drive(FrameClock(False, 0.0, video.creation_time), None, span, 1.0 / video.fps)
+
+
+def _image_drive(source: str, files: list[InputFile], fps: float | None) -> _Drive:
+    """Images' clock: a KITTI drive's timestamps (UTC), else frame k at k / ``fps``."""
+    kitti = _frame_times(files)
+    if kitti is None and fps is None:
         raise InputError(f"{source}: the frames have no timestamps; give --fps")
-    return [k / fps for k in range(len(files))]
-
-
-def _speed_span(track: SpeedTrack, video, info, times, start: float, end: float | None):
-    """The speed file must cover the frames' times (a video's from ``start`` to ``end``; ``info`` its
-    ``probe_video``). Returns that span (t0, t1) in seconds, or None where a video does not say."""
-
-    if video is not None:
-        duration = info.duration_s  # past --start: runs.inputs.check_inputs
-        stop = end if duration is None else (duration if end is None else min(end, duration))
-        span = (start, stop) if stop is not None else None
-    else:
-        span = (min(times), max(times))
-    if span is not None:
-        # A video's last frame starts one frame before its end: 0.5 s of slack at the end for it.
-        track.check_covers(*span, end_slack=0.5 if video is not None else 0.0)
-    return span
-
-
-def _refuse_bags(files: list[InputFile]) -> None:
-    """calibrate-height's frames need times on the speed file's clock; a bag's header stamps are not
-    mapped onto it yet (issue 28)."""
-    bags = [f.path for f in files if f.kind == "bag"]
-    if bags:
-        raise InputError(
-            f"{bags[0]}: calibrate-height reads videos and image folders, not yet bags; give the "
-            "bag's frames as a video or images (roadscale predict reads the bag itself)"
-        )
+    times = kitti if kitti is not None else [k / fps for k in range(len(files))]  # type: ignore[operator]
+    interval = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    return _Drive(FrameClock(kitti is not None, times[0]), times, (min(times), max(times)), interval)
 
 
 def plan_height_run(
     source: str, files: list[InputFile], speed_file, chooser, *, fps: float | None = None,
-    start: float = 0.0, end: float | None = None, every: int = 1,
+    start: float = 0.0, end: float | None = None, every: int = 1, topic: str | None = None,
+    info_topic: str | None = None, speed_topic: str | None = None, speed_offset: float = 0.0,
 ) -> HeightPlan:  # fmt: skip
     """Everything of a calibrate-height run that needs no network: the frames' checks, their one
     camera (``chooser``: a ``runs.cameras.CameraChooser``), their times, the speed covering them.
 
-    ``files``: ``source``'s frames (``runs.inputs.discover_inputs``). Raises InputError (one line)
-    for frames of several cameras, images without times or ``fps``, a ``start``/``end`` on images,
-    a speed file that does not cover the frames.
+    ``files``: ``source``'s frames (``runs.inputs.discover_inputs``): images, or one video or bag
+    (``topic``, ``info_topic``: its image and CameraInfo topics). ``speed_file``: what
+    ``odometry.read_speed`` reads (``speed_topic``: a bag's), None for the input bag's own
+    speed topic; its clock is tied to the frames' (``odometry.onto_frames_clock``), moved by
+    ``speed_offset`` seconds. Raises InputError (one line) for frames of several cameras or
+    several videos, images without times or ``fps``, a ``start``/``end`` on images, a speed that
+    does not cover the frames.
     """
     from ..odometry import read_speed
 
-    _refuse_bags(files)
-    track = read_speed(speed_file)
-    sizes = check_inputs(files, end, start)
+    streams = [f for f in files if f.kind in ("video", "bag")]
+    if streams and len(files) > 1:
+        raise InputError(
+            f"{source}: calibrate-height reads one drive: one video, one bag or a folder of images"
+        )
+    if speed_file is None:
+        if not streams or streams[0].kind != "bag":
+            raise InputError(f"{source}: give --speed (the input is no bag with a speed topic)")
+        speed_file = streams[0].path
+    speed = read_speed(speed_file, speed_topic)  # first: a wrong speed file is the cheapest refusal
+    sizes = check_inputs(files, end, start, topic, info_topic)
     cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}
     if len(set(cameras.values())) != 1:
         raise InputError(f"{source}: the frames have more than one camera; give one drive of one camera")
-    videos = [f for f in files if f.kind == "video"]
-    if not videos and (start > 0 or end is not None):
-        raise InputError(f"{source}: --start and --end choose a part of a video; this input has none")
-    times = None if videos else _image_times(source, files, fps)
-    info = None
-    if videos:
-        from ..io.video import probe_video
-
-        info = probe_video(videos[0].path)
-    span = _speed_span(track, videos[0] if videos else None, info, times, start, end)
-    if info is not None:
-        interval = 1.0 / info.fps
-    else:
-        assert times is not None  # images: their own times, or --fps's
-        interval = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
-    t0, t1 = span if span is not None else (float(track.times[0]), float(track.times[-1]))
+    if not streams and (start > 0 or end is not None):
+        raise InputError(f"{source}: --start and --end choose a part of a video or bag; this input has none")
+    drive = (_stream_drive(streams[0], start, end, (topic, info_topic)) if streams
+             else _image_drive(source, files, fps))  # fmt: skip
+    track = onto_frames_clock(speed, drive.clock, speed_offset)
+    if drive.span is not None:
+        # A video's last frame starts one frame before its end: 0.5 s of slack at the end for it.
+        track.check_covers(*drive.span, end_slack=0.5 if streams else 0.0)
+    t0, t1 = drive.span if drive.span is not None else (float(track.times[0]), float(track.times[-1]))
     typical = float(np.median(np.interp(np.linspace(t0, t1, 101), track.times, track.speeds)))
-    travel = every * interval * typical
+    travel = every * drive.interval * typical
+    times = drive.times
     if times is not None:  # images: every Nth one (a video's frames are chosen as it decodes)
         files, times = files[::every], times[::every]
     suggested = max(1, round(every / travel)) if travel > 0 else every  # about 1 m a pair
-    selection = VideoSelection(every if videos else 1, start, end)
+    selection = VideoSelection(every if streams else 1, start, end, topic, info_topic)
     camera = next(iter(cameras.values()))
     return HeightPlan(files, sizes, camera, times, selection, track, travel, typical, every, suggested)
 

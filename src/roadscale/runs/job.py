@@ -15,6 +15,7 @@ from pathlib import Path
 from ..calibration.result import CalibrationKind
 from ..calibration.shift import HORIZON_NOTE
 from ..io.paths import file_sha256
+from ..io.rrd import RerunRecording
 from ..io.run_folder import RunFolder
 from .cameras import CameraChooser
 from .inputs import InputFile, VideoSelection, check_inputs, estimate_frames, iter_frames
@@ -96,6 +97,7 @@ def run_job(
     sizes: dict | None = None,
     video_out: Path | None = None,
     mcap_out: Path | None = None,
+    rerun: str | None = None,
     progress: Callable | None = None,
     say: Callable[[str], None] = lambda text: None,
 ) -> PredictOutputs:
@@ -103,6 +105,7 @@ def run_job(
 
     ``names``: the inputs' output names (default: from their paths; a distributed run passes the
     names the whole input list gives). ``sizes``: ``check_inputs(files)`` when the caller has it.
+    ``rerun``: a ``.rrd`` path or "spawn" (``io.rrd.RerunRecording``), streamed as frames come.
     """
     sizes = sizes if sizes is not None else check_inputs(files, job.selection.end, job.selection.start)
     chooser = job.chooser()
@@ -117,7 +120,15 @@ def run_job(
         run.annotate("cameras", used)
         total = estimate_frames(files, job.selection)
         options = replace(job.options, fused_jitter=stack.fused_jitter)
-        result = run_predict(items, run, stack.pipeline_for, options, progress, total)
+        sinks = () if rerun is None else (_RerunSink(RerunRecording(rerun), options.pointcloud_max_depth),)
+        try:
+            result = run_predict(items, run, stack.pipeline_for, options, progress, total, sinks=sinks)
+        except BaseException:
+            for sink in sinks:
+                sink.recording.close(keep=False)  # no half a recording: a resumed run writes it whole
+            raise
+        for sink in sinks:
+            sink.recording.close()
         if video_out is not None:
             write_video(run.path, result.rows, video_out, _video_fps(files, job.selection))
         if mcap_out is not None:
@@ -130,6 +141,21 @@ def run_job(
 
             write_mcap(run.path, result.rows, mcap_out, K_of)
     return result
+
+
+@dataclass
+class _RerunSink:
+    """``--rerun``: each frame into the recording; a frame an earlier run computed only by its row."""
+
+    recording: RerunRecording
+    max_depth: float
+
+    def computed(self, item, ordinal: int, result, row: dict) -> None:
+        self.recording.frame(ordinal, item.timestamp, result.image, result.K, result.metric_depth,
+                             result.road_mask, row, self.max_depth)  # fmt: skip
+
+    def reused(self, item, ordinal: int, row: dict) -> None:
+        self.recording.scalars(ordinal, row.get("timestamp"), row)
 
 
 def _cameras_used(files, chooser, stack, names, say) -> dict:

@@ -24,6 +24,7 @@ import threading
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -134,6 +135,8 @@ def _frame_row(item: FrameItem, result) -> dict:
 
 
 def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: PredictOptions) -> None:
+    if result is None:  # a frame an earlier run wrote (for the sinks only)
+        return
     name = item.name
     files = options.files
     depth_npy, depth_png = out / "depth" / f"{name}.npy", out / "depth" / f"{name}.png"
@@ -247,6 +250,16 @@ def _batches(items: Iterable[FrameItem], size: int) -> Iterator[list[FrameItem]]
         yield batch
 
 
+class FrameSink(Protocol):
+    """Something a run streams its frames to as they come (a Rerun recording: ``runs.job``), beside
+    the run folder's files. ``computed`` is called from the writer thread after a frame's files are
+    written, ``reused`` for a frame an earlier run computed (only its row is at hand)."""
+
+    def computed(self, item: FrameItem, ordinal: int, result, row: dict) -> None: ...
+
+    def reused(self, item: FrameItem, ordinal: int, row: dict) -> None: ...
+
+
 def run_predict(
     items: Iterable[FrameItem],
     run: RunFolder,
@@ -255,6 +268,7 @@ def run_predict(
     progress: Callable | None = None,
     total: int | None = None,
     timer=None,
+    sinks: tuple[FrameSink, ...] = (),
 ) -> PredictOutputs:
     """Run every frame through its camera's pipeline into ``run``'s folder, reusing logged frames.
 
@@ -271,6 +285,7 @@ def run_predict(
         progress: ``progress(total)`` -> a context manager with ``update(n)`` (e.g. tqdm).
         total: the number of frames expected (for the progress bar), or None.
         timer: a ``pipeline.StageTimer`` to sum the reader's and the writer's seconds in.
+        sinks: ``FrameSink``s told of every frame, in the writer thread.
     """
     from ..pipeline import StageTimer
 
@@ -356,7 +371,13 @@ def run_predict(
             try:
                 with timer("write"):
                     _write_frame(run.path, item, ordinal, result, options)
-                run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
+                    for sink in sinks:
+                        if result is None:
+                            sink.reused(item, ordinal, row)
+                        else:
+                            sink.computed(item, ordinal, result, row)
+                if result is not None:
+                    run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
             except BaseException as exc:
                 failures.append(exc)
 
@@ -389,8 +410,11 @@ def run_predict(
                         rows.append(row)
                     computed += len(batch)
                 else:
-                    rows += [run.entry(item.key)["row"] | {"frame": item.name, "image": str(item.path)}
-                             for item in batch]  # fmt: skip
+                    for item in batch:
+                        row = run.entry(item.key)["row"] | {"frame": item.name, "image": str(item.path)}
+                        if sinks:
+                            writes.put((item, len(rows), None, row))
+                        rows.append(row)
                 groups += [item.group for item in batch]
                 keys += [item.key for item in batch]
                 bar.update(len(batch))
@@ -426,12 +450,14 @@ def _finish(
 
 
 def write_mcap(out: Path, rows: list[dict], mcap_path: Path, K_of: Callable[[dict], np.ndarray]) -> int:
-    """``--mcap-out``: the frames' metric depth (``depth/NAME.npy``), their grid's K (``K_of(row)``) and
-    calibration rows, in row order, as one MCAP file (``io.bag.write_depth_mcap``). A frame's time is
-    its ``timestamp`` (a video's seconds, a bag's header stamp), else its place in the run at 10 a second."""
+    """``--mcap-out``: the frames' metric depth (``depth/NAME.npy``), their grid's K (``K_of(row)``),
+    calibration rows and point clouds (``pointcloud/NAME.ply``: the frames ``--pointcloud`` wrote), in
+    row order, as one MCAP file (``io.bag.write_depth_mcap``). A frame's time is its ``timestamp``
+    (a video's seconds, a bag's header stamp), else its place in the run at 10 a second."""
     import math
 
     from ..io.bag import write_depth_mcap
+    from ..io.pointcloud import read_ply
 
     def frames():
         for ordinal, row in enumerate(rows):
@@ -440,7 +466,8 @@ def write_mcap(out: Path, rows: list[dict], mcap_path: Path, K_of: Callable[[dic
             stamp = row.get("timestamp")
             stamp = ordinal / 10.0 if stamp in (None, "") else float(stamp)
             clean = {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}
-            yield stamp, depth, K_of(row), clean
+            ply = out / "pointcloud" / f"{row['frame']}.ply"
+            yield stamp, depth, K_of(row), clean, read_ply(ply) if row["ok"] and ply.is_file() else None
 
     return write_depth_mcap(mcap_path, frames())
 
