@@ -423,6 +423,60 @@ def test_focal_framing_never_pads_under_the_road():
     assert abs((449.5 + 0.5 - view.top) / view.height - 0.461) < 0.01
 
 
+def test_fit_framing_shows_the_whole_image_at_the_training_focal_on_a_grid_of_its_own():
+    """``fit``: the grid is the image at the training focal length, to multiples of 32, one resize
+    factor for both axes (no stretch, no padding), the focal on the grid near the training one."""
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.pretrained import load_shipped_depth_model
+    from roadscale.road_sources import road_source_from_spec
+
+    cases = [  # camera, the grid fit gives it
+        (Camera(3894.0, 3894.0, 1231.5, 1027.5, 2464, 2056), (192, 224)),  # near-square, narrow
+        (Camera(721.5, 721.5, 249.5, 172.9, 500, 375), (192, 256)),  # KITTI's focal, 4:3
+        (Camera(1266.0, 1266.0, 799.5, 449.5, 1600, 900), (256, 480)),  # a taller field of view
+        (Camera(721.5377, 721.5377, 609.5593, 172.854, 1242, 375), (192, 640)),  # KITTI's own
+    ]
+    for camera, grid in cases:
+        view = Framing((192, 640), "fit").view(camera)
+        assert view.grid == grid and not view.padded and view.valid_grid().all()
+        assert abs(view.K[0, 0] / (0.58 * 640) - 1) < 0.08 and view.K[0, 0] == pytest.approx(
+            view.K[1, 1], rel=0.01
+        )
+        r0, r1, c0, c1 = view.part
+        assert (r1 - r0 == camera.height) or (
+            c1 - c0 == camera.width
+        )  # one side whole, the other cut a little
+    # A very wide image is capped at four times the network's pixels; a tiny one is refused.
+    wide = Framing((192, 640), "fit").view(Camera(300.0, 300.0, 1919.5, 1079.5, 3840, 2160))
+    assert wide.grid[0] * wide.grid[1] <= 4 * 192 * 640 and wide.grid[0] % 32 == wide.grid[1] % 32 == 0
+    with pytest.raises(InputError, match="under the 64-pixel side 'fit' needs"):
+        Framing((192, 640), "fit").view(Camera(2000.0, 2000.0, 63.5, 47.5, 128, 96))
+    # The network runs on the grid (torch): metric depth at the input's size.
+    model = load_shipped_depth_model()
+    camera = Camera(500.0, 500.0, 319.5, 239.5, 640, 480, camera_height=1.5)
+    pipeline = MetricDepthPipeline(model, road_source_from_spec("ground"), camera, "fit")
+    assert pipeline.view.grid != (model.height, model.width)
+    image = np.random.default_rng(1).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    result = pipeline.run([image])[0]
+    assert result.disparity.shape == pipeline.view.grid == result.road_mask.shape
+
+
+def test_fit_framing_on_an_exported_backend_is_refused_in_one_line(tmp_path, capfd):
+    from PIL import Image
+
+    from roadscale.cli import main
+
+    image = tmp_path / "frame.png"
+    Image.fromarray(np.zeros((96, 320, 3), np.uint8)).save(image)
+    out = tmp_path / "out"
+    argv = ["predict", str(image), "--depth-model", "shipped", "--intrinsics", "250,250,160,48", "--framing",
+            "fit", "--backend", "onnx", "-o", str(out)]  # fmt: skip
+    assert main(argv) == 2
+    lines = capfd.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "--framing fit" in lines[0] and "--backend torch or auto" in lines[0]
+    assert not out.exists()
+
+
 def test_auto_framing_is_focal_for_a_640_wide_network_and_crop_for_the_shipped_one():
     assert Framing((192, 640)).mode == "focal" and Framing((320, 1024)).mode == "focal"
     assert Framing((64, 192)).mode == "crop"

@@ -236,7 +236,7 @@ class MetricDepthPipeline:
         """``prepare_batch`` of windows already framed (``prepare``'s outputs)."""
         from .networks.models import images_to_tensor
 
-        grid = (self.depth_model.height, self.depth_model.width)
+        grid = self.view.grid  # the network's own, or a grid of the camera's (``fit``)
         # Only the image part is resized (a narrow lens's focal window is mostly padding: resizing
         # its black too cost 300 ms a 2464x2056 frame).
         batch = PreparedBatch(
@@ -260,7 +260,7 @@ class MetricDepthPipeline:
     def run_prepared(self, batch: PreparedBatch) -> list[FrameResult]:
         """The network, the road source and the calibration of a prepared batch."""
         windows, tensor = batch.windows, batch.tensor
-        grid = (self.depth_model.height, self.depth_model.width)
+        grid = self.view.grid
         timer = self.timer
         with timer("network"):
             disparities = self.depth_model.predict_disparity(tensor)

@@ -26,6 +26,10 @@ of another focal length cropped to ``w x h`` a magnified one.
   image does not cover is padding, but never under the image's bottom row (the window moves
   up instead: the road stays in view). A narrow lens is shown smaller with black around it, a
   wide one is cropped to its centre.
+- ``fit``: the whole image at (nearly) the training focal length on a grid of its own, each side
+  a multiple of 32 (``_fit_window``): no padding, no crop beyond a few rows or columns. Measured
+  (docs/cameras.md): worse than ``focal`` wherever the grid differs much from the network's (a
+  taller field of view: 23-51%), even on the narrowest lens; ``auto`` never picks it. Torch only.
 
 ``FramedView.camera`` is the camera of the network's grid: K of the window's image part, resized
 onto the grid pixels it covers.
@@ -44,12 +48,17 @@ from .model import Camera
 
 __all__ = ["FRAMINGS", "Framing", "FramedView"]
 
-FRAMINGS = ("auto", "crop", "squash", "pad", "focal")
+FRAMINGS = ("auto", "crop", "squash", "pad", "focal", "fit")
 # auto: the smallest network width that gets the focal framing.
 FOCAL_MIN_GRID_WIDTH = 320
 
 # Monodepth2's KITTI K as fractions of the image (fx / w, fy / h): every network here trained at it.
 MONODEPTH2_FOCAL = (0.58, 1.92)
+#: ``fit``'s grid: multiples of this (five halvings in the encoders here), at least
+#: ``FIT_MIN_SIDE`` a side, at most ``FIT_MAX_AREA`` times the network's own grid in pixels.
+FIT_MULTIPLE = 32
+FIT_MIN_SIDE = 64
+FIT_MAX_AREA = 4.0
 # KITTI's rectified colour images: principal point (cx / w, cy / h) = (609.6 / 1242, 172.9 / 375),
 # cameras level, so the horizon is at cy.
 KITTI_CENTRE = (0.491, 0.461)
@@ -232,13 +241,14 @@ class Framing:
         """The window of ``camera``'s (undistorted) images and the network grid's camera."""
         if camera.is_distorted:
             raise InputError(f"{camera.name}: frame undistorted images (camera.undistorted())")
-        top, left, height, width = _WINDOWS[self.mode](self, camera)
-        return FramedView.of_window(camera, top, left, height, width, self.grid)
+        top, left, height, width, grid = _WINDOWS[self.mode](self, camera)
+        return FramedView.of_window(camera, top, left, height, width, grid)
 
 
 # Each framing is a function of the framing's settings and the camera that gives the window
-# (top, left, height, width) of the image the network is shown; ``_WINDOWS`` is their one
-# registry (adding a framing: a function and an entry, and its name in ``FRAMINGS``).
+# (top, left, height, width) of the image the network is shown and the grid (h, w) it is shown
+# on (the network's own, but for ``fit``); ``_WINDOWS`` is their one registry (adding a framing:
+# a function and an entry, and its name in ``FRAMINGS``).
 
 
 def _squash_window(framing: Framing, camera: Camera) -> tuple[int, int, int, int]:
@@ -267,6 +277,43 @@ def _focal_window(framing: Framing, camera: Camera) -> tuple[int, int, int, int]
     return min(top, H - height), left, height, width
 
 
+def _fit_window(framing: Framing, camera: Camera) -> tuple[int, int, int, int, tuple[int, int]]:
+    """The whole image near the training focal length, on a grid of its own: the image resized as
+    ``focal`` resizes it, each side rounded to a multiple of ``FIT_MULTIPLE`` (at most
+    ``FIT_MAX_AREA`` times the network's grid), then one resize factor for both axes that covers
+    that grid (so no padding, and no stretch: the focal length moves by under half a multiple
+    over the shorter side, 4% at 192 rows) and the window the part of the image that grid shows
+    (a few rows or columns cut, placed as ``focal`` places them, inside the image)."""
+    h, w = framing.grid
+    H, W = camera.size
+    scale = framing.training_focal[0] * w / camera.fx  # grid pixels an input pixel
+    scale *= math.sqrt(min(1.0, FIT_MAX_AREA * h * w / (W * H * scale * scale)))
+    if min(W, H) * scale < FIT_MIN_SIDE:
+        raise InputError(
+            f"{camera.name}: {W}x{H} at the network's training focal length is {W * scale:.0f}x"
+            f"{H * scale:.0f} pixels, under the {FIT_MIN_SIDE}-pixel side 'fit' needs; use --framing "
+            "focal or squash"
+        )
+    # Each side a multiple below or above its size at the training focal; of the four grids, the
+    # one whose covering resize is nearest that focal.
+    sides = [
+        {max(1, math.floor(n * scale / FIT_MULTIPLE)), math.ceil(n * scale / FIT_MULTIPLE)} for n in (W, H)
+    ]
+    cover, grid_w, grid_h = min(
+        ((max(gw * FIT_MULTIPLE / W, gh * FIT_MULTIPLE / H), gw * FIT_MULTIPLE, gh * FIT_MULTIPLE)
+         for gw in sides[0] for gh in sides[1]),
+        key=lambda c: abs(math.log(c[0] / scale)),
+    )  # fmt: skip
+    if (grid_h, grid_w) == framing.grid:  # the network's own grid: focal's window where it needs no padding
+        top, left, height, width = _focal_window(framing, camera)
+        if top >= 0 and left >= 0 and top + height <= H and left + width <= W:
+            return top, left, height, width, framing.grid
+    width, height = min(W, round(grid_w / cover)), min(H, round(grid_h / cover))
+    left = _clamp(round(camera.cx + 0.5 - width / 2), 0, W - width)
+    top = _clamp(round(camera.horizon_row() + 0.5 - framing.training_centre[1] * height), 0, H - height)
+    return top, left, height, width, (grid_h, grid_w)
+
+
 def _aspect_window(framing: Framing, camera: Camera, inside: bool) -> tuple[int, int, int, int]:
     """The grid's aspect: inside the image (crop: the horizon and the near road kept in view) or
     around it (pad: the whole image, black beyond it)."""
@@ -290,10 +337,11 @@ def _aspect_window(framing: Framing, camera: Camera, inside: bool) -> tuple[int,
 
 
 _WINDOWS = {
-    "squash": _squash_window,
-    "focal": _focal_window,
-    "crop": lambda framing, camera: _aspect_window(framing, camera, inside=True),
-    "pad": lambda framing, camera: _aspect_window(framing, camera, inside=False),
+    "squash": lambda framing, camera: (*_squash_window(framing, camera), framing.grid),
+    "focal": lambda framing, camera: (*_focal_window(framing, camera), framing.grid),
+    "crop": lambda framing, camera: (*_aspect_window(framing, camera, inside=True), framing.grid),
+    "pad": lambda framing, camera: (*_aspect_window(framing, camera, inside=False), framing.grid),
+    "fit": _fit_window,
 }
 
 

@@ -47,7 +47,7 @@ def calibrate_height(
     every: int = typer.Option(
         1, help="Pair frames N apart (the height was measured with 0.6-1.5 m of driving a pair)."
     ),
-    framing: str = typer.Option("auto", help="auto, focal, crop, pad or squash (as predict)."),
+    framing: str = typer.Option("auto", help="auto, focal, crop, pad, squash or fit (as predict)."),
     motion: str = typer.Option(
         "homography",
         help="homography: the road's image motion gives the translation over the camera height "

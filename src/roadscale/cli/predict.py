@@ -15,7 +15,7 @@ from ..road_spec import parse_road_spec
 from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
 from ..runs.job import PredictJob, run_job
 from ..runs.predict import FRAME_FILES, OUTPUT_GRIDS, POINTCLOUD_MAX_DEPTH, TEMPORAL_CHOICES, PredictOptions
-from ..runs.stack import DEFAULT_CALIBRATION, StackSpec
+from ..runs.stack import DEFAULT_CALIBRATION, StackSpec, check_framing_backend
 from ..validation import check_choice
 from .common import (
     UserError,
@@ -79,8 +79,9 @@ def predict(
         "auto",
         help="How an image meets the network's grid: 'focal' (resized to the network's training "
         "focal length, then cropped or padded: a narrow lens shown smaller), 'crop' (the network's "
-        "aspect, horizon placed as in training), 'pad', 'squash' (the whole image resized); 'auto': "
-        "focal for networks 320 or more pixels wide, crop for smaller ones.",
+        "aspect, horizon placed as in training), 'pad', 'squash' (the whole image resized), 'fit' (the "
+        "whole image at the training focal length on a grid of its own, multiples of 32; torch "
+        "backend); 'auto': focal for networks 320 or more pixels wide, crop for smaller ones.",
     ),
     calibration: str = calibration_option(DEFAULT_CALIBRATION),
     output_grid: str = typer.Option(
@@ -173,6 +174,7 @@ def predict(
     check_choice("--device", device, DEVICES)
     check_choice("--temporal", temporal, TEMPORAL_CHOICES)
     check_choice("--framing", framing, FRAMINGS)
+    check_framing_backend(framing, backend)
     check_calibration(calibration)
     check_choice("--output-grid", output_grid, OUTPUT_GRIDS)
     parse_road_spec(road_source, "--road-source", allow=("ground",))

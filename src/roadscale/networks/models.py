@@ -73,7 +73,7 @@ class DepthModel(nn.Module):
 
     @torch.no_grad()
     def predict_disparity(self, images) -> np.ndarray:
-        """Sigmoid disparity (B, height, width) float32 of RGB images.
+        """Sigmoid disparity (B, height, width) float32 of RGB images (a tensor's own size on torch).
 
         ``images``: (B, H, W, 3) / (H, W, 3) uint8 arrays of any size, resized
         as Monodepth2's data loader does (PIL Lanczos on the 8-bit image; its
@@ -84,7 +84,13 @@ class DepthModel(nn.Module):
         if isinstance(x, np.ndarray):
             x = images_to_tensor(x, (self.height, self.width))
         elif tuple(x.shape[-2:]) != (self.height, self.width):
-            raise InputError(f"tensor input must be {self.height}x{self.width}, got {tuple(x.shape)}")
+            # The networks are fully convolutional: any multiple of 32 runs in torch (``--framing fit``);
+            # an exported runtime was compiled for the training grid alone.
+            if self._runtime is not None or x.shape[-1] % 32 or x.shape[-2] % 32:
+                raise InputError(
+                    f"tensor input must be {self.height}x{self.width} (or, on the torch backend, any "
+                    f"multiple of 32), got {tuple(x.shape)} on the {self.backend} backend"
+                )
         if self._runtime is not None:
             return self._runtime(x)[:, 0].float().numpy()
         x = x.to(self.device)

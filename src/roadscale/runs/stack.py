@@ -162,7 +162,9 @@ def build_stack(spec: StackSpec, say: Callable[[str], None] = lambda text: None)
 
     road_spec = spec.road
     device = choose_device(spec.device)
-    runtime = check_backend(spec.backend, device)
+    check_framing_backend(spec.framing, spec.backend)
+    # ``fit`` gives each camera a grid of its own: torch runs any; an exported runtime one alone.
+    runtime = check_backend("torch" if spec.framing == "fit" else spec.backend, device)
     # ESPNetv2's shape-dependent resizing defeats the ONNX exporter: OpenVINO runs it instead.
     road_runtime = (
         runtime if runtime != "onnx" else ("openvino" if "openvino" in available_backends() else "torch")
@@ -190,6 +192,15 @@ def build_stack(spec: StackSpec, say: Callable[[str], None] = lambda text: None)
     )
     say(f"calibration: {calibration} ({how}{CALIBRATION_KINDS[calibration]})")
     return Stack(model, road, framing, floor, jitter, calibration)
+
+
+def check_framing_backend(framing: str, backend: str) -> None:
+    """InputError for ``--framing fit`` on an exported backend (compiled for the network's grid)."""
+    if framing == "fit" and backend not in ("auto", "torch"):
+        raise InputError(
+            f"--framing fit gives each camera a grid of its own, which --backend {backend} (compiled for "
+            "the network's grid) cannot run: use --backend torch or auto"
+        )
 
 
 def auto_framing_note(framing) -> str:
