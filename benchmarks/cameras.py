@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from roadscale.calibration.floors import resolve_interval
+from roadscale.calibration.result import CalibrationKind
 from roadscale.camera import Camera, Framing
 from roadscale.ground import GroundDetector
 from roadscale.kitti import KittiFrames
@@ -33,7 +35,7 @@ from roadscale.metrics import clamp_depth, evaluate_metric, evaluate_scaled, med
 from roadscale.networks import load_depth_model
 from roadscale.networks.layers import disp_to_depth
 from roadscale.pipeline import MetricDepthPipeline
-from roadscale.pretrained import load_shipped_depth_model
+from roadscale.pretrained import shipped_model_folder
 from roadscale.road_sources import GroundRoad
 from roadscale.synth import write_sequence
 
@@ -80,7 +82,11 @@ def score_frame(pipeline: MetricDepthPipeline, image: np.ndarray, gt: np.ndarray
         row["ours"] = evaluate_metric(gt, metric, mask).abs_rel
         # median(ours) / median(LiDAR): for a scale-only calibration, our scale / the GT-median scale
         row["ratio"] = float(np.median(metric[mask]) / np.median(gt[mask]))
-        row["covered"] = result.calibration.scale_low <= gt_scale <= result.calibration.scale_high
+        # The interval holds the factor the LiDAR would still put on our metres, median(LiDAR) /
+        # median(ours): for a scale-only calibration the GT-median scale over ours, and for scale +
+        # shift, whose metres are no multiple of the network's depth, the one honest measure.
+        cal = result.calibration
+        row["covered"] = cal.scale_low / cal.scale <= 1.0 / row["ratio"] <= cal.scale_high / cal.scale
         row["width"] = (
             result.calibration.scale_high - result.calibration.scale_low
         ) / result.calibration.scale
@@ -90,7 +96,8 @@ def score_frame(pipeline: MetricDepthPipeline, image: np.ndarray, gt: np.ndarray
 def summarise(rows: list[dict]) -> str:
     """The table cells every framing benchmark prints: GT-median Abs Rel | ours | ours / GT-median |
     median(ours) / median(LiDAR) per frame, median (IQR) (for a scale: our scale / the GT-median
-    scale) | the scale interval's coverage of the GT-median scale (median width) | frames with a scale."""
+    scale) | the scale interval's coverage of median(LiDAR) / median(ours) (median width) | frames with a
+    scale."""
     ok = [r for r in rows if r["ok"]]
     gt_med = float(np.mean([r["gt_median"] for r in rows]))
     ours = float(np.mean([r["ours"] for r in ok])) if ok else float("nan")
@@ -103,11 +110,16 @@ def summarise(rows: list[dict]) -> str:
             f"{coverage:.2f} ({width:.0%}) | {len(ok)}/{len(rows)}")  # fmt: skip
 
 
+def floor_for(checkpoint: Path, calibration: str) -> float:
+    """The interval floor ``predict`` takes for this network and calibration (``calibration.floors``)."""
+    return resolve_interval(checkpoint, None, CalibrationKind(calibration))[0]
+
+
 def evaluate(
-    frames: KittiFrames, camera: Camera, model, framing: str, window, calibration: str
+    frames: KittiFrames, camera: Camera, model, framing: str, window, calibration: str, floor: float
 ) -> list[dict]:
     pipeline = MetricDepthPipeline(
-        model, GroundRoad(GroundDetector()), camera, framing, calibration=calibration
+        model, GroundRoad(GroundDetector()), camera, framing, calibration=calibration, interval_floor=floor
     )
     return [
         score_frame(pipeline, frames.image(i), frames.ground_truth(i)[0], window) for i in range(len(frames))
@@ -124,7 +136,8 @@ def main() -> None:
     parser.add_argument("--calibrations", default="scale,scale+shift", help="comma-separated kinds")
     args = parser.parse_args()
     root_dir = args.root or Path(tempfile.mkdtemp(prefix="roadscale-cameras-"))
-    model = load_depth_model(args.depth_model) if args.depth_model else load_shipped_depth_model()
+    checkpoint = args.depth_model or shipped_model_folder()
+    model = load_depth_model(checkpoint)
     framings = args.framings.split(",")
     calibrations = args.calibrations.split(",")
     if framings[0] != "crop":
@@ -138,7 +151,7 @@ def main() -> None:
             frames = render(root_dir / f"camera{k}_drive{d}", seed, camera, args.frames)
             for framing, calibration in results[name]:
                 results[name][framing, calibration] += evaluate(
-                    frames, camera, model, framing, window, calibration
+                    frames, camera, model, framing, window, calibration, floor_for(checkpoint, calibration)
                 )
     kitti_scale = float(
         np.median([r["gt_scale"] for r in results[next(iter(CAMERAS))]["crop", calibrations[0]]])

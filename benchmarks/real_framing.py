@@ -21,7 +21,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from cameras import crop_window, score_frame, summarise
+from cameras import crop_window, floor_for, score_frame, summarise
 
 from roadscale.camera import Camera
 from roadscale.kitti import KittiFrames
@@ -65,7 +65,8 @@ def main() -> None:
     parser.add_argument("--road-source", default=None, help="default: road-segmentation-adas")
     args = parser.parse_args()
     frames = frames_of(args.shared)
-    model = load_depth_model(args.shared / "models" / "rtmonodepth-s" / "mono_640x192")
+    checkpoint = args.shared / "models" / "rtmonodepth-s" / "mono_640x192"
+    model = load_depth_model(checkpoint)
     adas = args.shared / "models" / "road-segmentation-adas-0001" / "road-segmentation-adas-0001.xml"
     road = road_source_from_spec(args.road_source or f"adas:{adas}")
     grid = (model.height, model.width)
@@ -83,7 +84,14 @@ def main() -> None:
                 for i in range(len(frames)):
                     image, camera, gt = cut(frames, i, width)
                     if pipeline is None or pipeline.camera != camera:
-                        pipeline = MetricDepthPipeline(model, road, camera, framing, calibration=calibration)
+                        pipeline = MetricDepthPipeline(
+                            model,
+                            road,
+                            camera,
+                            framing,
+                            calibration=calibration,
+                            interval_floor=floor_for(checkpoint, calibration),
+                        )
                         window = crop_window(grid, camera)
                     rows.append(score_frame(pipeline, image, gt, window))
                 print(f"| {name} | {framing} | {calibration} | {summarise(rows)} |", flush=True)

@@ -233,3 +233,12 @@ def test_the_real_kitti_network_has_the_floor_measured_on_real_frames():
 
     real = interval_floor_for(MODELS / "rtmonodepth-s" / "mono_640x192")
     assert real.floor == 0.086 and real.jitter == 0.086 and "interval_calibration" in real.measured_on
+    # Scale + shift has a floor of its own (scripts/interval_floor_frames.py); a given floor wins.
+    from roadscale.calibration.floors import resolve_interval
+    from roadscale.calibration.result import CalibrationKind
+
+    folder = MODELS / "rtmonodepth-s" / "mono_640x192"
+    assert real.shift_floor == 0.092
+    assert resolve_interval(folder, None, CalibrationKind.SCALE_SHIFT)[:2] == (0.092, 0.086)
+    assert resolve_interval(folder, None, CalibrationKind.SCALE)[:2] == (0.086, 0.086)
+    assert resolve_interval(folder, 0.2, CalibrationKind.SCALE_SHIFT)[:2] == (0.2, 0.2)

@@ -71,13 +71,14 @@ def test_object_frame_with_its_calibration_and_the_ground_detector(tmp_path):
     assert proc.returncode == 0, proc.stderr
     row = json.loads((tmp_path / "o" / "calibration.json").read_text())[0]
     assert row["ok"] and row["num_points"] > 1000
-    # The intervals use this network's floor, measured on real frames, and say so; a floor given
-    # on the command line replaces it (and widens the interval as asked).
-    assert "floor 0.086, measured for RT-MonoDepth-S" in proc.stdout
+    # The intervals use this network's floor, measured on real frames, and say so (its scale + shift
+    # calibration's, the default for it); a floor given on the command line replaces it (and widens
+    # the interval as asked).
+    assert "floor 0.092, measured for RT-MonoDepth-S" in proc.stdout
     wide = _run(image, "--depth-model", RTMONO, "--calib", KITTI_OBJECT / "calib" / "000001.txt",
                 "--out", tmp_path / "w", "--interval-floor", "0.2")  # fmt: skip
     assert wide.returncode == 0, wide.stderr
-    assert "floor 0.086" not in wide.stdout
+    assert "floor 0.092" not in wide.stdout
     row_wide = json.loads((tmp_path / "w" / "calibration.json").read_text())[0]
     assert row_wide["scale"] == row["scale"]
     width = np.log(row["scale_high"] / row["scale_low"])

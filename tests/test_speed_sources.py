@@ -184,6 +184,11 @@ def test_calibrate_height_the_same_from_a_gpx_an_nmea_log_and_a_bag_s_odometry_a
     assert nmea == pytest.approx(csv, rel=0.005) and "first sample" in notes[-1]
     with pytest.raises(InputError, match="the car must move"):  # untied: the frames fall in the standstill
         height(drive / "undated.mp4", log)
+    # A GPX track (speed from its positions), tied by the MP4's creation time.
+    gpx = tmp_path / "drive.gpx"
+    gpx.write_text(_gpx([T0 - 3 + k for k in range(8)], 10.0))
+    dated_csv = height(drive / "dated.mp4", drive / "speed.csv")[0]
+    assert height(drive / "dated.mp4", gpx)[0] == pytest.approx(dated_csv, rel=0.005)
     # The bag: its odometry topic (no --speed), and a CSV from its first frame, give one height.
     bag_odometry, notes = height(drive / "bag", None)
     bag_csv = height(drive / "bag", drive / "speed.csv")[0]

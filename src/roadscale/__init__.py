@@ -14,7 +14,8 @@ deep-learning framework. One job a module:
 - ``road_spec`` / ``road_sources``: the road-source option and the one road-source protocol
 - ``metrics``: Monodepth2's metrics; ``evaluation``: declared rows, the one-pass loop, reports
 - ``kitti``: KITTI files; ``synth``: the synthetic world; ``networks``: the torch networks
-- ``pipeline``: one camera's image -> metric depth; ``runs``: resumable runs over many inputs
+- ``pipeline``: one camera's image -> metric depth; ``stream``: frame in, metres out
+  (``MetricDepthStream``, imported on first use: it needs torch); ``runs``: resumable runs
 - ``io``: atomic files, decoding, output checks, locked run folders; ``cli``: the command line
 """
 
@@ -36,6 +37,16 @@ from .plane import DegenerateFitError, PlaneFit, fit_plane
 from .temporal import ScaleTracker, smooth_scales
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    # ``roadscale.MetricDepthStream`` loads torch only when asked for: the core stays torch-free.
+    if name in ("MetricDepthStream", "StreamFrame"):
+        from . import stream
+
+        return getattr(stream, name)
+    raise AttributeError(f"module 'roadscale' has no attribute {name!r}")
+
 
 __all__ = [
     "CheckpointError",

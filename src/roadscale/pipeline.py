@@ -231,9 +231,10 @@ class MetricDepthPipeline:
         return self.prepare_windows([self.prepare(image) for image in images], road_frames)
 
     def prepare_windows(
-        self, windows: list[np.ndarray], road_frames: list[bool] | None = None
+        self, windows: list[np.ndarray], road_frames: list[bool] | None = None, road_masks: list | None = None
     ) -> PreparedBatch:
-        """``prepare_batch`` of windows already framed (``prepare``'s outputs)."""
+        """``prepare_batch`` of windows already framed (``prepare``'s outputs). ``road_masks``: (h, w)
+        bool grid masks to use instead of the road source (a held road: ``stream.MetricDepthStream``)."""
         from .networks.models import images_to_tensor
 
         grid = self.view.grid  # the network's own, or a grid of the camera's (``fit``)
@@ -243,7 +244,9 @@ class MetricDepthPipeline:
             windows, images_to_tensor(np.stack([self.view.to_grid(w) for w in windows]), grid),
             road_frames=road_frames,
         )  # fmt: skip
-        if isinstance(self.road_source, ImageRoadSource):
+        if road_masks is not None:
+            batch.road_masks = list(road_masks)
+        elif isinstance(self.road_source, ImageRoadSource):
             # A road source that looks at the image alone runs here, beside the depth network of
             # the previous batch when a reader thread prepares batches (runs.predict). It sees the
             # image part only: padding would take its input pixels from the road.

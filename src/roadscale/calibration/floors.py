@@ -35,13 +35,17 @@ DEFAULT_JITTER = 0.047
 class MeasuredFloor:
     """A network's interval floor and sequence jitter (log-scale standard deviations), and whence.
 
-    ``network`` is empty for a network nobody measured (the defaults).
+    ``network`` is empty for a network nobody measured (the defaults). ``shift_floor``: the floor
+    of its scale + shift calibration where that was measured (``scripts/interval_floor_frames.py``:
+    what the interval must hold is then median(LiDAR) / median(ours), our metres being no multiple
+    of the network's depth), else None (the scale floor serves).
     """
 
     floor: float
     jitter: float
     network: str = ""
     measured_on: str = ""
+    shift_floor: float | None = None
 
 
 MEASURED_FLOORS = {
@@ -53,8 +57,9 @@ MEASURED_FLOORS = {
     "11a091038fd9a56c08e88aadb4c50970ddc1cc489c895824ec59a295b1372d6f": MeasuredFloor(
         0.086, 0.086, "RT-MonoDepth-S mono_640x192 (the official KITTI release)",
         "16 real KITTI frames of splits/interval_calibration.txt (drive 0023 left and right images, "
-        "object frames 000000-000001), ground detector and ESPNetv2 pooled (0.0859 for 90%); jitter "
-        "taken as the floor (7-frame drives cannot measure it)",
+        "object frames 000000-000001), ground detector and ESPNetv2 pooled (0.0859 for 90%; scale + "
+        "shift 0.0919); jitter taken as the floor (7-frame drives cannot measure it)",
+        shift_floor=0.092,
     ),
 }  # fmt: skip
 
@@ -69,15 +74,19 @@ def interval_floor_for(checkpoint: str | os.PathLike | None) -> MeasuredFloor:
     return MEASURED_FLOORS.get(key, MeasuredFloor(DEFAULT_FLOOR, DEFAULT_JITTER))
 
 
-def resolve_interval(checkpoint, floor: float | None = None) -> tuple[float, float, str]:
-    """(floor, sequence jitter, what the log says) of a run: the checkpoint's measured values, or
+def resolve_interval(checkpoint, floor: float | None = None, kind=None) -> tuple[float, float, str]:
+    """(floor, sequence jitter, what the log says) of a run: the checkpoint's measured values (for
+    ``kind``, a ``CalibrationKind``: scale + shift has a floor of its own where measured), or
     ``floor`` when the user gives one (it serves as the jitter too: the safe, wider choice)."""
     if floor is not None:
         return floor, floor, f"scale intervals: floor {floor:g}, as given"
     measured = interval_floor_for(checkpoint)
+    chosen = measured.floor
+    if str(kind) == "scale+shift" and measured.shift_floor is not None:
+        chosen = measured.shift_floor
     where = (
         f"measured for {measured.network} on {measured.measured_on}"
         if measured.network
         else "the default (not measured for this network: see --interval-floor)"
     )
-    return measured.floor, measured.jitter, f"scale intervals: floor {measured.floor:g}, {where}"
+    return chosen, measured.jitter, f"scale intervals: floor {chosen:g}, {where}"

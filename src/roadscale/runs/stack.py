@@ -177,14 +177,14 @@ def build_stack(spec: StackSpec, say: Callable[[str], None] = lambda text: None)
     )
     chosen = " (auto: the fastest installed on CPU)" if spec.backend == "auto" and device == "cpu" else ""
     road_note = f"; road model on {road_runtime}" if road_spec.kind == "espnetv2" else ""
-    floor, jitter, interval_note = resolve_interval(folder, spec.interval_floor)
+    calibration = resolve_calibration(spec.calibration, model.width)
+    floor, jitter, interval_note = resolve_interval(folder, spec.interval_floor, calibration)
     framing = Framing((model.height, model.width), spec.framing)
     notes = [f"backend: depth network on {runtime}{chosen}{road_note}", interval_note]
     if spec.framing == "auto":
         notes.append(auto_framing_note(framing))
     for note in notes:
         say(note)
-    calibration = resolve_calibration(spec.calibration, model.width)
     how = (
         f"auto, for a {model.width}-pixel-wide network; --calibration to choose: "
         if spec.calibration == "auto"
