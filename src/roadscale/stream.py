@@ -72,7 +72,8 @@ class MetricDepthStream:
 
     Args:
         camera: the ``Camera`` of the frames (size, K, height, mounting, distortion).
-        depth_model: a ``networks.DepthModel``, a checkpoint folder, or None for the shipped network.
+        depth_model: a ``networks.DepthModel``, a checkpoint folder or release name (as
+            ``--depth-model``), or None for the shipped network.
         road_source: a road source (``road_sources``) or a ``--road-source`` spec ("ground", or
             ``KIND:PATH``).
         road_every: run the road source on every Nth frame (1: every frame).
@@ -85,8 +86,8 @@ class MetricDepthStream:
                  interval_floor: float | None = None):  # fmt: skip
         from .calibration.floors import resolve_interval
         from .calibration.result import resolve_calibration
-        from .pipeline import MetricDepthPipeline
         from .road_sources import road_source_from_spec
+        from .runs.stack import Stack
         from .temporal import ScaleTracker
 
         if not isinstance(camera, Camera):
@@ -96,9 +97,7 @@ class MetricDepthStream:
         kind = resolve_calibration(calibration, model.width)
         floor, jitter, _ = resolve_interval(folder, interval_floor, kind)
         road = road_source_from_spec(road_source) if isinstance(road_source, str) else road_source
-        self.pipeline = MetricDepthPipeline(
-            model, road, camera, framing, interval_floor=floor, calibration=kind
-        )
+        self.pipeline = Stack.of(model, road, framing, floor, str(kind)).pipeline_for(camera)
         self.tracker = ScaleTracker(jitter=jitter)
         self._held: np.ndarray | None = None
         self._since = 0
@@ -137,13 +136,12 @@ class MetricDepthStream:
 
 
 def _depth_model(depth_model):
-    """(DepthModel, its checkpoint folder or None) of ``depth_model``."""
-    if depth_model is None:
-        from .pretrained import load_shipped_depth_model, shipped_model_folder
-
-        return load_shipped_depth_model(), shipped_model_folder()
-    if isinstance(depth_model, str | os.PathLike):
+    """(DepthModel, its checkpoint folder or None) of ``depth_model``: a folder, a release's name or
+    "shipped" (``networks.downloads.resolve_depth_model``, as ``--depth-model``), or a model."""
+    if depth_model is None or isinstance(depth_model, str | os.PathLike):
         from .networks import load_depth_model
+        from .networks.downloads import SHIPPED, resolve_depth_model
 
-        return load_depth_model(depth_model), depth_model
+        folder = resolve_depth_model(str(depth_model or SHIPPED), "depth_model")
+        return load_depth_model(folder), folder
     return depth_model, None

@@ -9,6 +9,7 @@ import typer
 from tqdm import tqdm
 
 from ..io.paths import check_output_file
+from ..odometry.speed import SPEED_FORMATS
 from ..road_spec import parse_road_spec
 from .common import UserError, check_range, check_video_span, console, parse_intrinsics, reports_errors
 
@@ -20,9 +21,7 @@ def calibrate_height(
     ),
     speed: Path = typer.Option(
         None,
-        help="Speed: a CSV with time (s) and speed (m/s; or speed_kmh, speed_mph), a GPX track, an NMEA "
-        "log, a ROS bag (Odometry, TwistStamped or NavSatFix) or a KITTI OXTS folder (default: the "
-        "input bag's own speed topic).",
+        help=f"Speed: {SPEED_FORMATS} (default: the input bag's own speed topic).",
     ),
     speed_topic: str = typer.Option(None, help="A bag's speed topic (default: its only one)."),
     speed_offset: float = typer.Option(

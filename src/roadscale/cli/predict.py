@@ -290,7 +290,9 @@ def _check_run_files(files, ray, video_out, mcap_out, rerun, frame_files) -> tup
             raise UserError(f"{option} writes one file of one run: not with --ray")
         if option == "--rerun":
             require_packages("--rerun", ("rerun",), "rerun")
-            if value == "spawn":
+            from ..io.rrd import SPAWN
+
+            if value == SPAWN:
                 continue
         if option == "--mcap-out":
             require_packages("--mcap-out", ("rosbags",), "ros")

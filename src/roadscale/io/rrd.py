@@ -27,19 +27,20 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import require_packages
+from ..odometry.speed import EPOCH_AFTER
+from .atomic import _FILE_MODE, temp_tag_for
 
 __all__ = ["RerunRecording", "SPAWN", "POINT_STRIDE", "SCALAR_FIELDS"]
 
 #: The ``--rerun`` value that opens a viewer instead of writing a file.
 SPAWN = "spawn"
 #: Points of every Nth pixel in each direction: a frame's cloud at 1/16 of its pixels (the depth
-#: image holds them all) keeps a recording to about a megabyte a frame at 640x192.
+#: image holds them all) keeps a recording to about 0.7 MB a frame at 640x192 (measured).
 POINT_STRIDE = 4
 #: The calibration row's fields logged as time series.
 SCALAR_FIELDS = ("scale", "scale_low", "scale_high", "pitch_deg", "roll_deg")
 #: The road plane's patch drawn: the paper's flat-road window, |X| < 3 m, 2-30 m ahead.
 _PLANE_X, _PLANE_Z = 3.0, (2.0, 30.0)
-_EPOCH_AFTER = 1e8  # seconds: a timestamp this large is a date (a bag's stamp), not seconds into a video
 
 
 class RerunRecording:
@@ -58,9 +59,9 @@ class RerunRecording:
             self._stream.spawn()
         else:
             self._path = Path(target)
-            fd, self._tmp = tempfile.mkstemp(
-                dir=self._path.parent, prefix=f".{self._path.name}.", suffix=".tmp"
-            )
+            prefix = f".{self._path.name}.{temp_tag_for(self._path)}."
+            fd, self._tmp = tempfile.mkstemp(dir=self._path.parent, prefix=prefix, suffix=".tmp")
+            os.fchmod(fd, _FILE_MODE)  # as every output of a run (mkstemp's own is 0600)
             os.close(fd)
             self._stream.save(self._tmp)
         self._stream.log("world", rr.ViewCoordinates.RDF, static=True)
@@ -73,15 +74,18 @@ class RerunRecording:
     def _at(self, ordinal: int, timestamp: float | None) -> None:
         self._stream.set_time("frame", sequence=ordinal)
         if timestamp is not None:
-            if timestamp > _EPOCH_AFTER:
+            if timestamp > EPOCH_AFTER:  # a date (a bag's stamp), not seconds into a video
                 self._stream.set_time("time", timestamp=timestamp)
             else:
                 self._stream.set_time("time", duration=timestamp)
 
     def scalars(self, ordinal: int, timestamp: float | None, row: dict) -> None:
         """The frame's calibration row as time series (``SCALAR_FIELDS``; a missing value is left out)."""
-        rr = self._rr
         self._at(ordinal, timestamp)
+        self._log_scalars(row)
+
+    def _log_scalars(self, row: dict) -> None:
+        rr = self._rr
         for name in SCALAR_FIELDS:
             value = row.get(name)
             if isinstance(value, int | float) and np.isfinite(value):
@@ -127,7 +131,7 @@ class RerunRecording:
             self._stream.log("world/road_plane", quad)
         else:
             self._stream.log("world/road_plane", rr.Clear(recursive=False))
-        self.scalars(ordinal, timestamp, row)
+        self._log_scalars(row)
 
     def close(self, keep: bool = True) -> None:
         """End the recording: with ``keep`` its file is renamed into place, else removed."""

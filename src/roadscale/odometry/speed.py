@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["SpeedTrack", "read_speed", "read_kitti_timestamps", "EDGE_S", "FrameClock", "onto_frames_clock",
-           "SPEED_FORMATS"]  # fmt: skip
+           "SPEED_FORMATS", "EPOCH_AFTER"]  # fmt: skip
 
 EDGE_S = 0.1
 #: A speed CSV's speed column and its metres-per-second factor.
@@ -26,7 +26,7 @@ SPEED_COLUMNS = {"speed": 1.0, "speed_kmh": 1 / 3.6, "speed_mph": 0.44704}
 MAX_SPEED = 90.0
 _MAX_CSV_BYTES = 64 << 20
 #: Times above this (1973) are seconds since the Unix epoch, not seconds into a drive.
-_EPOCH_AFTER = 1e8
+EPOCH_AFTER = 1e8
 #: What ``read_speed`` reads, for help texts and messages.
 SPEED_FORMATS = (
     "a CSV with time (s) and speed (m/s; or speed_kmh, speed_mph), a GPX track (.gpx), an NMEA 0183 log "
@@ -124,9 +124,9 @@ def read_speed(path: str | os.PathLike, topic: str | None = None) -> SpeedTrack:
         found = gnss.read_nmea(path)
     else:
         return _read_speed_csv(path)
-    notes = [f"{path.name}: the speed from successive positions (no Doppler speed in the log)"] * (
-        found.speed_from == "positions"
-    )
+    notes = []
+    if found.speed_from == "positions":
+        notes.append(f"{path.name}: the speed from successive positions (no Doppler speed in the log)")
     if found.skipped:
         notes.append(f"{path.name}: skipped {', '.join(found.skipped)} sentences")
     return replace(_track(path, found.times, found.speeds), epoch=True, notes=tuple(notes))
@@ -143,7 +143,9 @@ def _read_bag_speed(path: Path, topic: str | None) -> SpeedTrack:
     keep = np.r_[True, np.diff(times) > 0]
     times = times[keep]
     where = f"{path} {messages.topic}"
-    notes = [f"{where}: {messages.skipped} NavSatFix messages without a fix skipped"] * (messages.skipped > 0)
+    notes = (
+        [f"{where}: {messages.skipped} NavSatFix messages without a fix skipped"] if messages.skipped else []
+    )
     if messages.positions is not None:
         lat, lon = messages.positions[order][keep].T
         if len(times) < 2:
@@ -226,7 +228,7 @@ def _read_speed_csv(path: Path) -> SpeedTrack:
         times.append(time)
         speeds.append(speed)
     track = _track(path, np.asarray(times), np.asarray(speeds))
-    return replace(track, epoch=bool(track.times[0] > _EPOCH_AFTER))
+    return replace(track, epoch=bool(track.times[0] > EPOCH_AFTER))
 
 
 def _cell(text: str) -> str:

@@ -135,8 +135,6 @@ def _frame_row(item: FrameItem, result) -> dict:
 
 
 def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: PredictOptions) -> None:
-    if result is None:  # a frame an earlier run wrote (for the sinks only)
-        return
     name = item.name
     files = options.files
     depth_npy, depth_png = out / "depth" / f"{name}.npy", out / "depth" / f"{name}.png"
@@ -369,15 +367,15 @@ def run_predict(
                 continue  # after a failed write nothing more is logged; drain the queue
             item, ordinal, result, row = job
             try:
+                if result is None:  # a frame an earlier run computed: only the sinks hear of it
+                    for sink in sinks:
+                        sink.reused(item, ordinal, row)
+                    continue
                 with timer("write"):
                     _write_frame(run.path, item, ordinal, result, options)
                     for sink in sinks:
-                        if result is None:
-                            sink.reused(item, ordinal, row)
-                        else:
-                            sink.computed(item, ordinal, result, row)
-                if result is not None:
-                    run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
+                        sink.computed(item, ordinal, result, row)
+                run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
             except BaseException as exc:
                 failures.append(exc)
 
