@@ -70,8 +70,8 @@ def main() -> None:
     print(f"| full evaluation (target < 60 s) | {first:.1f} | {1e3 * first / len(names):.1f} |")
     print(f"| rerun resuming from the per-frame cache | {resumed:.1f} | {1e3 * resumed / len(names):.1f} |")
     print(
-        f"road method Abs Rel {result.rows['road']['abs_rel']:.4f}, "
-        f"GT median {result.rows['gt_median']['abs_rel']:.4f}"
+        f"road method Abs Rel {result.rows['road'].errors.abs_rel:.4f}, "
+        f"GT median {result.rows['gt_median'].errors.abs_rel:.4f}"
     )
 
 

@@ -231,11 +231,11 @@ def test_real_kitti_frames_with_a_road_network(tmp_path):
     data = kitti_data(KITTI_RAW, road_model=f"espnetv2:{espnetv2}", max_frames=9)
     result = run_demo(data, tmp_path, log=lambda text: None)
     rows = result.rows
-    assert rows["gt_median"]["frames_used"] == 9
-    assert rows["oracle"]["frames_used"] <= 2  # only the two 0060 frames have a LiDAR road
-    assert rows["road"]["frames_used"] >= 7
-    assert math.isfinite(rows["road"]["abs_rel"]) and rows["road"]["abs_rel"] < 0.5
-    assert "espnetv2" in rows["road"]["label"]
+    assert rows["gt_median"].frames_used == 9
+    assert rows["oracle"].frames_used <= 2  # only the two 0060 frames have a LiDAR road
+    assert rows["road"].frames_used >= 7
+    assert math.isfinite(rows["road"].errors.abs_rel) and rows["road"].errors.abs_rel < 0.5
+    assert "espnetv2" in rows["road"].label
     no_scan = [f for f in result.per_frame if "0023" in f["name"]]
     assert no_scan and all(f["oracle_reason"] == "no_lidar" for f in no_scan)  # issue 12: its own reason
 

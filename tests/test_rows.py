@@ -72,8 +72,9 @@ def test_a_new_row_is_one_declaration():
     rows = (*PAPER_ROWS, Row("half", "half the GT median", "method", lambda config: _Half(), road=None))
     config = EvalConfig(distances=(), laterals=())
     result = evaluate_frames(["f0", "f1"], load, config, rows=rows)
-    assert list(result.rows)[-1] == "half" and result.labels["half"] == "half the GT median"
-    assert result.rows["gt_median"]["abs_rel"] == pytest.approx(0.0, abs=1e-6)  # float32 pixels
-    assert result.rows["half"]["abs_rel"] == pytest.approx(0.5, rel=1e-6)
-    assert result.per_frame[0]["half_scale"] == pytest.approx(3.5)
-    assert result.rows["dnet"]["frames_used"] == 2
+    assert list(result.rows)[-1] == "half" and result.rows["half"].label == "half the GT median"
+    assert result.rows["gt_median"].errors.abs_rel == pytest.approx(0.0, abs=1e-6)  # float32 pixels
+    assert result.rows["half"].errors.abs_rel == pytest.approx(0.5, rel=1e-6)
+    assert result.frames[0].method_scale("half") == pytest.approx(3.5)
+    assert result.per_frame_rows()[0]["half_scale"] == pytest.approx(3.5)  # the CSV's column
+    assert result.rows["dnet"].frames_used == 2

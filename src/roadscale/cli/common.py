@@ -184,8 +184,9 @@ def check_video_span(start: float, end: float | None) -> None:
         raise UserError(f"--end {end:g} must be after --start {start:g} (seconds)")
 
 
-def print_metrics_table(rows: dict, title: str, labels: dict | None = None, bold: str | None = None) -> None:
-    """Table 1 on the console (the paper's value in brackets where a row has one)."""
+def print_metrics_table(rows: dict, title: str, bold: str | None = None, with_paper: bool = True) -> None:
+    """Table 1 on the console: row key -> ``evaluation.RowSummary`` (with ``with_paper``, the paper's
+    value in brackets where a row has one)."""
     from rich.table import Table
 
     from ..evaluation.report import format_number
@@ -198,10 +199,9 @@ def print_metrics_table(rows: dict, title: str, labels: dict | None = None, bold
         table.add_column(m, justify="right")
     for key, row in rows.items():
         cells = []
-        for j, m in enumerate(METRIC_NAMES):
-            ours = "n/a" if row["frames_used"] == 0 else format_number(row[m])
-            cells.append(ours + (f" [{row['paper'][j]:.3f}]" if row.get("paper") else ""))
-        label = row.get("label") or (labels or {}).get(key, key)
-        used = f"{row['frames_used']}/{row['frames_total']}"
-        table.add_row(label, used, *cells, style="bold" if key == bold else None)
+        for j, value in enumerate(row.errors.as_tuple()):
+            ours = "n/a" if row.frames_used == 0 else format_number(value)
+            cells.append(ours + (f" [{row.paper[j]:.3f}]" if with_paper and row.paper else ""))
+        used = f"{row.frames_used}/{row.frames_total}"
+        table.add_row(row.label or key, used, *cells, style="bold" if key == bold else None)
     console.print(table)

@@ -28,7 +28,7 @@ def _progress(iterable, desc: str, total: int | None = None):
 
 
 def print_demo_table(rows: dict) -> None:
-    print_metrics_table(rows, "Table 1 on the demo's frames", bold="road")
+    print_metrics_table(rows, "Table 1 on the demo's frames", bold="road", with_paper=False)
 
 
 @reports_errors

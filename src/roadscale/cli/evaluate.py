@@ -41,7 +41,7 @@ def _frames(split: Path, kitti_root: Path | None, object_root: Path | None, gt_k
 
 
 def print_table1(result) -> None:
-    print_metrics_table(result.rows, "Table 1 (ours; paper's value in brackets)", result.labels)
+    print_metrics_table(result.rows, "Table 1 (ours; paper's value in brackets)")
 
 
 def _check_sources(predictions, pred_kind, depth_model, road_masks, road_source, train_split, train_scale):

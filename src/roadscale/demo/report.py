@@ -12,6 +12,7 @@ import html
 from pathlib import Path
 
 from ..evaluation.report import METRIC_LABELS, csv_text, format_number, metrics_markdown
+from ..evaluation.results import RowSummary
 from ..io import write_text
 from ..metrics import METRIC_NAMES
 
@@ -39,7 +40,7 @@ _FIGURES = (
 )
 
 
-def table_markdown(rows: dict[str, dict]) -> str:
+def table_markdown(rows: dict[str, RowSummary]) -> str:
     return metrics_markdown(rows)
 
 
@@ -139,10 +140,9 @@ def _html(rows, facts, pngs: dict[str, bytes], video: bytes | None = None) -> st
     body = []
     for key, row in rows.items():
         cls = ' class="ours"' if key == "road" else ""
-        cells = "".join(f"<td>{format_number(row[m])}</td>" for m in METRIC_NAMES)
+        cells = "".join(f"<td>{format_number(v)}</td>" for v in row.errors.as_tuple())
         body.append(
-            f"<tr{cls}><td>{e(row['label'])}</td><td>{row['frames_used']}/{row['frames_total']}</td>"
-            f"{cells}</tr>"
+            f"<tr{cls}><td>{e(row.label)}</td><td>{row.frames_used}/{row.frames_total}</td>{cells}</tr>"
         )
     facts_html = "".join(f"<li>{e(line[2:])}</li>" for line in _facts_lines(facts))
     figures_html = []

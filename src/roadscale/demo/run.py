@@ -23,9 +23,10 @@ import numpy as np
 
 from ..evaluation import EvalConfig
 from ..evaluation.kitti_eval import ModelPredictions, evaluate_kitti
+from ..evaluation.results import RowSummary
 from ..evaluation.rows import DEMO_ROWS, ORACLE, ROAD
 from ..io import write_bytes, write_json
-from ..metrics import METRIC_NAMES, resize_prediction
+from ..metrics import resize_prediction
 from ..road_sources import RoadFrame
 from . import figures
 from .report import write_reports
@@ -43,14 +44,14 @@ class DemoOutputs:
 
     Attributes:
         out: the output folder.
-        rows: Table 1, row key -> {"label", "frames_used", "frames_total", metric: value}.
+        rows: Table 1, row key -> its summary (labelled as the demo names its road sources).
         per_frame: one dict per frame (scales, reasons, per-row Abs Rel), as in per_frame.csv.
         paths: name -> file written ("markdown", "html", "json", "csv", figures).
         seconds: stage -> wall seconds.
     """
 
     out: Path
-    rows: dict[str, dict]
+    rows: dict[str, RowSummary]
     per_frame: list[dict]
     paths: dict[str, Path]
     seconds: dict[str, float] = field(default_factory=dict)
@@ -72,41 +73,36 @@ class _RememberedPredictions:
         return self._depth[i]
 
 
-def _table(result, road_label: str, oracle_label: str) -> dict[str, dict]:
+def _table(result, road_label: str, oracle_label: str) -> dict[str, RowSummary]:
     labels = {
-        **{row.key: row.label for row in DEMO_ROWS},
-        "road": f"(d) ours, road from the {road_label}",
-        "oracle": f"(d) ours, road from the {oracle_label}",
+        ROAD: f"(d) ours, road from the {road_label}",
+        ORACLE: f"(d) ours, road from the {oracle_label}",
     }
-    return {
-        row.key: {
-            "label": labels[row.key],
-            **{k: result.rows[row.key][k] for k in ("frames_used", "frames_total", *METRIC_NAMES)},
-        }
-        for row in DEMO_ROWS
-    }
+    return {key: row.labelled(labels.get(key, row.label)) for key, row in result.rows.items()}
 
 
 def _per_frame(result, data: DemoData) -> list[dict]:
+    """The demo's per-frame table (``per_frame.csv``): the scales and errors its figures draw."""
     frames = []
-    for i, a in enumerate(result.per_frame):
+    for i, a in enumerate(result.frames):
+        road, oracle = a.calibrations[ROAD], a.calibrations[ORACLE]
         row = {
             "frame": i,
-            "name": a["name"],
-            "true_scale": a["gt_median_scale"],
+            "name": a.name,
+            "true_scale": a.scales["gt_median"],
             "single_scale": result.gt_single_test_scale,
-            "fixed_plane_scale": a["fixed_plane_scale"],
-            "road_scale": a["road_scale"] if a["road_ok"] else math.nan,
-            "road_reason": a["road_reason"],
-            "road_pitch_deg": a["road_pitch_deg"],
-            "road_roll_deg": a["road_roll_deg"],
-            "road_points": a["road_num_points"],
-            "oracle_scale": a["oracle_scale"] if a["oracle_ok"] else math.nan,
-            "oracle_reason": a["oracle_reason"],
-            "gt_median_abs_rel": a["gt_median_abs_rel"],
-            "road_abs_rel": a["road_abs_rel"],
-            "oracle_abs_rel": a["oracle_abs_rel"],
-            "fixed_plane_abs_rel": a["fixed_plane_abs_rel"],
+            "fixed_plane_scale": a.scales["fixed_plane"],
+            "road_scale": a.method_scale(ROAD),
+            "road_reason": road["reason"],
+            "road_pitch_deg": road["pitch_deg"],
+            "road_roll_deg": road["roll_deg"],
+            "road_points": road["num_points"],
+            "oracle_scale": a.method_scale(ORACLE),
+            "oracle_reason": oracle["reason"],
+            "gt_median_abs_rel": a.abs_rel["gt_median"],
+            "road_abs_rel": a.abs_rel[ROAD],
+            "oracle_abs_rel": a.abs_rel[ORACLE],
+            "fixed_plane_abs_rel": a.abs_rel["fixed_plane"],
         }
         if data.true_plane is not None:
             row["true_plane_offset"] = data.true_plane(i)[1]  # the road under the window, metres
@@ -275,7 +271,9 @@ def run_demo(
         "seconds": {k: round(v, 2) for k, v in seconds.items()},
     }
     paths["json"] = out / "results.json"
-    write_json(paths["json"], {"table1": rows, **facts})
+    write_json(
+        paths["json"], {"table1": {k: {"label": r.label, **r.as_dict()} for k, r in rows.items()}, **facts}
+    )
     video_bytes = video["depth_video"].read_bytes() if video else None
     paths.update(write_reports(out, rows, per_frame, facts, pngs, video_bytes))
     return DemoOutputs(out=out, rows=rows, per_frame=per_frame, paths=paths, seconds=seconds)

@@ -2,13 +2,16 @@
 
 from .inputs import GroundTruthFile, MaskFolder, PredictionSource, export_ground_truth
 from .report import ablation_markdown, plot_scales, table1_markdown, write_report
-from .runner import FAILURE_POLICIES, EvalConfig, EvalResult, FrameInputs, evaluate_frames
+from .results import EvalResult, FrameResult, RowSummary
+from .runner import FAILURE_POLICIES, EvalConfig, FrameInputs, evaluate_frames
 
 __all__ = [
     "FAILURE_POLICIES",
     "EvalConfig",
     "EvalResult",
     "FrameInputs",
+    "FrameResult",
+    "RowSummary",
     "GroundTruthFile",
     "MaskFolder",
     "PredictionSource",

@@ -12,7 +12,8 @@ import numpy as np
 from ..io import atomic_open, write_json, write_text
 from ..metrics import METRIC_NAMES
 from . import paper
-from .runner import EvalResult
+from .results import EvalResult, RowSummary
+from .rows import ROAD
 
 __all__ = [
     "METRIC_LABELS",
@@ -42,28 +43,24 @@ def format_number(v) -> str:
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3f}"
 
 
-def metrics_markdown(
-    rows: dict[str, dict], labels: dict[str, str] | None = None, with_paper: bool = False
-) -> str:
-    """A Markdown table of rows (key -> frames_used, frames_total, metrics[, label, paper])."""
+def metrics_markdown(rows: dict[str, RowSummary], with_paper: bool = False) -> str:
+    """A Markdown table of row summaries (key -> summary; a row is named by its label, else its key)."""
     header = "| row | frames | " + " | ".join(METRIC_LABELS[m] for m in METRIC_NAMES) + " |"
     lines = [header, "| --- " * (len(METRIC_NAMES) + 2) + "|"]
     for key, row in rows.items():
-        label = row.get("label") or (labels or {}).get(key, key)
-        used = f"{row['frames_used']}/{row['frames_total']}"
-        lines.append(
-            f"| {label} | {used} | " + " | ".join(format_number(row[m]) for m in METRIC_NAMES) + " |"
-        )
-        if with_paper and row.get("paper"):
+        used = f"{row.frames_used}/{row.frames_total}"
+        cells = " | ".join(format_number(v) for v in row.errors.as_tuple())
+        lines.append(f"| {row.label or key} | {used} | {cells} |")
+        if with_paper and row.paper:
             lines.append(
-                "| &nbsp;&nbsp;paper | 697 | " + " | ".join(format_number(v) for v in row["paper"]) + " |"
+                "| &nbsp;&nbsp;paper | 697 | " + " | ".join(format_number(v) for v in row.paper) + " |"
             )
     return "\n".join(lines)
 
 
 def table1_markdown(result: EvalResult, with_paper: bool = True) -> str:
     """Table 1: ours beside the paper's numbers (the paper's on the 697-frame Eigen split)."""
-    return metrics_markdown(result.rows, result.labels, with_paper)
+    return metrics_markdown(result.rows, with_paper)
 
 
 def ablation_markdown(result: EvalResult, which: str) -> str:
@@ -75,8 +72,8 @@ def ablation_markdown(result: EvalResult, which: str) -> str:
     lines = [
         f"| {unit} | " + " | ".join(f"{v:g}" for v in values) + " |",
         "| --- " * (len(values) + 1) + "|",
-        "| Abs Rel (ours) | " + " | ".join(format_number(sweep[v]["abs_rel"]) for v in values) + " |",
-        "| frames used | " + " | ".join(str(sweep[v]["frames_used"]) for v in values) + " |",
+        "| Abs Rel (ours) | " + " | ".join(format_number(sweep[v].errors.abs_rel) for v in values) + " |",
+        "| frames used | " + " | ".join(str(sweep[v].frames_used) for v in values) + " |",
         "| Abs Rel (paper) | " + " | ".join(format_number(published.get(v)) for v in values) + " |",
     ]
     return "\n".join(lines)
@@ -89,8 +86,8 @@ def plot_scales(result: EvalResult, path: str | Path, title: str = "") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    gt = np.array([f["gt_median_scale"] for f in result.per_frame], dtype=float)
-    ours = np.array([f["road_scale"] if f["road_ok"] else np.nan for f in result.per_frame], dtype=float)
+    gt = np.array([f.scales["gt_median"] for f in result.frames], dtype=float)
+    ours = np.array([f.method_scale(ROAD) for f in result.frames], dtype=float)
     x = np.arange(len(gt))
     fig, ax = plt.subplots(figsize=(10, 3.6), dpi=120)
     ax.plot(x, gt, "-", color="0.35", lw=1.2, label="per-frame GT median scale (LiDAR)")
@@ -140,9 +137,9 @@ def result_dict(result: EvalResult) -> dict:
     return {
         "config": {k: getattr(result.config, k) for k in result.config.__dataclass_fields__},
         "frames": len(result.names),
-        "table1": result.rows,
-        "ablation_distance": {str(k): v for k, v in result.ablation_distance.items()},
-        "ablation_lateral": {str(k): v for k, v in result.ablation_lateral.items()},
+        "table1": {key: {**row.as_dict(), "paper": row.paper} for key, row in result.rows.items()},
+        "ablation_distance": {str(k): v.as_dict() for k, v in result.ablation_distance.items()},
+        "ablation_lateral": {str(k): v.as_dict() for k, v in result.ablation_lateral.items()},
         "road_failures": result.failures,
         "gt_single_test_scale": result.gt_single_test_scale,
     }
@@ -192,7 +189,7 @@ def write_report(result: EvalResult, out_dir: str | Path, title: str = "") -> di
         "figure": out_dir / "figure1.png",
     }
     write_json(paths["json"], result_dict(result))
-    write_text(paths["csv"], csv_text(result.per_frame))
+    write_text(paths["csv"], csv_text(result.per_frame_rows()))
     plot_scales(result, paths["figure"], title)
     write_text(paths["markdown"], markdown_report(result))
     return paths

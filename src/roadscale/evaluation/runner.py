@@ -24,7 +24,6 @@ from ..calibration.frame import Frame
 from ..errors import InputError
 from ..io import atomic_open, write_json
 from ..metrics import (
-    METRIC_NAMES,
     DepthErrors,
     clamp_depth,
     compute_errors,
@@ -34,14 +33,13 @@ from ..metrics import (
 from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..temporal import fuse_groups
 from . import paper
+from .results import EvalResult, FrameResult, RowSummary
 from .rows import PAPER_ROWS, ROAD, Row
 
 __all__ = [
     "EvalConfig",
     "FrameInputs",
     "FrameRecord",
-    "RowSummary",
-    "EvalResult",
     "evaluate_frames",
     "FAILURE_POLICIES",
 ]
@@ -101,21 +99,6 @@ class EvalConfig:
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
-class RowSummary(TypedDict, total=False):
-    """One row of Table 1: how many frames it used and its mean errors over them (NaN if none)."""
-
-    frames_used: int
-    frames_total: int
-    abs_rel: float
-    sq_rel: float
-    rmse: float
-    rmse_log: float
-    a1: float
-    a2: float
-    a3: float
-    paper: tuple | None
-
-
 class FrameRecord(TypedDict, total=False):
     """One frame's cached stage result: per row key its calibration fields, plus the sweeps."""
 
@@ -143,25 +126,6 @@ class FrameInputs:
     gt_depth: np.ndarray
     road_masks: dict[str, np.ndarray | None] = field(default_factory=dict)
     road_missing: dict[str, str] = field(default_factory=dict)
-
-
-@dataclass
-class EvalResult:
-    """Everything an evaluation produced."""
-
-    config: EvalConfig
-    names: list[str]
-    sequences: list[str]
-    per_frame: list[dict]
-    rows: dict[str, RowSummary]
-    ablation_distance: dict[float, RowSummary]
-    ablation_lateral: dict[float, RowSummary]
-    failures: dict[str, int] = field(default_factory=dict)
-    gt_single_test_scale: float = math.nan
-    #: per road-method row key, its failure reasons counted (``failures`` is the "road" row's)
-    failures_by_row: dict[str, dict[str, int]] = field(default_factory=dict)
-    #: row key -> how reports name it (from the declared rows)
-    labels: dict[str, str] = field(default_factory=dict)
 
 
 def _calibration_record(cal: Calibration) -> dict:
@@ -243,17 +207,6 @@ def _apply_policy(scales: list[float], sequences: list[str], policy: str) -> lis
         s if math.isfinite(s) else float(np.median(by_seq[q])) if q in by_seq else math.nan
         for s, q in zip(scales, sequences, strict=True)
     ]
-
-
-def _summarise(errors: list[DepthErrors | None], n_frames: int) -> RowSummary:
-    used = [e.as_tuple() for e in errors if e is not None]
-    means = np.mean(np.array(used), axis=0).tolist() if used else [math.nan] * len(METRIC_NAMES)
-    out: dict = {
-        "frames_used": len(used),
-        "frames_total": n_frames,
-        **dict(zip(METRIC_NAMES, means, strict=True)),
-    }
-    return RowSummary(**out)
 
 
 class _FrameCache:
@@ -351,8 +304,7 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
         if row.key in row_scales:
             shifts = _row_shifts(records, sequences, config, row)
             per_row_errors[row.key] = _frame_errors(arrays, row_scales[row.key], config, shifts)
-            table[row.key] = _summarise(per_row_errors[row.key], len(records))
-            table[row.key]["paper"] = row.paper
+            table[row.key] = RowSummary.of(per_row_errors[row.key], row.label, row.paper)
 
     def sweep(key: str, values) -> dict[float, RowSummary]:
         out = {}
@@ -360,23 +312,20 @@ def _build_result(names, records, arrays, config: EvalConfig, rows: tuple[Row, .
             raw = [r[key][str(v)] for r in records]
             scales = [math.nan if s is None else float(s) for s in raw]  # JSON keeps NaN as null
             scales = _apply_policy(scales, sequences, config.on_failure)
-            out[v] = _summarise(_frame_errors(arrays, scales, config), len(records))
+            out[v] = RowSummary.of(_frame_errors(arrays, scales, config))
         return out
 
     methods = [r for r in rows if r.estimator is not None and r.kind == "method"]
-    failures_by_row = {row.key: _failure_counts(records, row.key) for row in methods}
     return EvalResult(
         config=config,
         names=list(names),
         sequences=sequences,
-        per_frame=_per_frame_items(records, rows, row_scales, fused, per_row_errors),
+        frames=_frame_results(records, rows, row_scales, fused, per_row_errors),
         rows=table,
         ablation_distance=sweep("distance", config.distances),
         ablation_lateral=sweep("lateral", config.laterals),
-        failures=failures_by_row.get(ROAD, {}),
         gt_single_test_scale=single_test,
-        failures_by_row=failures_by_row,
-        labels={row.key: row.label for row in rows},
+        failures_by_row={row.key: _failure_counts(records, row.key) for row in methods},
     )
 
 
@@ -440,27 +389,33 @@ def _failure_counts(records: list[dict], key: str) -> dict[str, int]:
     return counts
 
 
-def _per_frame_items(records, rows, row_scales, fused, per_row_errors) -> list[dict]:
-    """One flat record a frame (``per_frame.csv``): each row's scale, calibration and Abs Rel."""
+def _frame_results(records, rows, row_scales, fused, per_row_errors) -> list[FrameResult]:
+    """Each frame's result: every row's scale, calibration, fused scale and Abs Rel on it."""
     per_frame_rows = [r for r in rows if r.estimator is not None]
     sequence_rows = [r for r in rows if r.fuse is not None]
     by_kind = {k: [r for r in per_frame_rows if r.kind == k] for k in ("reference", "baseline", "method")}
     error_rows = by_kind["reference"] + by_kind["method"] + sequence_rows + by_kind["baseline"]
-    items = []
+    frames = []
+    own_scale_rows = by_kind["reference"] + by_kind["baseline"]
     for i, r in enumerate(records):
-        item = {"name": r["name"], "sequence": r["sequence"], "num_gt_pixels": r["num_gt_pixels"]}
-        for row in by_kind["reference"] + by_kind["baseline"]:
-            item[f"{row.key}_scale"] = _scale_of(r[row.key])
-        for row in by_kind["method"]:
-            item[f"{row.key}_scale_used"] = row_scales[row.key][i]
-            item.update({f"{row.key}_{k}": v for k, v in r[row.key].items() if k != "method"})
-        for row in sequence_rows:
-            f = fused[row.key][i]
-            item.update({f"{row.key}_scale": f.scale, f"{row.key}_scale_low": f.scale_low,
-                         f"{row.key}_scale_high": f.scale_high, f"{row.key}_flag": f.flag})  # fmt: skip
-        for row in error_rows:
-            if row.key in per_row_errors:
-                errors = per_row_errors[row.key][i]
-                item[f"{row.key}_abs_rel"] = float(errors.abs_rel) if errors is not None else math.nan
-        items.append(item)
-    return items
+        errors = {row.key: per_row_errors[row.key][i] for row in error_rows if row.key in per_row_errors}
+        frames.append(
+            FrameResult(
+                name=r["name"],
+                sequence=r["sequence"],
+                num_gt_pixels=r["num_gt_pixels"],
+                scales={row.key: _scale_of(r[row.key]) for row in own_scale_rows},
+                calibrations={
+                    row.key: {k: v for k, v in r[row.key].items() if k != "method"}
+                    for row in by_kind["method"]
+                },
+                scales_used={row.key: row_scales[row.key][i] for row in by_kind["method"]},
+                fused={row.key: fused[row.key][i] for row in sequence_rows},
+                abs_rel={k: math.nan if e is None else float(e.abs_rel) for k, e in errors.items()},
+            )
+        )
+    return frames
+
+
+def _without_method(calibration: dict) -> dict:
+    return {k: v for k, v in calibration.items() if k != "method"}
