@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Annotated
 
 import typer
 from tqdm import tqdm
@@ -11,54 +12,90 @@ from tqdm import tqdm
 from ..io.paths import check_output_file
 from ..odometry.speed import SPEED_FORMATS
 from ..road_spec import parse_road_spec
-from .common import UserError, check_range, check_video_span, console, parse_intrinsics, reports_errors
+from .common import UserError, check_video_span, console, parse_intrinsics, reports_errors
+from .options import (
+    BagTopic,
+    CameraInfoTopic,
+    DepthModel,
+    Framing,
+    Intrinsics,
+    KittiCalib,
+    RoadSource,
+    in_range,
+)
 
-
-@reports_errors
-def calibrate_height(
-    input: str = typer.Argument(
-        ..., help="A KITTI drive folder, a folder of images, a video or a ROS bag of one drive."
-    ),
-    speed: Path = typer.Option(
-        None,
-        help=f"Speed: {SPEED_FORMATS} (default: the input bag's own speed topic).",
-    ),
-    speed_topic: str = typer.Option(None, help="A bag's speed topic (default: its only one)."),
-    speed_offset: float = typer.Option(
-        0.0, help="Seconds to add to the speed's times to put them on the frames' clock."
-    ),
-    topic: str = typer.Option(None, help="ROS bags: the image topic (default: the only one)."),
-    camera_info_topic: str = typer.Option(
-        None, help="ROS bags: the CameraInfo topic (default: the image topic's camera_info)."
-    ),
-    depth_model: str = typer.Option(
-        ..., help="Checkpoint folder, official release name, or shipped (the package's own)."
-    ),
-    road_source: str = typer.Option("ground", help="'ground' or a road model KIND[:PATH[@HxW]]."),
-    camera: Path = typer.Option(
-        None, help="Camera file (its height is what is measured; K, size, mounting used)."
-    ),
-    calib: Path = typer.Option(None, help="KITTI calibration file (default: beside a KITTI drive folder)."),
-    intrinsics: str = typer.Option(None, help="fx,fy,cx,cy in pixels of the images as they are."),
-    fps: float = typer.Option(None, help="Frames per second of an image folder without timestamps."),
-    start: float = typer.Option(0.0, help="Videos: first second to use (the speed file's clock)."),
-    end: float = typer.Option(None, help="Videos: stop at this second (default: the end); a minute does."),
-    every: int = typer.Option(
-        1, help="Pair frames N apart (the height was measured with 0.6-1.5 m of driving a pair)."
-    ),
-    framing: str = typer.Option("auto", help="auto, focal, crop, pad, squash or fit (as predict)."),
-    motion: str = typer.Option(
-        "homography",
+Input = Annotated[
+    str, typer.Argument(help="A KITTI drive folder, a folder of images, a video or a ROS bag of one drive.")
+]
+Speed = Annotated[
+    Path, typer.Option(help=f"Speed: {SPEED_FORMATS} (default: the input bag's own speed topic).")
+]
+SpeedTopic = Annotated[str, typer.Option(help="A bag's speed topic (default: its only one).")]
+SpeedOffset = Annotated[
+    float,
+    typer.Option(help="Seconds to add to the speed's times to put them on the frames' clock."),
+    in_range(-1e6, 1e6),
+]
+Camera = Annotated[
+    Path, typer.Option(help="Camera file (its height is what is measured; K, size, mounting used).")
+]
+Fps = Annotated[
+    float,
+    typer.Option(help="Frames per second of an image folder without timestamps."),
+    in_range(0, 1000, low_open=True),
+]
+Start = Annotated[
+    float, typer.Option(help="Videos: first second to use (the speed file's clock)."), in_range(0, None)
+]
+End = Annotated[
+    float,
+    typer.Option(help="Videos: stop at this second (default: the end); a minute does."),
+    in_range(0, None, low_open=True),
+]
+Every = Annotated[
+    int,
+    typer.Option(help="Pair frames N apart (the height was measured with 0.6-1.5 m of driving a pair)."),
+    in_range(1, 1000),
+]
+Motion = Annotated[
+    str,
+    typer.Option(
         help="homography: the road's image motion gives the translation over the camera height "
         "(the depth network only finds the road); pnp: PnP on the predicted depth (measured -8% to "
         "+36% off on the benchmark drives; its interval includes that).",
     ),
-    pose_model: Path = typer.Option(
-        None,
+]
+PoseModel = Annotated[
+    Path,
+    typer.Option(
         help="A Monodepth2-style pose checkpoint trained with the depth network (pose_encoder.pth, "
         "pose.pth): its translation instead of the measured motion.",
     ),
-    out: Path = typer.Option(None, "--out", "-o", help="Write the camera, with the measured height, here."),
+]
+Out = Annotated[Path, typer.Option("--out", "-o", help="Write the camera, with the measured height, here.")]
+
+
+@reports_errors
+def calibrate_height(
+    input: Input,
+    speed: Speed = None,
+    speed_topic: SpeedTopic = None,
+    speed_offset: SpeedOffset = 0.0,
+    topic: BagTopic = None,
+    camera_info_topic: CameraInfoTopic = None,
+    depth_model: DepthModel = ...,
+    road_source: RoadSource = "ground",
+    camera: Camera = None,
+    calib: KittiCalib = None,
+    intrinsics: Intrinsics = None,
+    fps: Fps = None,
+    start: Start = 0.0,
+    end: End = None,
+    every: Every = 1,
+    framing: Framing = "auto",
+    motion: Motion = "homography",
+    pose_model: PoseModel = None,
+    out: Out = None,
 ):
     """Measure the camera's height: speed x time over the camera's translation in units of its
     height (the road's homography between frames), the median over the drive with a 90% interval."""
@@ -69,7 +106,7 @@ def calibrate_height(
     if motion != "homography" and pose_model is not None:
         raise UserError("give --motion pnp or --pose-model, not both")
     method = POSE_NETWORK if pose_model is not None else MOTIONS[motion]
-    _check_numbers(fps, start, end, every, speed_offset)
+    check_video_span(start, end)
     parse_road_spec(road_source, "--road-source", allow=("ground",))
     if sum(x is not None for x in (camera, calib, intrinsics)) > 1:
         raise UserError("give one of --camera, --calib and --intrinsics")
@@ -122,13 +159,6 @@ def _chooser(camera: Path | None, kitti: Path | None, intrinsics: str | None, ba
     use_kitti = kitti is not None and camera is None and intrinsics is None
     K = parse_intrinsics(intrinsics) if intrinsics else None
     return CameraChooser(camera, K, (kitti, 2) if use_kitti else None, bag_topics=bag_topics)
-
-
-def _check_numbers(fps, start, end, every, speed_offset) -> None:
-    check_range("--fps", fps, 0, 1000, low_open=True, allow_none=True)
-    check_video_span(start, end)
-    check_range("--every", every, 1, 1000)
-    check_range("--speed-offset", speed_offset, -1e6, 1e6)
 
 
 __all__ = ["calibrate_height"]

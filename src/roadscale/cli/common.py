@@ -12,6 +12,7 @@ console markup is read in them).
 from __future__ import annotations
 
 import functools
+import inspect
 import os
 import sys
 
@@ -86,11 +87,25 @@ def describe_expected(exc: BaseException) -> str | None:
 
 
 def reports_errors(fn):
-    """Apply the error policy to a command (see this module's docstring)."""
+    """Apply the error policy to a command (see this module's docstring), after the checks its
+    options declare (``options.Check``)."""
+    signature = inspect.signature(fn)
+    checks: list = []
+
+    def check_options(args, kwargs) -> None:
+        from .options import declared_checks
+
+        if not checks:  # the hints resolve once the verb's module is imported whole
+            checks.extend(declared_checks(fn) or [None])
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        for name, option, check in filter(None, checks):
+            check(option, bound.arguments[name])
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
+            check_options(args, kwargs)
             return fn(*args, **kwargs)
         except (typer.Exit, typer.Abort):
             raise

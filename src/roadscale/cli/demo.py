@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Annotated
 
 import typer
 from tqdm import tqdm
@@ -12,19 +13,35 @@ from ..io.paths import check_output_folder
 from ..io.run_folder import lock_folder
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..road_spec import parse_road_spec
-from .common import (
-    UserError,
-    check_height,
-    check_range,
-    console,
-    parse_size,
-    print_metrics_table,
-    reports_errors,
-)
+from .common import UserError, console, parse_size, print_metrics_table, reports_errors
+from .options import CameraHeight, Workers, in_range
 
 
 def _progress(iterable, desc: str, total: int | None = None):
     return tqdm(iterable, desc=desc, total=total, unit="frame", dynamic_ncols=True, leave=False)
+
+
+Frames = Annotated[
+    int,
+    typer.Option(
+        help="Frames: synthetic frames to render (default 100), or the first KITTI frames (default all)."
+    ),
+    in_range(1, 100000),
+]
+WorldSeed = Annotated[
+    int,
+    typer.Option(help="Synthetic world seed (default 300, held out from training)."),
+    in_range(0, 2**31 - 1),
+]
+
+
+def _render(out: Path, seed: int, n: int, shape: tuple[int, int], camera_height: float, workers: int):
+    """The synthetic drive the demo runs on, rendered into ``out/data``."""
+    from ..demo import synthetic_data
+
+    console.print(f"rendering synthetic drive {seed}: {n} frames of {shape[0]}x{shape[1]} -> {out / 'data'}")
+    progress = lambda it, total: _progress(it, "render", total)  # noqa: E731
+    return synthetic_data(out / "data", seed, n, shape, camera_height, workers or None, progress=progress)
 
 
 def print_demo_table(rows: dict) -> None:
@@ -34,11 +51,8 @@ def print_demo_table(rows: dict) -> None:
 @reports_errors
 def demo(
     out: Path = typer.Option(Path("roadscale-demo"), "--out", "-o", help="Report folder (a rerun resumes)."),
-    frames: int = typer.Option(
-        None,
-        help="Frames: synthetic frames to render (default 100), or the first KITTI frames (default all).",
-    ),
-    seed: int = typer.Option(None, help="Synthetic world seed (default 300, held out from training)."),
+    frames: Frames = None,
+    seed: WorldSeed = None,
     size: str = typer.Option("192x640", help="Synthetic image size HxW."),
     kitti_root: Path = typer.Option(
         None, help="Run on real KITTI raw frames instead (LiDAR = ground truth)."
@@ -50,20 +64,16 @@ def demo(
     depth_model: Path = typer.Option(
         None, help="A Monodepth2-style checkpoint folder instead of the shipped one."
     ),
-    camera_height: float = typer.Option(NOMINAL_CAMERA_HEIGHT, help="Camera height above the road, metres."),
-    workers: int = typer.Option(0, help="Rendering processes (0: every core)."),
+    camera_height: CameraHeight = NOMINAL_CAMERA_HEIGHT,
+    workers: Workers = 0,
 ):
     """Render a held-out synthetic drive, predict, calibrate on the road, evaluate; write a report."""
-    from ..demo import DEFAULT_SEED, kitti_data, run_demo, synthetic_data
+    from ..demo import DEFAULT_SEED, kitti_data, run_demo
 
     if kitti_root is None and (split is not None or road_model is not None):
         raise UserError("--split and --road-model need --kitti-root (the synthetic demo uses neither)")
     if kitti_root is not None and seed is not None:
         raise UserError("--seed is for the synthetic world; it has no meaning with --kitti-root")
-    check_height(camera_height)
-    check_range("--frames", frames, 1, 100000, allow_none=True)
-    check_range("--seed", seed, 0, 2**31 - 1, allow_none=True)
-    check_range("--workers", workers, 0, 1024)
     shape = parse_size(size)
     check_output_folder(out, "--out", inputs=[kitti_root, depth_model, split])
     if kitti_root is not None and not kitti_root.is_dir():
@@ -81,19 +91,8 @@ def demo(
         model, model_name = load_depth_model(depth_model), str(depth_model)
     with lock_folder(out, "--out"):
         if kitti_root is None:
-            n = frames or 100
-            seed = DEFAULT_SEED if seed is None else seed
-            console.print(
-                f"rendering synthetic drive {seed}: {n} frames of {shape[0]}x{shape[1]} -> {out / 'data'}"
-            )
-            data = synthetic_data(
-                out / "data",
-                seed,
-                n,
-                shape,
-                camera_height,
-                workers or None,
-                progress=lambda it, total: _progress(it, "render", total),
+            data = _render(
+                out, DEFAULT_SEED if seed is None else seed, frames or 100, shape, camera_height, workers
             )
             seconds["render"] = time.perf_counter() - started
         else:
@@ -104,8 +103,8 @@ def demo(
             model,
             model_name or "",
             progress=_progress,
-            log=lambda text: console.print(text, highlight=False),
             seconds=seconds,
+            log=lambda text: console.print(text, highlight=False),
         )
     print_demo_table(result.rows)
     console.print(

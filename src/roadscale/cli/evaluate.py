@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Annotated
 
 import typer
 from tqdm import tqdm
@@ -20,15 +21,8 @@ from ..kitti import KittiFrames, read_split_file
 from ..kitti.dataset import GT_KINDS
 from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..road_spec import parse_road_spec
-from ..validation import check_choice
-from .common import (
-    UserError,
-    check_height,
-    check_range,
-    console,
-    print_metrics_table,
-    reports_errors,
-)
+from .common import UserError, console, print_metrics_table, reports_errors
+from .options import CameraHeight, IntervalFloor, MaxDistance, MaxLateral, RayWorkers, Seed, in_range, one_of
 
 
 def _progress(desc: str):
@@ -50,8 +44,6 @@ def _check_sources(predictions, pred_kind, depth_model, road_masks, road_source,
         raise UserError("give --predictions (with --pred-kind) or --depth-model, one of them")
     if predictions is not None and pred_kind is None:
         raise UserError("say what the predictions hold: --pred-kind depth or --pred-kind disparity")
-    if pred_kind is not None:
-        check_choice("--pred-kind", pred_kind, PRED_KINDS)
     if depth_model is not None:
         from ..networks.downloads import resolve_depth_model
 
@@ -64,69 +56,95 @@ def _check_sources(predictions, pred_kind, depth_model, road_masks, road_source,
         raise UserError("--train-split needs --depth-model, and replaces --train-scale")
 
 
-@reports_errors
-def evaluate(
-    split: Path = typer.Option(..., help="Split file: 'folder frame l|r' per line (Eigen format)."),
-    predictions: Path = typer.Option(
-        None, help="(N, h, w) .npy in split order, or a folder of per-frame files."
-    ),
-    pred_kind: str = typer.Option(None, help="What the predictions hold: 'depth' or 'disparity'."),
-    depth_model: str = typer.Option(
-        None,
+Split = Annotated[Path, typer.Option(help="Split file: 'folder frame l|r' per line (Eigen format).")]
+Predictions = Annotated[
+    Path, typer.Option(help="(N, h, w) .npy in split order, or a folder of per-frame files.")
+]
+PredKind = Annotated[
+    str, typer.Option(help="What the predictions hold: 'depth' or 'disparity'."), one_of(PRED_KINDS)
+]
+EvalDepthModel = Annotated[
+    str,
+    typer.Option(
+        "--depth-model",
         help="Instead of --predictions: a Monodepth2-style checkpoint folder run on the images, an official "
         "Monodepth2 release's name (mono_640x192, ...: downloaded once) or shipped (the package's own).",
     ),
-    out: Path = typer.Option(..., "--out", "-o", help="Output folder for the report and the cache."),
-    kitti_root: Path = typer.Option(None, help="KITTI raw root (holding 2011_09_26/...)."),
-    object_root: Path = typer.Option(None, help="KITTI object root (holding training/...)."),
-    road_masks: Path = typer.Option(None, help="Folder of road mask PNGs named like the predictions."),
-    road_source: str = typer.Option(
-        None,
+]
+Out = Annotated[Path, typer.Option("--out", "-o", help="Output folder for the report and the cache.")]
+KittiRoot = Annotated[Path, typer.Option(help="KITTI raw root (holding 2011_09_26/...).")]
+ObjectRoot = Annotated[Path, typer.Option(help="KITTI object root (holding training/...).")]
+RoadMasks = Annotated[Path, typer.Option(help="Folder of road mask PNGs named like the predictions.")]
+EvalRoadSource = Annotated[
+    str,
+    typer.Option(
+        "--road-source",
         help="Instead of --road-masks: 'lidar' (oracle road from the LiDAR ground plane), 'ground' "
         "(the segmentation-free detector on the predicted depth) or a road model KIND:PATH[@HxW], "
         "e.g. espnetv2:espnetv2_s_2.0_city_1024x512.pth.",
     ),
-    road_class: int = typer.Option(None, help="Road masks are label images: this id is road."),
-    gt_file: Path = typer.Option(None, help="Ground truth from `roadscale export-gt` (else from the scans)."),
-    gt_kind: str = typer.Option("forward", help="Velodyne depth: 'forward' (Monodepth2) or 'camera_z'."),
-    camera_height: float = typer.Option(NOMINAL_CAMERA_HEIGHT, help="Camera height above the road, metres."),
-    max_distance: float = typer.Option(ROAD_MAX_DISTANCE, help="Flat-road window: max Z, metres."),
-    max_lateral: float = typer.Option(ROAD_MAX_LATERAL, help="Flat-road window: max |X|, metres."),
-    train_scale: float = typer.Option(None, help="Row (a): the GT single scale of a training set."),
-    train_split: Path = typer.Option(
-        None, help="Row (a) from these frames instead: their median GT ratio (needs --depth-model)."
-    ),
-    on_failure: str = typer.Option(
-        "none",
+]
+RoadClass = Annotated[
+    int, typer.Option(help="Road masks are label images: this id is road."), in_range(0, 65535)
+]
+GtFile = Annotated[Path, typer.Option(help="Ground truth from `roadscale export-gt` (else from the scans).")]
+GtKind = Annotated[
+    str, typer.Option(help="Velodyne depth: 'forward' (Monodepth2) or 'camera_z'."), one_of(GT_KINDS)
+]
+TrainScale = Annotated[
+    float,
+    typer.Option(help="Row (a): the GT single scale of a training set."),
+    in_range(0, None, low_open=True),
+]
+TrainSplit = Annotated[
+    Path, typer.Option(help="Row (a) from these frames instead: their median GT ratio (needs --depth-model).")
+]
+OnFailure = Annotated[
+    str,
+    typer.Option(
         help="Frames the road method cannot calibrate: 'none' (excluded, the paper's protocol), "
         "'last' (last good scale) or 'median' (the sequence's median scale).",
     ),
-    ablations: bool = typer.Option(True, help="Run Tables 3 and 4 (the distance and width sweeps)."),
-    seed: int = typer.Option(0, help="Seed of the robust plane fits."),
-    ray: str = typer.Option(
-        None,
+    one_of(FAILURE_POLICIES),
+]
+Ablations = Annotated[bool, typer.Option(help="Run Tables 3 and 4 (the distance and width sweeps).")]
+Ray = Annotated[
+    str,
+    typer.Option(
         help="Evaluate the frames over Ray first ('local' or a cluster's ADDRESS): workers fill the "
         "cache, then this process builds the same tables from it.",
     ),
-    ray_workers: int = typer.Option(None, help="With --ray local: CPUs for Ray (default: all)."),
-    interval_floor: float = typer.Option(
-        None,
-        help="The scale intervals' floor, a log-scale standard deviation (default: --depth-model's "
-        "measured one, else 0.056; measure it with scripts/interval_floor.py on frames you do not evaluate).",
-    ),
+]
+
+
+@reports_errors
+def evaluate(
+    split: Split = ...,
+    predictions: Predictions = None,
+    pred_kind: PredKind = None,
+    depth_model: EvalDepthModel = None,
+    out: Out = ...,
+    kitti_root: KittiRoot = None,
+    object_root: ObjectRoot = None,
+    road_masks: RoadMasks = None,
+    road_source: EvalRoadSource = None,
+    road_class: RoadClass = None,
+    gt_file: GtFile = None,
+    gt_kind: GtKind = "forward",
+    camera_height: CameraHeight = NOMINAL_CAMERA_HEIGHT,
+    max_distance: MaxDistance = ROAD_MAX_DISTANCE,
+    max_lateral: MaxLateral = ROAD_MAX_LATERAL,
+    train_scale: TrainScale = None,
+    train_split: TrainSplit = None,
+    on_failure: OnFailure = "none",
+    ablations: Ablations = True,
+    seed: Seed = 0,
+    ray: Ray = None,
+    ray_workers: RayWorkers = None,
+    interval_floor: IntervalFloor = None,
 ):
     """Every scaling method on a split: Table 1, Tables 3-4, Figure 1, per-frame CSV, JSON, Markdown."""
     # Every option and path is checked before any frame, model or ground truth is read.
-    check_height(camera_height)
-    check_range("--max-distance", max_distance, 0, 1000, low_open=True)
-    check_range("--max-lateral", max_lateral, 0, 1000, low_open=True)
-    check_choice("--on-failure", on_failure, FAILURE_POLICIES)
-    check_choice("--gt-kind", gt_kind, GT_KINDS)
-    check_range("--seed", seed, 0, 2**63 - 1)
-    check_range("--ray-workers", ray_workers, 1, 4096, allow_none=True)
-    check_range("--interval-floor", interval_floor, 0, 1, allow_none=True)
-    check_range("--train-scale", train_scale, 0, None, low_open=True, allow_none=True)
-    check_range("--road-class", road_class, 0, 65535, allow_none=True)
     _check_sources(predictions, pred_kind, depth_model, road_masks, road_source, train_split, train_scale)
     from ..networks.downloads import resolve_depth_model
 
@@ -158,11 +176,19 @@ def evaluate(
         road_masks=str(road_masks) if road_masks else None, road_class=road_class,
         road_source=road_source, gt_file=str(gt_file) if gt_file else None,
     )  # fmt: skip
+    _run_evaluation(job, split, train_split, out, ray, ray_workers)
+
+
+def _run_evaluation(job: EvalJob, split: Path, train_split: Path | None, out: Path, ray, ray_workers) -> None:
+    """Read the inputs, the training-set scale where asked, the frames (over Ray where asked), the report."""
+    config = job.config
+    kitti_root = Path(job.kitti_root) if job.kitti_root else None
+    object_root = Path(job.object_root) if job.object_root else None
     frames, preds, road, gt = build_inputs(job)
     if road is None:
         console.print("no road masks given: the road rows will be n/a", style="yellow", markup=False)
     if train_split is not None:
-        train_frames = _frames(train_split, kitti_root, object_root, gt_kind)
+        train_frames = _frames(train_split, kitti_root, object_root, job.gt_kind)
         train_scale = single_scale_of(
             train_frames, ModelPredictions(preds.model, train_frames, ""), _progress("train scale")
         )
@@ -203,12 +229,11 @@ def evaluate(
 def export_gt(
     split: Path = typer.Option(..., help="Split file (Eigen format)."),
     out: Path = typer.Option(..., "--out", "-o", help="Output .npz (sparse, no pickles)."),
-    kitti_root: Path = typer.Option(None, help="KITTI raw root."),
-    object_root: Path = typer.Option(None, help="KITTI object root."),
-    gt_kind: str = typer.Option("forward", help="'forward' (Monodepth2) or 'camera_z'."),
+    kitti_root: KittiRoot = None,
+    object_root: ObjectRoot = None,
+    gt_kind: GtKind = "forward",
 ):
     """Write the ground truth of a split to one file that any current NumPy reads."""
-    check_choice("--gt-kind", gt_kind, GT_KINDS)
     check_output_file(out, "--out", [split], suffixes=(".npz",))
     frames = _frames(split, kitti_root, object_root, gt_kind)
     export_ground_truth(out, frames.entries, lambda i: frames.ground_truth(i)[0], _progress("export-gt"))

@@ -12,7 +12,7 @@ override what the files say.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +23,7 @@ from ..io.bag import is_bag
 from ..io.video import is_video
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 
-__all__ = ["CameraChooser", "CameraUse", "camera_file_beside"]
+__all__ = ["CameraChooser", "CameraOverrides", "CameraUse", "camera_file_beside"]
 
 _SUFFIXES = (".yaml", ".yml", ".xml")
 
@@ -82,6 +82,26 @@ class CameraUse:
         }  # fmt: skip
 
 
+@dataclass(frozen=True)
+class CameraOverrides:
+    """What the command line sets on every input's camera (None: the camera's own value).
+
+    Attributes:
+        camera_height: metres above the road.
+        pitch_deg, roll_deg: the mounting, degrees.
+        bonnet_row: the first image row of the car's own bonnet, in the images as they are.
+    """
+
+    camera_height: float | None = None
+    pitch_deg: float | None = None
+    roll_deg: float | None = None
+    bonnet_row: int | None = None
+
+    def given(self) -> dict:
+        """The fields given, by ``Camera`` field name."""
+        return {k: v for k, v in asdict(self).items() if v is not None}
+
+
 @dataclass
 class CameraChooser:
     """``chooser(path, (H, W))`` -> the ``Camera`` of that input.
@@ -90,8 +110,7 @@ class CameraChooser:
         camera_file: the run's camera file (``--camera``), or None.
         K: (3, 3) pixel intrinsics of the images as they are (``--intrinsics``), or None.
         kitti_calib: a KITTI calibration file and camera index, or None.
-        overrides: camera_height / pitch_deg / roll_deg / bonnet_row from the command line (None:
-            keep the file's).
+        overrides: the command line's camera height, mounting and bonnet row.
         beside: look for a camera file beside each input.
         bag_topics: (image topic, CameraInfo topic) of bag inputs (None: found in the bag): a bag
             with no camera file given takes its CameraInfo.
@@ -100,7 +119,7 @@ class CameraChooser:
     camera_file: Path | None = None
     K: np.ndarray | None = None
     kitti_calib: tuple[Path, int] | None = None
-    overrides: dict = field(default_factory=dict)
+    overrides: CameraOverrides = CameraOverrides()
     beside: bool = True
     bag_topics: tuple[str | None, str | None] = (None, None)
     _cache: dict = field(default_factory=dict, repr=False)
@@ -121,9 +140,10 @@ class CameraChooser:
     def _read(self, path: Path, size, cam: int = 2) -> tuple[Camera, tuple[str, ...]]:
         key = (os.path.realpath(path), cam, size)
         if key not in self._cache:
-            defaults = {k: v for k, v in self.overrides.items() if v is not None}
             nominal: list[str] = []
-            camera = read_camera_file(path, cam=cam, image_size=size, defaults=defaults, nominal=nominal)
+            camera = read_camera_file(
+                path, cam=cam, image_size=size, defaults=self.overrides.given(), nominal=nominal
+            )
             self._cache[key] = camera, tuple(nominal)
         return self._cache[key]
 
@@ -139,9 +159,8 @@ class CameraChooser:
                 "--camera FILE / --intrinsics fx,fy,cx,cy"
             )
         source = f"{path}:{info.info_topic}"
-        defaults = {k: v for k, v in self.overrides.items() if v is not None}
         nominal: list[str] = []
-        camera = camera_from_mapping(info.camera_info, source, defaults, nominal)
+        camera = camera_from_mapping(info.camera_info, source, self.overrides.given(), nominal)
         return camera, tuple(nominal), source
 
     def __call__(self, path: Path, size: tuple[int, int]) -> Camera:
@@ -158,7 +177,7 @@ class CameraChooser:
         elif self.K is not None:
             defaults = {"camera_height": NOMINAL_CAMERA_HEIGHT, "pitch_deg": 0.0, "roll_deg": 0.0}
             camera, source = Camera.from_K(self.K, size, **defaults, name="--intrinsics"), "--intrinsics"
-            nominal = tuple(k for k in defaults if self.overrides.get(k) is None)
+            nominal = tuple(k for k in defaults if k not in self.overrides.given())
         elif is_bag(path):
             camera, nominal, source = self._bag_camera(path)
         else:
@@ -168,7 +187,7 @@ class CameraChooser:
             )
         resized_from = None if camera.size == tuple(size) else (camera.width, camera.height)
         camera = camera.for_image(size, source=str(path))
-        values = {k: v for k, v in self.overrides.items() if v is not None}
+        values = self.overrides.given()
         if values:  # after for_image: --bonnet-row is a row of the images as they are
             try:
                 camera = replace(camera, **values)

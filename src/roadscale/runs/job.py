@@ -9,7 +9,7 @@ command line validates the options, builds a job and calls ``run_job`` (or ``run
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..calibration.result import CalibrationKind
@@ -17,7 +17,7 @@ from ..calibration.shift import HORIZON_NOTE
 from ..io.paths import file_sha256
 from ..io.rrd import RerunRecording
 from ..io.run_folder import RunFolder
-from .cameras import CameraChooser
+from .cameras import CameraChooser, CameraOverrides
 from .inputs import InputFile, VideoSelection, check_inputs, estimate_frames, iter_frames
 from .predict import PREDICT_OUTPUTS, PredictOptions, PredictOutputs, run_predict, write_mcap, write_video
 from .stack import StackSpec, auto_framing_note, build_stack  # noqa: F401 (auto_framing_note: re-exported)
@@ -33,15 +33,14 @@ class PredictJob:
         stack: the inference options (depth model, road source, framing, backend, device, floor).
         camera_file, intrinsics, kitti_calib: the run's camera (one of them, or none when every
             input has its own camera file); ``intrinsics`` as fx, fy, cx, cy.
-        overrides: camera_height / pitch_deg / roll_deg / bonnet_row from the command line (None:
-            the file's).
+        overrides: the command line's camera height, mounting and bonnet row.
     """
 
     stack: StackSpec
     camera_file: str | None = None
     intrinsics: tuple[float, float, float, float] | None = None
     kitti_calib: tuple[str, int] | None = None
-    overrides: dict = field(default_factory=dict)
+    overrides: CameraOverrides = CameraOverrides()
     options: PredictOptions = PredictOptions()
     selection: VideoSelection = VideoSelection()
 
@@ -54,7 +53,7 @@ class PredictJob:
             K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
         calib = (Path(self.kitti_calib[0]), self.kitti_calib[1]) if self.kitti_calib else None
         return CameraChooser(
-            Path(self.camera_file) if self.camera_file else None, K, calib, dict(self.overrides),
+            Path(self.camera_file) if self.camera_file else None, K, calib, self.overrides,
             bag_topics=(self.selection.topic, self.selection.info_topic),
         )  # fmt: skip
 
@@ -64,9 +63,9 @@ class PredictJob:
         return {
             **{k: stack[k] for k in ("depth_model", "arch", "road_source")},
             "camera_file": file_sha256(self.camera_file) if self.camera_file else None,
-            "camera_height": self.overrides.get("camera_height"),
-            "pitch_deg": self.overrides.get("pitch_deg"),
-            "roll_deg": self.overrides.get("roll_deg"),
+            "camera_height": self.overrides.camera_height,
+            "pitch_deg": self.overrides.pitch_deg,
+            "roll_deg": self.overrides.roll_deg,
             "framing": stack["framing"],
             "video": {
                 "every": self.selection.every,
@@ -82,7 +81,7 @@ class PredictJob:
             **{k: stack[k] for k in ("device", "backend", "interval_floor", "calibration")},
             **self.options.settings(),
             # only when given: manifests written before the option existed still resume
-            **({"bonnet_row": self.overrides["bonnet_row"]} if self.overrides.get("bonnet_row") else {}),
+            **({"bonnet_row": self.overrides.bonnet_row} if self.overrides.bonnet_row else {}),
         }  # cameras are in each frame's key; --temporal only adds columns, recomputed from the rows
 
 
