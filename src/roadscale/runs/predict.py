@@ -287,26 +287,65 @@ def run_predict(
     """
     from ..pipeline import StageTimer
 
-    timer = timer or StageTimer()
-    finished = run.finished()
-    # Reuse a logged frame only if its files are still its own: the last frame logged under a
-    # name owns that name's files.
-    owner = {entry["name"]: key for key, entry in finished.items()}
-    lock = threading.Lock()
+    stages = _Stages(run, pipeline_for, options, timer or StageTimer(), sinks)
+    rows: list[dict] = []
+    groups: list[str] = []
+    keys: list[str] = []
+    computed = 0
+    threads = [
+        threading.Thread(target=stages.reader, args=(items,), daemon=True),
+        threading.Thread(target=stages.writer, daemon=True),
+    ]
+    for thread in threads:
+        thread.start()
+    bar = progress(total) if progress else _NullBar()
+    try:
+        with bar:
+            for batch, prepared in stages.batches():
+                if prepared is not None:
+                    computed += stages.compute(batch, prepared, rows)
+                else:
+                    stages.reuse(batch, rows)
+                groups += [item.group for item in batch]
+                keys += [item.key for item in batch]
+                bar.update(len(batch))
+    finally:
+        stages.stop.set()
+        stages.writes.put(None)  # the frames already computed are written and logged before we return
+        threads[1].join()
+        # The reader stops at its next hand-over (stop is set); a process must not exit while it is
+        # still inside a decoder's or OpenCV's native threads (that aborted a run on a full disk).
+        threads[0].join()
+    if stages.failures:
+        raise stages.failures[0]
+    return _finish(run, rows, groups, keys, options, stages.bands, computed)
 
-    def pipeline(camera):
-        with lock:
-            return pipeline_for(camera)
 
-    # Per sequence, its camera and its first frames' static-band finder (a reused batch adds none).
-    bands: dict[str, tuple[Camera, StaticBottomBand]] = {}
-    stop = threading.Event()
-    work: queue.Queue = queue.Queue(maxsize=2)
-    writes: queue.Queue = queue.Queue(maxsize=8)
-    failures: list[BaseException] = []
+class _Stages:
+    """What run_predict's three stages share: the reader thread (frames read and prepared for the
+    network), the calling thread (networks and calibration) and the writer thread (files, then the
+    log), with the bounded queues between them."""
 
-    def put(q: queue.Queue, value) -> bool:
-        while not stop.is_set():
+    def __init__(self, run: RunFolder, pipeline_for, options: PredictOptions, timer, sinks) -> None:
+        self.run, self.options, self.timer, self.sinks = run, options, timer, sinks
+        self._pipeline_for = pipeline_for
+        self._lock = threading.Lock()
+        # Reuse a logged frame only if its files are still its own: the last frame logged under a
+        # name owns that name's files.
+        self.owner = {entry["name"]: key for key, entry in run.finished().items()}
+        # Per sequence, its camera and its first frames' static-band finder (a reused batch adds none).
+        self.bands: dict[str, tuple[Camera, StaticBottomBand]] = {}
+        self.stop = threading.Event()
+        self.work: queue.Queue = queue.Queue(maxsize=2)
+        self.writes: queue.Queue = queue.Queue(maxsize=8)
+        self.failures: list[BaseException] = []
+
+    def pipeline(self, camera: Camera):
+        with self._lock:
+            return self._pipeline_for(camera)
+
+    def _put(self, q: queue.Queue, value) -> bool:
+        while not self.stop.is_set():
             try:
                 q.put(value, timeout=0.1)
                 return True
@@ -314,118 +353,103 @@ def run_predict(
                 continue
         return False
 
-    def schedule(batch, members: list[int]) -> list[bool] | None:
-        if options.road_every == 1:
+    def _prepare(self, batch: list[FrameItem]) -> dict | None:
+        """Camera -> (its members' indices in the batch, their prepared windows); None when every
+        frame of the batch was computed by an earlier run."""
+        if all(self.owner.get(item.name) == item.key for item in batch):
             return None
-        return road_schedule([batch[i].group for i in members], options.road_every)
+        by_camera: dict[Camera, list[int]] = {}
+        for i, item in enumerate(batch):
+            by_camera.setdefault(item.camera, []).append(i)
+        prepared = {}
+        with self.timer("read and prepare"):
+            for camera, members in by_camera.items():
+                schedule = None
+                if self.options.road_every > 1:
+                    schedule = road_schedule([batch[i].group for i in members], self.options.road_every)
+                frames = [batch[i].load() for i in members]
+                prepared[camera] = members, self.pipeline(camera).prepare_batch(frames, schedule)
+        return prepared
 
-    def reader() -> None:
+    def _look_for_bonnets(self, batch: list[FrameItem]) -> None:
+        for item in batch:
+            if item.rgb is not None and item.camera.bonnet_row is None:
+                band = self.bands.setdefault(item.group, (item.camera, StaticBottomBand()))[1]
+                if band.pairs < band.max_pairs:
+                    band.update(item.rgb)
+            item.rgb = None  # bounded memory: the prepared windows are all a batch keeps
+
+    def reader(self, items: Iterable[FrameItem]) -> None:
         # Batches are fixed slices of the frame stream, and a batch is computed whole or not at
         # all: the network's output depends on a batch's make-up in the last bit, so a resumed run
         # recomputes an interrupted batch entirely and its files match an uninterrupted run's.
         names: set[str] = set()
         try:
-            for batch in _batches(items, options.batch_size):
+            for batch in _batches(items, self.options.batch_size):
                 for item in batch:
                     if item.name in names:
                         raise InputError(f"{item.path}: two frames would both be written as {item.name!r}")
                     names.add(item.name)
-                prepared = None
-                if not all(owner.get(item.name) == item.key for item in batch):
-                    by_camera: dict[Camera, list[int]] = {}
-                    for i, item in enumerate(batch):
-                        by_camera.setdefault(item.camera, []).append(i)
-                    with timer("read and prepare"):
-                        prepared = {
-                            camera: (
-                                members,
-                                pipeline(camera).prepare_batch(
-                                    [batch[i].load() for i in members], schedule(batch, members)
-                                ),
-                            )
-                            for camera, members in by_camera.items()
-                        }
-                for item in batch:
-                    if item.rgb is not None and item.camera.bonnet_row is None:
-                        band = bands.setdefault(item.group, (item.camera, StaticBottomBand()))[1]
-                        if band.pairs < band.max_pairs:
-                            band.update(item.rgb)
-                    item.rgb = None  # bounded memory: the prepared windows are all a batch keeps
-                if not put(work, (batch, prepared)):
+                prepared = self._prepare(batch)
+                self._look_for_bonnets(batch)
+                if not self._put(self.work, (batch, prepared)):
                     return
         except BaseException as exc:  # handed to the calling thread, which raises it
-            put(work, exc)
+            self._put(self.work, exc)
             return
-        put(work, None)
+        self._put(self.work, None)
 
-    def writer() -> None:
+    def writer(self) -> None:
         while True:
-            job = writes.get()
+            job = self.writes.get()
             if job is None:
                 return
-            if failures:
+            if self.failures:
                 continue  # after a failed write nothing more is logged; drain the queue
             item, ordinal, result, row = job
             try:
                 if result is None:  # a frame an earlier run computed: only the sinks hear of it
-                    for sink in sinks:
+                    for sink in self.sinks:
                         sink.reused(item, ordinal, row)
                     continue
-                with timer("write"):
-                    _write_frame(run.path, item, ordinal, result, options)
-                    for sink in sinks:
+                with self.timer("write"):
+                    _write_frame(self.run.path, item, ordinal, result, self.options)
+                    for sink in self.sinks:
                         sink.computed(item, ordinal, result, row)
-                run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
+                self.run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
             except BaseException as exc:
-                failures.append(exc)
+                self.failures.append(exc)
 
-    rows: list[dict] = []
-    groups: list[str] = []
-    keys: list[str] = []
-    computed = 0
-    threads = [threading.Thread(target=reader, daemon=True), threading.Thread(target=writer, daemon=True)]
-    for thread in threads:
-        thread.start()
-    bar = progress(total) if progress else _NullBar()
-    try:
-        with bar:
-            while True:
-                job = work.get()
-                if job is None:
-                    break
-                if isinstance(job, BaseException):
-                    raise job
-                if failures:
-                    raise failures[0]
-                batch, prepared = job
-                if prepared is not None:
-                    results: dict[int, object] = {}
-                    for camera, (members, ready) in prepared.items():
-                        results.update(zip(members, pipeline(camera).run_prepared(ready), strict=True))
-                    for i, item in enumerate(batch):
-                        row = _frame_row(item, results[i])
-                        writes.put((item, len(rows), results[i], row))
-                        rows.append(row)
-                    computed += len(batch)
-                else:
-                    for item in batch:
-                        row = run.entry(item.key)["row"] | {"frame": item.name, "image": str(item.path)}
-                        if sinks:
-                            writes.put((item, len(rows), None, row))
-                        rows.append(row)
-                groups += [item.group for item in batch]
-                keys += [item.key for item in batch]
-                bar.update(len(batch))
-    finally:
-        stop.set()
-        writes.put(None)  # the frames already computed are written and logged before we return
-        threads[1].join()
-        # The reader stops at its next hand-over (stop is set); a process must not exit while it is
-        # still inside a decoder's or OpenCV's native threads (that aborted a run on a full disk).
-        threads[0].join()
-    if failures:
-        raise failures[0]
-    return _finish(run, rows, groups, keys, options, bands, computed)
+    def batches(self) -> Iterator[tuple[list[FrameItem], dict | None]]:
+        """The reader's batches, in order; its error, or the writer's, raised here."""
+        while True:
+            job = self.work.get()
+            if job is None:
+                return
+            if isinstance(job, BaseException):
+                raise job
+            if self.failures:
+                raise self.failures[0]
+            yield job
+
+    def compute(self, batch: list[FrameItem], prepared: dict, rows: list[dict]) -> int:
+        """Run a prepared batch's networks and calibration; its rows appended, its files queued."""
+        results: dict[int, object] = {}
+        for camera, (members, ready) in prepared.items():
+            results.update(zip(members, self.pipeline(camera).run_prepared(ready), strict=True))
+        for i, item in enumerate(batch):
+            row = _frame_row(item, results[i])
+            self.writes.put((item, len(rows), results[i], row))
+            rows.append(row)
+        return len(batch)
+
+    def reuse(self, batch: list[FrameItem], rows: list[dict]) -> None:
+        """A batch an earlier run computed: its logged rows (the sinks still hear of each frame)."""
+        for item in batch:
+            row = self.run.entry(item.key)["row"] | {"frame": item.name, "image": str(item.path)}
+            if self.sinks:
+                self.writes.put((item, len(rows), None, row))
+            rows.append(row)
 
 
 def _finish(
