@@ -181,9 +181,16 @@ class MetricDepthPipeline:
             ``calibration.resolve_calibration``).
     """
 
-    def __init__(self, depth_model, road_source, camera: Camera, framing="auto", calibrator=None,
-                 interval_floor: float = DEFAULT_FLOOR,
-                 calibration: CalibrationKind | str = "auto"):  # fmt: skip
+    def __init__(
+        self,
+        depth_model,
+        road_source,
+        camera: Camera,
+        framing="auto",
+        calibrator=None,
+        interval_floor: float = DEFAULT_FLOOR,
+        calibration: CalibrationKind | str = "auto",
+    ):
         if not isinstance(camera, Camera):
             raise InputError(f"camera must be a roadscale.Camera, got {type(camera).__name__}")
         self.depth_model = depth_model
@@ -213,8 +220,10 @@ class MetricDepthPipeline:
     def undistorted(self, image: np.ndarray) -> np.ndarray:
         """An (H, W, 3) uint8 image of the camera's size with its lens distortion undone."""
         if image.shape[:2] != self.camera.size:
-            raise InputError(f"image is {image.shape[1]}x{image.shape[0]}, the pipeline's camera "
-                             f"({self.camera.name}) is {self.camera.width}x{self.camera.height}")  # fmt: skip
+            raise InputError(
+                f"image is {image.shape[1]}x{image.shape[0]}, the pipeline's camera "
+                f"({self.camera.name}) is {self.camera.width}x{self.camera.height}"
+            )
         return self.undistort(image) if self.undistort is not None else image
 
     def prepare(self, image: np.ndarray) -> np.ndarray:
@@ -241,9 +250,10 @@ class MetricDepthPipeline:
         # Only the image part is resized (a narrow lens's focal window is mostly padding: resizing
         # its black too cost 300 ms a 2464x2056 frame).
         batch = PreparedBatch(
-            windows, images_to_tensor(np.stack([self.view.to_grid(w) for w in windows]), grid),
+            windows,
+            images_to_tensor(np.stack([self.view.to_grid(w) for w in windows]), grid),
             road_frames=road_frames,
-        )  # fmt: skip
+        )
         if road_masks is not None:
             batch.road_masks = list(road_masks)
         elif isinstance(self.road_source, ImageRoadSource):

@@ -81,9 +81,17 @@ class MetricDepthStream:
         interval_floor: the intervals' floor (None: the network's measured one, ``calibration.floors``).
     """
 
-    def __init__(self, camera: Camera, depth_model=None, road_source="ground", *, road_every: int = 1,
-                 framing: str = "auto", calibration: str = "auto",
-                 interval_floor: float | None = None):  # fmt: skip
+    def __init__(
+        self,
+        camera: Camera,
+        depth_model=None,
+        road_source="ground",
+        *,
+        road_every: int = 1,
+        framing: str = "auto",
+        calibration: str = "auto",
+        interval_floor: float | None = None,
+    ):
         from .calibration.floors import resolve_interval
         from .calibration.result import resolve_calibration
         from .road_sources import road_source_from_spec
@@ -127,10 +135,22 @@ class MetricDepthStream:
             self._since = 0  # the held road failed: the next frame looks again
         fused = self.tracker.update(cal.scale if cal.ok else math.nan, cal.scale_low, cal.scale_high)
         frame = StreamFrame(
-            self._index, timestamp, result.metric_depth, cal.scale, cal.scale_low, cal.scale_high,
-            cal.pitch_deg, cal.roll_deg, cal.ok, str(cal.reason), run_road, fused.scale, fused.scale_low,
-            fused.scale_high, result,
-        )  # fmt: skip
+            self._index,
+            timestamp,
+            result.metric_depth,
+            cal.scale,
+            cal.scale_low,
+            cal.scale_high,
+            cal.pitch_deg,
+            cal.roll_deg,
+            cal.ok,
+            str(cal.reason),
+            run_road,
+            fused.scale,
+            fused.scale_low,
+            fused.scale_high,
+            result,
+        )
         self._index += 1
         return frame
 

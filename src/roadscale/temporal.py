@@ -189,25 +189,14 @@ class ScaleTracker:
         return self.step(scale, low, high)[0]
 
 
-def smooth_scales(
-    scales,
-    lows=None,
-    highs=None,
-    drift: float = 0.02,
-    floor: float = 0.01,
-    gate: float = 3.0,
-    reset_after: int = 3,
-    level: float = 0.9,
-    jitter: float = DEFAULT_JITTER,
-    max_jump: float = 1.6,
-    long_run: int = 30,
-) -> list[FusedScale]:
+def smooth_scales(scales, lows=None, highs=None, **tracker_options) -> list[FusedScale]:
     """Offline fusion of one sequence: the tracker forwards, then an RTS smoother backwards.
 
     Args:
         scales: (T,) per-frame scales in frame order, NaN where a frame has none.
         lows, highs: (T,) their intervals (NaN where unknown), or None.
-        drift, floor, gate, reset_after, level, jitter, max_jump, long_run: as ``ScaleTracker``'s.
+        tracker_options: ``ScaleTracker``'s parameters (drift, floor, gate, reset_after, level,
+            jitter, max_jump, long_run), its defaults where not given.
 
     Returns:
         T ``FusedScale``; every frame has a scale once any frame of the sequence has one.
@@ -215,7 +204,7 @@ def smooth_scales(
     scales = np.asarray(scales, dtype=np.float64)
     lows = np.full_like(scales, np.nan) if lows is None else np.asarray(lows, dtype=np.float64)
     highs = np.full_like(scales, np.nan) if highs is None else np.asarray(highs, dtype=np.float64)
-    tracker = ScaleTracker(drift, floor, gate, reset_after, level, jitter, max_jump, long_run)
+    tracker = ScaleTracker(**tracker_options)
     flags, priors, posts = [], [], []
     for s, lo, hi in zip(scales, lows, highs, strict=True):
         fused, state = tracker.step(float(s), float(lo), float(hi))
@@ -227,7 +216,7 @@ def smooth_scales(
     var = np.array([p[1] for p in posts])
     for t in range(n - 2, -1, -1):  # Rauch-Tung-Striebel, with restarts as segment boundaries
         if not math.isfinite(mean[t]):
-            mean[t], var[t] = mean[t + 1], var[t + 1] + drift**2  # before the first measurement
+            mean[t], var[t] = mean[t + 1], var[t + 1] + tracker.drift**2  # before the first measurement
             continue
         prior_mean, prior_var = priors[t + 1]
         if not math.isfinite(prior_mean):
@@ -235,13 +224,13 @@ def smooth_scales(
         gain = var[t] / prior_var
         mean[t] = mean[t] + gain * (mean[t + 1] - prior_mean)
         var[t] = var[t] + gain**2 * (var[t + 1] - prior_var)
-    z = NormalDist().inv_cdf(0.5 + level / 2.0)
+    z = NormalDist().inv_cdf(0.5 + tracker.level / 2.0)
     out = []
     for m, v, flag in zip(mean, var, flags, strict=True):
         if not math.isfinite(m):
             out.append(FusedScale(math.nan, math.nan, math.nan, flag))
             continue
-        half = z * math.sqrt(max(v, 0.0) + jitter**2)
+        half = z * math.sqrt(max(v, 0.0) + tracker.jitter**2)
         out.append(FusedScale(math.exp(m), math.exp(m - half), math.exp(m + half), flag))
     return out
 

@@ -50,18 +50,22 @@ class MeasuredFloor:
 
 MEASURED_FLOORS = {
     "fabc7d066ef4967edef1c94b203f95b510e3f846360b4bd73b5f2f951a9c622f": MeasuredFloor(
-        DEFAULT_FLOOR, DEFAULT_JITTER, "roadscale's shipped synthetic RT-MonoDepth-S 64x192",
+        DEFAULT_FLOOR,
+        DEFAULT_JITTER,
+        "roadscale's shipped synthetic RT-MonoDepth-S 64x192",
         "synthetic calibration drives 210-219 (neither trained on nor evaluated; 1,000 frames), ground "
         "detector (floor 0.056, jitter 0.043 online / 0.047 offline for 90%)",
     ),
     "11a091038fd9a56c08e88aadb4c50970ddc1cc489c895824ec59a295b1372d6f": MeasuredFloor(
-        0.086, 0.086, "RT-MonoDepth-S mono_640x192 (the official KITTI release)",
+        0.086,
+        0.086,
+        "RT-MonoDepth-S mono_640x192 (the official KITTI release)",
         "16 real KITTI frames of splits/interval_calibration.txt (drive 0023 left and right images, "
         "object frames 000000-000001), ground detector and ESPNetv2 pooled (0.0859 for 90%; scale + "
         "shift 0.0919); jitter taken as the floor (7-frame drives cannot measure it)",
         shift_floor=0.092,
     ),
-}  # fmt: skip
+}
 
 
 def interval_floor_for(checkpoint: str | os.PathLike | None) -> MeasuredFloor:

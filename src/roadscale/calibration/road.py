@@ -137,7 +137,7 @@ class RoadCalibrator:
                 self.max_lateral,
                 self.expected_pitch_deg,
                 self.expected_roll_deg,
-            ),  # fmt: skip
+            ),
         )
         check_choice("method", self.method, FIT_METHODS)
         check_choice("kind", self.kind, tuple(k.value for k in CalibrationKind))
@@ -221,9 +221,12 @@ class RoadCalibrator:
         if self.interval_level > 0:
             inl = plane.inlier_mask
             extra["scale_low"], extra["scale_high"] = scale_interval(
-                points[inl] / unit, block_ids(rows[inl], cols[inl]), scale, self.interval_level,
+                points[inl] / unit,
+                block_ids(rows[inl], cols[inl]),
+                scale,
+                self.interval_level,
                 self.interval_floor,
-            )  # fmt: skip
+            )
         if self.kind is CalibrationKind.SCALE_SHIFT:
             # Every window pixel, not the plane's subset: a seeded subset of positions changes
             # wholesale when the mask gains one pixel, and the shift fit needs no subset to be fast.
@@ -242,9 +245,14 @@ class RoadCalibrator:
             extra["scale_low"] *= ratio
             extra["scale_high"] *= ratio
         return Calibration(
-            scale=fit.scale, ok=True, method=self.name, kind=CalibrationKind.SCALE_SHIFT,
-            shift=fit.shift, shift_std=fit.shift_std, **extra,
-        )  # fmt: skip
+            scale=fit.scale,
+            ok=True,
+            method=self.name,
+            kind=CalibrationKind.SCALE_SHIFT,
+            shift=fit.shift,
+            shift_std=fit.shift_std,
+            **extra,
+        )
 
     def estimate(self, frame: Frame) -> Calibration:
         """The common scaling interface (see ``roadscale.calibration.baselines``)."""

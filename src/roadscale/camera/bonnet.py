@@ -34,8 +34,15 @@ class StaticBottomBand:
         width: the thumbnail's width, pixels.
     """
 
-    def __init__(self, min_pairs: int = 5, max_pairs: int = 60, blocks: int = 8, min_band: float = 0.03,
-                 static_fraction: float = 0.2, width: int = 160):  # fmt: skip
+    def __init__(
+        self,
+        min_pairs: int = 5,
+        max_pairs: int = 60,
+        blocks: int = 8,
+        min_band: float = 0.03,
+        static_fraction: float = 0.2,
+        width: int = 160,
+    ):
         self.min_pairs, self.max_pairs, self.blocks = min_pairs, max_pairs, blocks
         self.min_band, self.static_fraction, self.width = min_band, static_fraction, width
         self._previous: np.ndarray | None = None
@@ -59,8 +66,11 @@ class StaticBottomBand:
         elif (H, W) != self._size:
             return
         height = max(8, round(H * self.width / W))
-        grey = cv2.resize(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY), (self.width, height),
-                          interpolation=cv2.INTER_AREA).astype(np.float32)  # fmt: skip
+        grey = cv2.resize(
+            cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY),
+            (self.width, height),
+            interpolation=cv2.INTER_AREA,
+        ).astype(np.float32)
         if self._previous is not None:
             change = np.abs(grey - self._previous)
             blocks = zip(self._edges[:-1], self._edges[1:], strict=True)

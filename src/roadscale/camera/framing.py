@@ -99,8 +99,9 @@ class FramedView:
     bonnet_row: int | None = None
 
     @classmethod
-    def of_window(cls, camera: Camera, top: int, left: int, height: int, width: int,
-                  grid: tuple[int, int]) -> FramedView:  # fmt: skip
+    def of_window(
+        cls, camera: Camera, top: int, left: int, height: int, width: int, grid: tuple[int, int]
+    ) -> FramedView:
         """The view of the window [top, top + height) x [left, left + width) of ``camera``'s images."""
         H, W = camera.size
         h, w = grid
@@ -300,10 +301,13 @@ def _fit_window(framing: Framing, camera: Camera) -> tuple[int, int, int, int, t
         {max(1, math.floor(n * scale / FIT_MULTIPLE)), math.ceil(n * scale / FIT_MULTIPLE)} for n in (W, H)
     ]
     cover, grid_w, grid_h = min(
-        ((max(gw * FIT_MULTIPLE / W, gh * FIT_MULTIPLE / H), gw * FIT_MULTIPLE, gh * FIT_MULTIPLE)
-         for gw in sides[0] for gh in sides[1]),
+        (
+            (max(gw * FIT_MULTIPLE / W, gh * FIT_MULTIPLE / H), gw * FIT_MULTIPLE, gh * FIT_MULTIPLE)
+            for gw in sides[0]
+            for gh in sides[1]
+        ),
         key=lambda c: abs(math.log(c[0] / scale)),
-    )  # fmt: skip
+    )
     if (grid_h, grid_w) == framing.grid:  # the network's own grid: focal's window where it needs no padding
         top, left, height, width = _focal_window(framing, camera)
         if top >= 0 and left >= 0 and top + height <= H and left + width <= W:

@@ -171,8 +171,15 @@ class Camera:
         K = as_intrinsics(K)
         if abs(K[0, 1]) > 1e-9 * K[0, 0]:
             raise InputError(f"K has a skew term ({K[0, 1]:g}); roadscale's cameras have none")
-        return cls(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]),
-                   int(size[1]), int(size[0]), **kwargs)  # fmt: skip
+        return cls(
+            float(K[0, 0]),
+            float(K[1, 1]),
+            float(K[0, 2]),
+            float(K[1, 2]),
+            int(size[1]),
+            int(size[0]),
+            **kwargs,
+        )
 
     # ---- what it is ---------------------------------------------------------------------------
 
@@ -217,8 +224,17 @@ class Camera:
             # The first resized row that holds any of the bonnet's; kept below the horizon's row.
             s = size[0] / self.height
             bonnet = max(math.floor(self.bonnet_row * s + 1e-9), math.floor(self.horizon_row() * s) + 1)
-        return replace(self, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], width=size[1], height=size[0],
-                       squashed=self.squashed or aspect_changed, bonnet_row=bonnet)  # fmt: skip
+        return replace(
+            self,
+            fx=K[0, 0],
+            fy=K[1, 1],
+            cx=K[0, 2],
+            cy=K[1, 2],
+            width=size[1],
+            height=size[0],
+            squashed=self.squashed or aspect_changed,
+            bonnet_row=bonnet,
+        )
 
     def cropped(self, top: int, left: int, height: int, width: int) -> Camera:
         """The camera of the window [top, top + height) x [left, left + width) of this image.
@@ -328,9 +344,11 @@ def _check_distortion(camera: Camera, where: str) -> None:
         problem = "folds the image over itself"
     else:
         inside = (
-            (mapped[..., 0] >= -0.5) & (mapped[..., 0] <= camera.width - 0.5)
-            & (mapped[..., 1] >= -0.5) & (mapped[..., 1] <= camera.height - 0.5)
-        )  # fmt: skip
+            (mapped[..., 0] >= -0.5)
+            & (mapped[..., 0] <= camera.width - 0.5)
+            & (mapped[..., 1] >= -0.5)
+            & (mapped[..., 1] <= camera.height - 0.5)
+        )
         if inside.mean() < 0.5:
             outside = 100 * (1 - inside.mean())
             problem = f"leaves {outside:.0f}% of the undistorted image outside the lens's image"

@@ -39,6 +39,8 @@ class Undistorter:
         import cv2
 
         if image.shape[:2] != self.camera.size:
-            raise InputError(f"image is {image.shape[1]}x{image.shape[0]}, its camera is "
-                             f"{self.camera.width}x{self.camera.height}")  # fmt: skip
+            raise InputError(
+                f"image is {image.shape[1]}x{image.shape[0]}, its camera is "
+                f"{self.camera.width}x{self.camera.height}"
+            )
         return cv2.remap(image, *self._maps, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)

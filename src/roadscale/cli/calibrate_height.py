@@ -114,31 +114,34 @@ def calibrate_height(
         given = [p for p in (input, speed, camera, calib) if p is not None]
         check_output_file(out, "--out", inputs=given, suffixes=(".yaml", ".yml"))
     from ..networks.downloads import resolve_depth_model
-    from ..runs.height import plan_height_run, run_height_plan
-    from ..runs.inputs import discover_inputs, estimate_frames
-    from ..runs.stack import StackSpec, build_stack
+    from ..runs.height import plan_height_run
+    from ..runs.inputs import discover_inputs
+    from ..runs.stack import StackSpec
 
     resolve_depth_model(depth_model, "--depth-model", fetch=False)
     if pose_model is not None and not pose_model.is_dir():
         raise UserError(f"--pose-model {pose_model}: no such checkpoint folder")
     files, drive_calib = discover_inputs([input])
     chooser = _chooser(camera, calib or drive_calib, intrinsics, (topic, camera_info_topic))
-    plan = plan_height_run(input, files, speed, chooser, fps=fps, start=start, end=end, every=every,
-                           topic=topic, info_topic=camera_info_topic, speed_topic=speed_topic,
-                           speed_offset=speed_offset)  # fmt: skip
+    plan = plan_height_run(
+        input,
+        files,
+        speed,
+        chooser,
+        fps=fps,
+        start=start,
+        end=end,
+        every=every,
+        topic=topic,
+        info_topic=camera_info_topic,
+        speed_topic=speed_topic,
+        speed_offset=speed_offset,
+    )
     say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
     for note in plan.track.notes:
         say(f"speed: {note}")
     say(plan.pairs_note())
-    stack = build_stack(StackSpec(depth_model, road_source, framing=framing), say=say)
-    pose = None
-    if pose_model is not None:
-        from ..networks import load_pose_model
-
-        pose = load_pose_model(pose_model)
-    total = estimate_frames(plan.files, plan.selection)
-    with tqdm(total=total, desc="calibrate-height", unit="frame", disable=None) as bar:
-        estimate, _ = run_height_plan(plan, stack.pipeline_for(plan.camera), bar.update, pose, motion)
+    estimate = _measure(plan, StackSpec(depth_model, road_source, framing=framing), pose_model, motion, say)
     say(
         f"camera height {estimate.camera_height:.3f} m (90% interval {estimate.low:.3f}-{estimate.high:.3f}) "
         f"from {estimate.pairs_used} of {estimate.pairs} frame pairs; {method.describe_error()} "
@@ -150,6 +153,24 @@ def calibrate_height(
         note = f"camera height measured by roadscale calibrate-height from {input} and {speed or input}"
         write_camera_file(out, replace(plan.camera, camera_height=round(estimate.camera_height, 4)), note)
         say(f"wrote {out} (predict --camera reads it)")
+
+
+def _measure(plan, spec, pose_model: Path | None, motion: str, say):
+    """The plan's frames through the stack (and the pose network where given): the height estimate."""
+    from ..runs.height import run_height_plan
+    from ..runs.inputs import estimate_frames
+    from ..runs.stack import build_stack
+
+    stack = build_stack(spec, say=say)
+    pose = None
+    if pose_model is not None:
+        from ..networks import load_pose_model
+
+        pose = load_pose_model(pose_model)
+    total = estimate_frames(plan.files, plan.selection)
+    with tqdm(total=total, desc="calibrate-height", unit="frame", disable=None) as bar:
+        estimate, _ = run_height_plan(plan, stack.pipeline_for(plan.camera), bar.update, pose, motion)
+    return estimate
 
 
 def _chooser(camera: Path | None, kitti: Path | None, intrinsics: str | None, bag_topics: tuple):

@@ -168,14 +168,20 @@ def evaluate(
         **({} if ablations else {"distances": (), "laterals": ()}),
     )
     job = EvalJob(
-        split=str(split), config=config, cache_dir=str(out / "cache"),
+        split=str(split),
+        config=config,
+        cache_dir=str(out / "cache"),
         kitti_root=str(kitti_root) if kitti_root else None,
-        object_root=str(object_root) if object_root else None, gt_kind=gt_kind,
-        predictions=str(predictions) if predictions else None, pred_kind=pred_kind,
+        object_root=str(object_root) if object_root else None,
+        gt_kind=gt_kind,
+        predictions=str(predictions) if predictions else None,
+        pred_kind=pred_kind,
         depth_model=str(depth_model) if depth_model else None,
-        road_masks=str(road_masks) if road_masks else None, road_class=road_class,
-        road_source=road_source, gt_file=str(gt_file) if gt_file else None,
-    )  # fmt: skip
+        road_masks=str(road_masks) if road_masks else None,
+        road_class=road_class,
+        road_source=road_source,
+        gt_file=str(gt_file) if gt_file else None,
+    )
     _run_evaluation(job, split, train_split, out, ray, ray_workers)
 
 

@@ -139,9 +139,7 @@ KittiCalib = Annotated[
     ),
 ]
 Intrinsics = Annotated[str, typer.Option(help="fx,fy,cx,cy in pixels of the images as they are.")]
-CameraHeight = Annotated[
-    float, typer.Option(help="Camera height above the road, metres."), camera_height
-]  # fmt: skip
+CameraHeight = Annotated[float, typer.Option(help="Camera height above the road, metres."), camera_height]
 CameraHeightOverride = Annotated[
     float,
     typer.Option(

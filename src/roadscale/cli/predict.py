@@ -215,7 +215,7 @@ def predict(
             pointcloud_max_depth=pointcloud_max_depth,
             files=frame_files,
             road_every=road_every,
-        ),  # fmt: skip
+        ),
         selection=VideoSelection(every, start, end, topic, camera_info_topic),
     )
     chooser = job.chooser()
@@ -316,8 +316,11 @@ def _check_run_files(files, ray, video_out, mcap_out, rerun, frame_files) -> tup
     from ..errors import require_packages
 
     inputs = [f.path for f in files]
-    for option, value, suffix in (("--video-out", video_out, ".mp4"), ("--mcap-out", mcap_out, ".mcap"),
-                                  ("--rerun", rerun, ".rrd")):  # fmt: skip
+    for option, value, suffix in (
+        ("--video-out", video_out, ".mp4"),
+        ("--mcap-out", mcap_out, ".mcap"),
+        ("--rerun", rerun, ".rrd"),
+    ):
         if value is None:
             continue
         if ray is not None:

@@ -66,8 +66,18 @@ def synth(
     with lock_folder(out, "--out"):
         for seed in seed_list:
             bar = lambda it, n, s=seed: tqdm(it, total=n, desc=f"synth seed {s}", unit="frame")  # noqa: E731
-            write_sequence(out, seed, frames, shape, speed, camera_height, workers or None, progress=bar,
-                           truck_frames=truck_frames, camera=cam)  # fmt: skip
+            write_sequence(
+                out,
+                seed,
+                frames,
+                shape,
+                speed,
+                camera_height,
+                workers or None,
+                progress=bar,
+                truck_frames=truck_frames,
+                camera=cam,
+            )
             console.print(f"seed {seed}: {frames} frames -> {out}/splits/synth_{seed:04d}.txt", markup=False)
 
 

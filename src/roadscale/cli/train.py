@@ -72,8 +72,9 @@ def train(
         )
     last = trainer.train()
     checksum_file = Path(cfg.out) / f"checksum_rank{trainer.rank}.json"
-    checksum_file.write_text(json.dumps({"rank": trainer.rank, "checksum": trainer.parameter_checksum(),
-                                         "step": trainer.step}))  # fmt: skip
+    checksum_file.write_text(
+        json.dumps({"rank": trainer.rank, "checksum": trainer.parameter_checksum(), "step": trainer.step})
+    )
     if trainer.rank == 0:
         console.print(
             f"done: step {last.get('step')}, loss {last.get('loss')}, val Abs Rel {last.get('val_abs_rel')}"

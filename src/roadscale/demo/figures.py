@@ -175,16 +175,18 @@ def road_plane_figure(
         return offset - (d - n[0] * x - n[2] * z) / n[1]
 
     fitted_label = f"fitted plane, {offset:.3f} m below the camera"
-    ax.plot_surface(X, Z, plane_height(normal, offset, X, Z), color="tab:orange", alpha=0.45, linewidth=0,
-                    shade=False)  # fmt: skip
+    ax.plot_surface(
+        X, Z, plane_height(normal, offset, X, Z), color="tab:orange", alpha=0.45, linewidth=0, shade=False
+    )
     ax.plot([], [], color="tab:orange", lw=6, alpha=0.5, label=fitted_label)
     z_line = np.linspace(z_lo, z_hi, 50)
     side.plot(z_line, plane_height(normal, offset, 0.0, z_line), color="tab:orange", lw=2, label=fitted_label)
     if true_plane is not None:
         tn, td = np.asarray(true_plane[0]), true_plane[1]
         true_label = f"true road plane, {td:.3f} m below"
-        ax.plot_wireframe(X, Z, plane_height(tn, td, X, Z), color="0.2", lw=0.6, rstride=2, cstride=2,
-                          label=true_label)  # fmt: skip
+        ax.plot_wireframe(
+            X, Z, plane_height(tn, td, X, Z), color="0.2", lw=0.6, rstride=2, cstride=2, label=true_label
+        )
         side.plot(z_line, plane_height(tn, td, 0.0, z_line), color="0.2", lw=1.2, ls="--", label=true_label)
     ax.set_xlabel("X, right (m)")
     ax.set_ylabel("Z, forward (m)")

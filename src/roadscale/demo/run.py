@@ -110,6 +110,25 @@ def _per_frame(result, data: DemoData) -> list[dict]:
     return frames
 
 
+def _scale_figure(per_frame: list[dict], single_scale: float, data: DemoData) -> bytes:
+    """The per-frame scale figure: the road's against the true (GT median) scale, and the errors."""
+    return figures.scale_figure(
+        [f["true_scale"] for f in per_frame],
+        [f["road_scale"] for f in per_frame],
+        [f["oracle_scale"] for f in per_frame],
+        single_scale,
+        data.road_label,
+        data.oracle_label,
+        {
+            "per-frame GT median": [f["gt_median_abs_rel"] for f in per_frame],
+            f"ours, {data.road_label}": [f["road_abs_rel"] for f in per_frame],
+            f"ours, {data.oracle_label}": [f["oracle_abs_rel"] for f in per_frame],
+            "fixed road plane": [f["fixed_plane_abs_rel"] for f in per_frame],
+        },
+        title="Per-frame scale: the road plane against the true (GT median) scale",
+    )
+
+
 def _pick_frame(per_frame: list[dict]) -> int:
     """The calibrated frame nearest the middle of the sequence (the middle one if none is)."""
     middle = len(per_frame) // 2
@@ -208,10 +227,19 @@ def run_demo(
     wrap = (lambda desc: lambda it: progress(it, desc)) if progress else (lambda desc: None)
 
     start = time.perf_counter()
-    log(f"Table 1: road from the {data.road_label}, oracle road from the {data.oracle_label}, "
-        f"{len(data.frames)} frames")  # fmt: skip
-    result = evaluate_kitti(data.frames, preds, {ROAD: data.road, ORACLE: data.oracle}, config,
-                            cache_dir=out / "cache", progress=wrap("evaluate"), rows=DEMO_ROWS)  # fmt: skip
+    log(
+        f"Table 1: road from the {data.road_label}, oracle road from the {data.oracle_label}, "
+        f"{len(data.frames)} frames"
+    )
+    result = evaluate_kitti(
+        data.frames,
+        preds,
+        {ROAD: data.road, ORACLE: data.oracle},
+        config,
+        cache_dir=out / "cache",
+        progress=wrap("evaluate"),
+        rows=DEMO_ROWS,
+    )
     seconds["evaluate"] = time.perf_counter() - start
 
     start = time.perf_counter()
@@ -219,23 +247,7 @@ def run_demo(
     per_frame = _per_frame(result, data)
     single = result.gt_single_test_scale
     log("drawing the figures")
-    pngs = {
-        "scale": figures.scale_figure(
-            [f["true_scale"] for f in per_frame],
-            [f["road_scale"] for f in per_frame],
-            [f["oracle_scale"] for f in per_frame],
-            single,
-            data.road_label,
-            data.oracle_label,
-            {
-                "per-frame GT median": [f["gt_median_abs_rel"] for f in per_frame],
-                f"ours, {data.road_label}": [f["road_abs_rel"] for f in per_frame],
-                f"ours, {data.oracle_label}": [f["oracle_abs_rel"] for f in per_frame],
-                "fixed road plane": [f["fixed_plane_abs_rel"] for f in per_frame],
-            },
-            title="Per-frame scale: the road plane against the true (GT median) scale",
-        ),
-    }
+    pngs = {"scale": _scale_figure(per_frame, single, data)}
     chosen = _pick_frame(per_frame)
     pngs.update(_figures(data, preds, per_frame, single, config, chosen))
     paths = {}

@@ -41,17 +41,26 @@ def demo_video(data, out: str | os.PathLike, depth_model, progress=None) -> dict
     write_camera_file(camera_file, camera, "the demo drive's camera (predict reads it beside drive.mp4)")
     run_path = out / "predict"
     options = PredictOptions(output_grid="network", panels=True)
-    settings = {"depth_model": repr(depth_model), "road_source": data.road.identity, "framing": "crop",
-                **options.settings()}  # fmt: skip
+    settings = {
+        "depth_model": repr(depth_model),
+        "road_source": data.road.identity,
+        "framing": "crop",
+        **options.settings(),
+    }
     run = RunFolder(run_path, "predict", settings, PREDICT_OUTPUTS, overwrite=True, resume=False)
     items = iter_frames(
         [InputFile(drive, "video")], lambda path, shape: camera.for_image(shape), {drive: size}
     )
     stack = Stack.of(depth_model, data.road, "crop")
     with run:
-        result = run_predict(items, run, stack.pipeline_for, options,
-                             progress=(lambda total: progress(total)) if progress else None,
-                             total=len(frames))  # fmt: skip
+        result = run_predict(
+            items,
+            run,
+            stack.pipeline_for,
+            options,
+            progress=(lambda total: progress(total)) if progress else None,
+            total=len(frames),
+        )
         depth_video = out / "depth_video.mp4"
         write_video(run_path, result.rows, depth_video, VIDEO_FPS)
     return {"drive": drive, "depth_video": depth_video, "run": run_path}

@@ -110,9 +110,15 @@ def evaluate_kitti(
         missing = {name: roads[name].missing_reason for name, mask in masks.items() if mask is None}
         gt = gt_file.depth(i) if gt_file is not None else frames.ground_truth(i)[0]
         return FrameInputs(
-            name=names[i], sequence=sequences[i], depth=depth, K=K, gt_depth=gt, road_masks=masks,
+            name=names[i],
+            sequence=sequences[i],
+            depth=depth,
+            K=K,
+            gt_depth=gt,
+            road_masks=masks,
             road_missing=missing,
-        )  # fmt: skip
+        )
 
-    return evaluate_frames(names, load, config, cache_dir, key, progress, frame_key=frame_key, rows=rows,
-                           only=only)  # fmt: skip
+    return evaluate_frames(
+        names, load, config, cache_dir, key, progress, frame_key=frame_key, rows=rows, only=only
+    )

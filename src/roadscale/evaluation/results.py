@@ -98,8 +98,14 @@ class FrameResult:
             row[f"{key}_scale_used"] = self.scales_used[key]
             row.update({f"{key}_{name}": value for name, value in calibration.items()})
         for key, fused in self.fused.items():
-            row.update({f"{key}_scale": fused.scale, f"{key}_scale_low": fused.scale_low,
-                        f"{key}_scale_high": fused.scale_high, f"{key}_flag": fused.flag})  # fmt: skip
+            row.update(
+                {
+                    f"{key}_scale": fused.scale,
+                    f"{key}_scale_low": fused.scale_low,
+                    f"{key}_scale_high": fused.scale_high,
+                    f"{key}_flag": fused.flag,
+                }
+            )
         row.update({f"{key}_abs_rel": value for key, value in self.abs_rel.items()})
         return row
 

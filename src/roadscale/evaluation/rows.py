@@ -134,16 +134,11 @@ PAPER_ROWS = (
     DNET,
     GT_MEDIAN,
 )
-#: ``roadscale demo``: Table 1 with the road method on an oracle road beside it.
+#: ``roadscale demo``: Table 1 with the road method on an oracle road beside it (no training set:
+#: no row (a)).
+_DNET_AT = PAPER_ROWS.index(DNET)
 DEMO_ROWS = (
-    RAW,
-    GT_SINGLE_TEST,
-    FIXED_PLANE,
-    ROAD_PLANE,
-    ROAD_SHIFT,
-    ROAD_SEQUENCE,
-    ROAD_ONLINE,
-    ORACLE_PLANE,
-    DNET,
-    GT_MEDIAN,
+    tuple(row for row in PAPER_ROWS[:_DNET_AT] if row is not GT_SINGLE_TRAIN)
+    + (ORACLE_PLANE,)
+    + PAPER_ROWS[_DNET_AT:]
 )

@@ -344,8 +344,9 @@ def _row_scales(records, sequences, config: EvalConfig, rows, single_test: float
     fused: dict[str, list] = {}
     for row in rows:
         if row.fuse is not None:
-            fused[row.key] = fuse_groups([r[row.fuse] for r in records], sequences, row.fuse_mode,
-                                         jitter=config.fused_jitter)  # fmt: skip
+            fused[row.key] = fuse_groups(
+                [r[row.fuse] for r in records], sequences, row.fuse_mode, jitter=config.fused_jitter
+            )
             row_scales[row.key] = [f.scale for f in fused[row.key]]
         elif row.set_scale is not None:
             if row.set_scale == "train" and not config.train_scale:

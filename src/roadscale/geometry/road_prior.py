@@ -149,8 +149,9 @@ def flat_road_window_indices(
     """
     K = as_intrinsics(K)
     if pitch_deg or roll_deg or K[0, 1] != 0.0:
-        return np.flatnonzero(flat_road_window(K, shape, camera_height, max_distance, max_lateral,
-                                               pitch_deg, roll_deg))  # fmt: skip
+        return np.flatnonzero(
+            flat_road_window(K, shape, camera_height, max_distance, max_lateral, pitch_deg, roll_deg)
+        )
     h = _check_window(camera_height, max_distance, max_lateral)
     rows, cols = shape
     x, y = normalized_coordinates(K, np.arange(cols), np.arange(rows))
@@ -170,8 +171,15 @@ def flat_road_window_indices(
 
 
 @lru_cache(maxsize=16)
-def _cached_indices(K_bytes: bytes, shape: tuple[int, int], camera_height, max_distance, max_lateral,
-                    pitch_deg=0.0, roll_deg=0.0):  # fmt: skip
+def _cached_indices(
+    K_bytes: bytes,
+    shape: tuple[int, int],
+    camera_height,
+    max_distance,
+    max_lateral,
+    pitch_deg=0.0,
+    roll_deg=0.0,
+):
     # A video has one K: the window is computed once per camera, not once per frame.
     K = np.frombuffer(K_bytes, dtype=np.float64).reshape(3, 3)
     indices = flat_road_window_indices(

@@ -115,8 +115,13 @@ class GroundDetector:
                 f"depth must be an (H, W) map larger than {2 * (self.stencil + self.smooth)} pixels a side "
                 f"for stencil {self.stencil} and smooth {self.smooth}, got shape {depth.shape}"
             )
-        window = RoadWindow(self.camera_height, self.max_distance, self.max_lateral,
-                            self.expected_pitch_deg, self.expected_roll_deg).mask(K, depth.shape)  # fmt: skip
+        window = RoadWindow(
+            self.camera_height,
+            self.max_distance,
+            self.max_lateral,
+            self.expected_pitch_deg,
+            self.expected_roll_deg,
+        ).mask(K, depth.shape)
         normals = surface_normals(depth, K, self.stencil, self.smooth)
         expected = normal_from_pitch_roll(self.expected_pitch_deg, self.expected_roll_deg)
         with np.errstate(invalid="ignore"):

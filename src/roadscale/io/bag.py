@@ -46,8 +46,12 @@ _COMPRESSED = "sensor_msgs/msg/CompressedImage"
 _CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 #: Raw encodings read (sensor_msgs/image_encodings.h names): colour, grey, and Bayer (OpenCV's
 #: demosaicing; ROS's RGGB is OpenCV's BayerBG: OpenCV names the pattern from the second row).
-_BAYER = {"bayer_rggb8": "BayerBG2RGB", "bayer_bggr8": "BayerRG2RGB", "bayer_gbrg8": "BayerGR2RGB",
-          "bayer_grbg8": "BayerGB2RGB"}  # fmt: skip
+_BAYER = {
+    "bayer_rggb8": "BayerBG2RGB",
+    "bayer_bggr8": "BayerRG2RGB",
+    "bayer_gbrg8": "BayerGR2RGB",
+    "bayer_grbg8": "BayerGB2RGB",
+}
 ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "8UC3", "8UC1", *_BAYER)
 
 
@@ -110,8 +114,10 @@ def _open_errors():
 
 def _bag_error(path: Path, exc: BaseException) -> InputError:
     text = " ".join(str(exc).split())[:160] or type(exc).__name__
-    return InputError(f"{path}: not a readable bag ({text}); a recording cut off before it was closed "
-                      "needs `ros2 bag reindex` or `rosbag reindex` first")  # fmt: skip
+    return InputError(
+        f"{path}: not a readable bag ({text}); a recording cut off before it was closed "
+        "needs `ros2 bag reindex` or `rosbag reindex` first"
+    )
 
 
 def _stamp(msg, fallback_ns: int) -> float:
@@ -342,8 +348,11 @@ def write_image_bag(
         )
         image_conns = [writer.add_connection(topic, Image.__msgtype__, typestore=store) for topic in topics]
         Odometry = store.types["nav_msgs/msg/Odometry"]
-        odom_conn = None if speeds is None else writer.add_connection(speed_topic, Odometry.__msgtype__,
-                                                                      typestore=store)  # fmt: skip
+        odom_conn = (
+            None
+            if speeds is None
+            else writer.add_connection(speed_topic, Odometry.__msgtype__, typestore=store)
+        )
         for k, rgb in enumerate(frames):
             time_ns = round((start + k / rate) * 1e9)
             header = _header(store, ros1, k, time_ns)
@@ -370,10 +379,11 @@ def _odometry_message(store, header, speed: float):
     )
     covariance = np.zeros(36)
     return types["nav_msgs/msg/Odometry"](
-        header=header, child_frame_id="base_link",
+        header=header,
+        child_frame_id="base_link",
         pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=covariance),
         twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=covariance),
-    )  # fmt: skip
+    )
 
 
 def _header(store, ros1: bool, k: int, time_ns: int):
@@ -390,21 +400,40 @@ def _image_message(Image, header, rgb: np.ndarray, encoding: str):
         PILImage.fromarray(rgb).save(buffer, encoding.upper())
         return Image(header=header, format=encoding, data=np.frombuffer(buffer.getvalue(), np.uint8))
     pixels = rgb[:, :, ::-1] if encoding == "bgr8" else rgb
-    return Image(header=header, height=rgb.shape[0], width=rgb.shape[1], encoding=encoding, is_bigendian=0,
-                 step=rgb.shape[1] * 3, data=np.ascontiguousarray(pixels).ravel())  # fmt: skip
+    return Image(
+        header=header,
+        height=rgb.shape[0],
+        width=rgb.shape[1],
+        encoding=encoding,
+        is_bigendian=0,
+        step=rgb.shape[1] * 3,
+        data=np.ascontiguousarray(pixels).ravel(),
+    )
 
 
 def _info_message(store, ros1: bool, header, size: tuple[int, int], K: np.ndarray, distortion):
-    matrices = {"d": np.asarray(distortion, dtype=np.float64), "k": np.asarray(K, dtype=np.float64).ravel(),
-                "r": np.eye(3).ravel(), "p": np.zeros(12)}  # fmt: skip
+    matrices = {
+        "d": np.asarray(distortion, dtype=np.float64),
+        "k": np.asarray(K, dtype=np.float64).ravel(),
+        "r": np.eye(3).ravel(),
+        "p": np.zeros(12),
+    }
     if ros1:  # ROS 1's CameraInfo names them D, K, R, P
         matrices = {key.upper(): value for key, value in matrices.items()}
     roi = store.types["sensor_msgs/msg/RegionOfInterest"](
         x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
     )
     Info = store.types[_CAMERA_INFO]
-    return Info(header=header, height=size[0], width=size[1], distortion_model="plumb_bob", binning_x=0,
-                binning_y=0, roi=roi, **matrices)  # fmt: skip
+    return Info(
+        header=header,
+        height=size[0],
+        width=size[1],
+        distortion_model="plumb_bob",
+        binning_x=0,
+        binning_y=0,
+        roi=roi,
+        **matrices,
+    )
 
 
 #: Message types a speed is read from: the path to the linear velocity (m/s) in each, or None
@@ -508,9 +537,16 @@ def _cloud_message(store, header, points: np.ndarray, colours: np.ndarray):
         for i, n in enumerate(("x", "y", "z", "rgb"))
     ]
     return store.types["sensor_msgs/msg/PointCloud2"](
-        header=header, height=1, width=len(points), fields=fields, is_bigendian=False, point_step=16,
-        row_step=16 * len(points), data=record.view(np.uint8).ravel(), is_dense=True,
-    )  # fmt: skip
+        header=header,
+        height=1,
+        width=len(points),
+        fields=fields,
+        is_bigendian=False,
+        point_step=16,
+        row_step=16 * len(points),
+        data=record.view(np.uint8).ravel(),
+        is_dense=True,
+    )
 
 
 def write_depth_mcap(path: str | os.PathLike, frames) -> int:
@@ -554,8 +590,15 @@ def write_depth_mcap(path: str | os.PathLike, frames) -> int:
                 if depth is not None:
                     metres = np.ascontiguousarray(depth, dtype="<f4")
                     height, width = metres.shape
-                    image = Image(header=header, height=height, width=width, encoding="32FC1", is_bigendian=0,
-                                  step=width * 4, data=metres.view(np.uint8).ravel())  # fmt: skip
+                    image = Image(
+                        header=header,
+                        height=height,
+                        width=width,
+                        encoding="32FC1",
+                        is_bigendian=0,
+                        step=width * 4,
+                        data=metres.view(np.uint8).ravel(),
+                    )
                     writer.write(depth_conn, time_ns, store.serialize_cdr(image, Image.__msgtype__))
                     info = _info_message(store, False, header, (height, width), K, (0.0,) * 5)
                     writer.write(info_conn, time_ns, store.serialize_cdr(info, Info.__msgtype__))

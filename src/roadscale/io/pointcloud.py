@@ -39,8 +39,10 @@ def write_ply(path: str | os.PathLike, points: np.ndarray, colours: np.ndarray) 
     colours = np.asarray(colours, dtype=np.uint8)
     if points.ndim != 2 or points.shape[1] != 3 or colours.shape != points.shape:
         raise InputError(f"points and colours must both be (N, 3), got {points.shape} and {colours.shape}")
-    vertex = np.empty(len(points), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
-                                          ("red", "u1"), ("green", "u1"), ("blue", "u1")])  # fmt: skip
+    vertex = np.empty(
+        len(points),
+        dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")],
+    )
     for i, name in enumerate("xyz"):
         vertex[name] = points[:, i]
     for i, name in enumerate(("red", "green", "blue")):

@@ -92,10 +92,16 @@ class RerunRecording:
                 self._stream.log(f"calibration/{name}", rr.Scalars(float(value)))
 
     def frame(
-        self, ordinal: int, timestamp: float | None, image: np.ndarray, K: np.ndarray,
-        metric_depth: np.ndarray | None, road_mask: np.ndarray, row: dict,
+        self,
+        ordinal: int,
+        timestamp: float | None,
+        image: np.ndarray,
+        K: np.ndarray,
+        metric_depth: np.ndarray | None,
+        road_mask: np.ndarray,
+        row: dict,
         max_depth: float = 80.0,
-    ) -> None:  # fmt: skip
+    ) -> None:
         """One computed frame on the network's grid: ``image`` (h, w, 3) uint8, ``K`` (3, 3) pixels,
         ``metric_depth`` (h, w) metres (None without a scale), ``road_mask`` (h, w) bool, ``row``
         its calibration row (the plane's normal and offset in the depth's unit, the scale)."""
@@ -126,8 +132,11 @@ class RerunRecording:
             self._stream.log("world/points", rr.Clear(recursive=False))
         plane = _plane_quad(row)
         if plane is not None:
-            quad = rr.Mesh3D(vertex_positions=plane, triangle_indices=[[0, 1, 2], [0, 2, 3]],
-                             vertex_colors=[(40, 200, 80)] * 4)  # fmt: skip
+            quad = rr.Mesh3D(
+                vertex_positions=plane,
+                triangle_indices=[[0, 1, 2], [0, 2, 3]],
+                vertex_colors=[(40, 200, 80)] * 4,
+            )
             self._stream.log("world/road_plane", quad)
         else:
             self._stream.log("world/road_plane", rr.Clear(recursive=False))

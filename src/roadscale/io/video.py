@@ -306,9 +306,12 @@ def iter_video_frames(
 
 
 def write_mp4(
-    path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float, crf: int = 23,
+    path: str | os.PathLike,
+    frames: Iterable[np.ndarray],
+    fps: float,
+    crf: int = 23,
     creation_time: str | None = None,
-) -> int:  # fmt: skip
+) -> int:
     """Encode (H, W, 3) uint8 RGB frames (H, W even) as an H.264 MP4, atomically; returns the count.
 
     ``creation_time``: an ISO 8601 UTC time recorded as the container's ``creation_time`` (as a

@@ -185,9 +185,16 @@ def export_onnx(module: nn.Module, example: torch.Tensor, path: str | os.PathLik
     buffer = io.BytesIO()
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and folding notes
-        torch.onnx.export(wrapped, (example.cpu(),), buffer, input_names=["input"], output_names=["output"],
-                          dynamic_axes={"input": {0: "batch"}, "output": {0: "batch"}}, opset_version=17,
-                          dynamo=False)  # fmt: skip
+        torch.onnx.export(
+            wrapped,
+            (example.cpu(),),
+            buffer,
+            input_names=["input"],
+            output_names=["output"],
+            dynamic_axes={"input": {0: "batch"}, "output": {0: "batch"}},
+            opset_version=17,
+            dynamo=False,
+        )
     path = Path(path)
     write_bytes(path, buffer.getvalue())
     return path
@@ -296,9 +303,15 @@ class BackendNetwork:
     """
 
     def __init__(
-        self, module: nn.Module, example: torch.Tensor, backend: str, pick=None, tag="net", threads=0,
+        self,
+        module: nn.Module,
+        example: torch.Tensor,
+        backend: str,
+        pick=None,
+        tag="net",
+        threads=0,
         say=None,
-    ):  # fmt: skip
+    ):
         self.backend = check_backend(backend, "cpu" if backend != "torch" else str(example.device.type))
         self.pick = pick or (lambda out: out)
         self.module = module
@@ -320,7 +333,14 @@ def compile_depth_model(model, backend: str, threads: int = 0, say=None):
     if backend == "torch":  # the module itself: no wrapper, its own device
         return model
     example = torch.zeros(1, 3, model.height, model.width)
-    net = BackendNetwork(model.cpu().eval(), example, backend, pick=lambda out: out[0], tag=model.arch,
-                         threads=threads, say=say)  # fmt: skip
+    net = BackendNetwork(
+        model.cpu().eval(),
+        example,
+        backend,
+        pick=lambda out: out[0],
+        tag=model.arch,
+        threads=threads,
+        say=say,
+    )
     model.set_runtime(net)
     return model

@@ -91,8 +91,9 @@ class PoseDecoder(nn.Module):
     ``net`` holds squeeze (1x1), pose_0, pose_1 (3x3) and pose_2 (1x1, 6 per frame).
     """
 
-    def __init__(self, num_ch_enc, num_input_features: int = 1, num_frames_to_predict_for: int = 1,
-                 stride: int = 1):  # fmt: skip
+    def __init__(
+        self, num_ch_enc, num_input_features: int = 1, num_frames_to_predict_for: int = 1, stride: int = 1
+    ):
         super().__init__()
         self.num_input_features = num_input_features
         self.num_frames_to_predict_for = num_frames_to_predict_for

@@ -159,8 +159,15 @@ def _refine_ecc(gray_t: np.ndarray, gray_next: np.ndarray, mask8: np.ndarray, H:
     cut = lambda image: np.ascontiguousarray(image[top:bottom, left:right])  # noqa: E731
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 1e-5)
     try:
-        _, warp = cv2.findTransformECC(cut(gray_t), cut(gray_next), (warp / warp[2, 2]).astype(np.float32),
-                                       cv2.MOTION_HOMOGRAPHY, criteria, cut(mask8), 5)  # fmt: skip
+        _, warp = cv2.findTransformECC(
+            cut(gray_t),
+            cut(gray_next),
+            (warp / warp[2, 2]).astype(np.float32),
+            cv2.MOTION_HOMOGRAPHY,
+            criteria,
+            cut(mask8),
+            5,
+        )
     except cv2.error:
         return H  # a blurred or washed-out pair: the tracks' fit stands
     return box @ warp.astype(np.float64) @ unbox

@@ -83,9 +83,16 @@ def depth_pnp_translation(
     points = np.stack([x * z[valid], y * z[valid], z[valid]], axis=1)
     # The reprojection threshold in pixels, as the grid's size sets it (a few pixels at 640 wide).
     threshold = max(1.0, depth_t.shape[1] / 320.0)
-    ok, rvec, tvec, inliers = cv2.solvePnPRansac(points, p2[valid], K, None, iterationsCount=500,
-                                                 reprojectionError=threshold, confidence=0.999,
-                                                 flags=cv2.SOLVEPNP_EPNP)  # fmt: skip
+    ok, rvec, tvec, inliers = cv2.solvePnPRansac(
+        points,
+        p2[valid],
+        K,
+        None,
+        iterationsCount=500,
+        reprojectionError=threshold,
+        confidence=0.999,
+        flags=cv2.SOLVEPNP_EPNP,
+    )
     count = 0 if inliers is None else len(inliers)
     if not ok or count < min_inliers:
         return PairMotion(None, float("nan"), count, len(good), False, "too_few_inliers")

@@ -16,8 +16,16 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["SpeedTrack", "read_speed", "read_kitti_timestamps", "EDGE_S", "FrameClock", "onto_frames_clock",
-           "SPEED_FORMATS", "EPOCH_AFTER"]  # fmt: skip
+__all__ = [
+    "SpeedTrack",
+    "read_speed",
+    "read_kitti_timestamps",
+    "EDGE_S",
+    "FrameClock",
+    "onto_frames_clock",
+    "SPEED_FORMATS",
+    "EPOCH_AFTER",
+]
 
 EDGE_S = 0.1
 #: A speed CSV's speed column and its metres-per-second factor.

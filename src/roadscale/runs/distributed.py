@@ -90,8 +90,16 @@ def run_on_ray(
     # The driver's folder obeys a plain run's rules (not empty: --overwrite or --resume, and only
     # a run's own outputs are replaced); its inputs' folders keep their own logs, so a failure
     # keeps what finished.
-    top = RunFolder(out, "predict", {**settings, "distributed": "ray"}, RAY_OUTPUTS, overwrite=overwrite,
-                    resume=resume, inputs=[f.path for f in files], remove_on_failure=False)  # fmt: skip
+    top = RunFolder(
+        out,
+        "predict",
+        {**settings, "distributed": "ray"},
+        RAY_OUTPUTS,
+        overwrite=overwrite,
+        resume=resume,
+        inputs=[f.path for f in files],
+        remove_on_failure=False,
+    )
     top.check()
     if not overwrite:  # every input's folder is checked before Ray starts (--overwrite replaces them)
         for name in names:
@@ -99,8 +107,13 @@ def run_on_ray(
     with _ray_session(address, workers) as ray, top:
         say(f"ray: {len(files)} inputs over {ray.cluster_resources().get('CPU', 0):g} CPUs")
         remote = ray.remote(num_cpus=cpus_per_task, num_gpus=gpus)(_task)
-        results = _gather(ray, [remote.remote(job, file, str(out / "inputs" / name), name, resume, overwrite)
-                                for file, name in zip(files, names, strict=True)])  # fmt: skip
+        results = _gather(
+            ray,
+            [
+                remote.remote(job, file, str(out / "inputs" / name), name, resume, overwrite)
+                for file, name in zip(files, names, strict=True)
+            ],
+        )
         rows = [row for task_rows, _, _ in results for row in task_rows]
         computed = sum(c for _, c, _ in results)
         static = {group: row for _, _, bands in results for group, row in bands.items()}

@@ -157,9 +157,14 @@ def _pair_row(
     else:
         assert a.road is not None  # the homography keeps each frame's road
         road_motion = road_plane_motion(
-            a.image, b.image, a.road, camera.K, guess_ratio=driven / camera.camera_height,
-            pitch_deg=camera.pitch_deg, roll_deg=camera.roll_deg,
-        )  # fmt: skip
+            a.image,
+            b.image,
+            a.road,
+            camera.K,
+            guess_ratio=driven / camera.camera_height,
+            pitch_deg=camera.pitch_deg,
+            roll_deg=camera.roll_deg,
+        )
         moved, reason = road_motion.ratio, ("" if road_motion.ok else road_motion.reason)
         offset = 1.0  # |t| / d is already over the camera height
     if not np.isfinite(offset):
@@ -215,8 +220,12 @@ def estimate_camera_height(
         previous = current
         if progress is not None:
             progress(1)
-    estimate = camera_height_from_motion([r.distance_m for r in rows], [r.translation for r in rows],
-                                         [r.plane_offset for r in rows], level=level)  # fmt: skip
+    estimate = camera_height_from_motion(
+        [r.distance_m for r in rows],
+        [r.translation for r in rows],
+        [r.plane_offset for r in rows],
+        level=level,
+    )
     method = POSE_NETWORK if pose_model is not None else MOTIONS[motion]
     if method.measured_error is not None:
         estimate = with_method_error(estimate, method.measured_error)
@@ -334,10 +343,20 @@ def _image_drive(source: str, files: list[InputFile], fps: float | None) -> _Dri
 
 
 def plan_height_run(
-    source: str, files: list[InputFile], speed_file, chooser, *, fps: float | None = None,
-    start: float = 0.0, end: float | None = None, every: int = 1, topic: str | None = None,
-    info_topic: str | None = None, speed_topic: str | None = None, speed_offset: float = 0.0,
-) -> HeightPlan:  # fmt: skip
+    source: str,
+    files: list[InputFile],
+    speed_file,
+    chooser,
+    *,
+    fps: float | None = None,
+    start: float = 0.0,
+    end: float | None = None,
+    every: int = 1,
+    topic: str | None = None,
+    info_topic: str | None = None,
+    speed_topic: str | None = None,
+    speed_offset: float = 0.0,
+) -> HeightPlan:
     """Everything of a calibrate-height run that needs no network: the frames' checks, their one
     camera (``chooser``: a ``runs.cameras.CameraChooser``), their times, the speed covering them.
 
@@ -367,8 +386,11 @@ def plan_height_run(
         raise InputError(f"{source}: the frames have more than one camera; give one drive of one camera")
     if not streams and (start > 0 or end is not None):
         raise InputError(f"{source}: --start and --end choose a part of a video or bag; this input has none")
-    drive = (_stream_drive(streams[0], start, end, (topic, info_topic)) if streams
-             else _image_drive(source, files, fps))  # fmt: skip
+    drive = (
+        _stream_drive(streams[0], start, end, (topic, info_topic))
+        if streams
+        else _image_drive(source, files, fps)
+    )
     track = onto_frames_clock(speed, drive.clock, speed_offset)
     if drive.span is not None:
         # A video's last frame starts one frame before its end: 0.5 s of slack at the end for it.
@@ -396,5 +418,6 @@ def run_height_plan(
             t = item.timestamp if item.timestamp is not None else plan.times[k]
             yield item.name, t, item.load()
 
-    return estimate_camera_height(pipeline, frames(), plan.track, progress=progress, pose_model=pose_model,
-                                  motion=motion)  # fmt: skip
+    return estimate_camera_height(
+        pipeline, frames(), plan.track, progress=progress, pose_model=pose_model, motion=motion
+    )

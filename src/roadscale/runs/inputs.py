@@ -150,9 +150,12 @@ def _folder_files(path: Path, cam: int) -> tuple[list[Path], Path | None]:
 
 
 def check_inputs(
-    files: list[InputFile], end: float | None = None, start: float = 0.0,
-    topic: str | None = None, info_topic: str | None = None,
-) -> dict[Path, tuple]:  # fmt: skip
+    files: list[InputFile],
+    end: float | None = None,
+    start: float = 0.0,
+    topic: str | None = None,
+    info_topic: str | None = None,
+) -> dict[Path, tuple]:
     """Read every input's header (a bad file fails the run before anything is written); a video
     also has its end checked (``io.video.check_video_complete``) and must last past ``start``
     (``start``, ``end``: --start and --end, seconds); a bag has its image topic chosen
@@ -184,8 +187,12 @@ def input_names(paths: list[Path]) -> list[str]:
     stems = [p.stem for p in paths]
     if len(set(stems)) == len(stems):
         return stems
-    names = [f"{p.parent.parent.parent.name}_{p.parent.parent.name}_{p.stem}" if p.parent.name == "data"
-             else f"{p.parent.name}_{p.stem}" for p in paths]  # fmt: skip
+    names = [
+        f"{p.parent.parent.parent.name}_{p.parent.parent.name}_{p.stem}"
+        if p.parent.name == "data"
+        else f"{p.parent.name}_{p.stem}"
+        for p in paths
+    ]
     if len(set(names)) != len(names):
         names = [f"{k:06d}_{p.stem}" for k, p in enumerate(paths)]
     return names
@@ -220,8 +227,16 @@ def iter_frames(
             continue
         frames = iter_video_frames(file.path, selection.every, selection.start, selection.end)
         for index, time, rgb in frames:
-            yield FrameItem(f"{name}_{index:06d}", file.path, f"{base}|{index}", str(file.path), camera,
-                            index=index, timestamp=round(time, 6), rgb=rgb)  # fmt: skip
+            yield FrameItem(
+                f"{name}_{index:06d}",
+                file.path,
+                f"{base}|{index}",
+                str(file.path),
+                camera,
+                index=index,
+                timestamp=round(time, 6),
+                rgb=rgb,
+            )
 
 
 def _bag_items(path: Path, name: str, base: str, camera: Camera, selection: VideoSelection):
@@ -231,8 +246,16 @@ def _bag_items(path: Path, name: str, base: str, camera: Camera, selection: Vide
     topic = probe_bag(path, selection.topic, selection.info_topic).topic
     frames = iter_bag_frames(path, topic, selection.every, selection.start, selection.end)
     for index, stamp, rgb in frames:
-        yield FrameItem(f"{name}_{index:06d}", path, f"{base}|{topic}|{index}", str(path), camera,
-                        index=index, timestamp=round(stamp, 9), rgb=rgb)  # fmt: skip
+        yield FrameItem(
+            f"{name}_{index:06d}",
+            path,
+            f"{base}|{topic}|{index}",
+            str(path),
+            camera,
+            index=index,
+            timestamp=round(stamp, 9),
+            rgb=rgb,
+        )
 
 
 def estimate_frames(files: list[InputFile], selection: VideoSelection) -> int | None:

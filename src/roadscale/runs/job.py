@@ -53,9 +53,12 @@ class PredictJob:
             K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
         calib = (Path(self.kitti_calib[0]), self.kitti_calib[1]) if self.kitti_calib else None
         return CameraChooser(
-            Path(self.camera_file) if self.camera_file else None, K, calib, self.overrides,
+            Path(self.camera_file) if self.camera_file else None,
+            K,
+            calib,
+            self.overrides,
             bag_topics=(self.selection.topic, self.selection.info_topic),
-        )  # fmt: skip
+        )
 
     def settings(self) -> dict:
         """What the run folder's manifest records (``--resume`` refuses other values)."""
@@ -77,7 +80,7 @@ class PredictJob:
                     for k, v in (("topic", self.selection.topic), ("info_topic", self.selection.info_topic))
                     if v is not None
                 },
-            },  # fmt: skip
+            },
             **{k: stack[k] for k in ("device", "backend", "interval_floor", "calibration")},
             **self.options.settings(),
             # only when given: manifests written before the option existed still resume
@@ -109,8 +112,15 @@ def run_job(
     sizes = sizes if sizes is not None else check_inputs(files, job.selection.end, job.selection.start)
     chooser = job.chooser()
     cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}  # every camera checked up front
-    run = RunFolder(out, "predict", job.settings(), PREDICT_OUTPUTS, overwrite=overwrite, resume=resume,
-                    inputs=[f.path for f in files])  # fmt: skip
+    run = RunFolder(
+        out,
+        "predict",
+        job.settings(),
+        PREDICT_OUTPUTS,
+        overwrite=overwrite,
+        resume=resume,
+        inputs=[f.path for f in files],
+    )
     run.check()  # before any model loads
     stack = build_stack(job.stack, say=say)
     used = _cameras_used(files, chooser, stack, names, say)
@@ -150,8 +160,16 @@ class _RerunSink:
     max_depth: float
 
     def computed(self, item, ordinal: int, result, row: dict) -> None:
-        self.recording.frame(ordinal, item.timestamp, result.image, result.K, result.metric_depth,
-                             result.road_mask, row, self.max_depth)  # fmt: skip
+        self.recording.frame(
+            ordinal,
+            item.timestamp,
+            result.image,
+            result.K,
+            result.metric_depth,
+            result.road_mask,
+            row,
+            self.max_depth,
+        )
 
     def reused(self, item, ordinal: int, row: dict) -> None:
         self.recording.scalars(ordinal, row.get("timestamp"), row)

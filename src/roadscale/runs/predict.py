@@ -50,10 +50,28 @@ __all__ = [
 ]
 
 ROW_FIELDS = (
-    "frame", "image", "frame_index", "timestamp", "camera", "ok", "reason", "scale", "scale_low",
-    "scale_high", "calibration", "shift", "shift_std", "pitch_deg", "roll_deg", "num_points",
-    "inlier_ratio", "normal_x", "normal_y", "normal_z", "offset",
-)  # fmt: skip
+    "frame",
+    "image",
+    "frame_index",
+    "timestamp",
+    "camera",
+    "ok",
+    "reason",
+    "scale",
+    "scale_low",
+    "scale_high",
+    "calibration",
+    "shift",
+    "shift_std",
+    "pitch_deg",
+    "roll_deg",
+    "num_points",
+    "inlier_ratio",
+    "normal_x",
+    "normal_y",
+    "normal_z",
+    "offset",
+)
 #: The columns ``--temporal`` adds (the sequence-level scale, ``roadscale.temporal``).
 FUSED_FIELDS = ("fused_scale", "fused_scale_low", "fused_scale_high", "fused_flag")
 #: What a predict run writes in its folder (``--overwrite`` removes these first).
@@ -101,8 +119,12 @@ class PredictOptions:
 
     def settings(self) -> dict:
         """The options that change a frame's files (a resumed run must match them)."""
-        settings = {"output_grid": self.output_grid, "pointcloud_every": self.pointcloud_every,
-                    "panels": self.panels, "batch_size": self.batch_size}  # fmt: skip
+        settings = {
+            "output_grid": self.output_grid,
+            "pointcloud_every": self.pointcloud_every,
+            "panels": self.panels,
+            "batch_size": self.batch_size,
+        }
         if self.pointcloud_every and self.pointcloud_max_depth != POINTCLOUD_MAX_DEPTH:
             settings["pointcloud_max_depth"] = self.pointcloud_max_depth  # older manifests still resume
         if tuple(self.files) != FRAME_FILES:
@@ -175,8 +197,16 @@ def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: Pred
 
         cal = result.calibration
         label = f"{item.timestamp:.2f} s" if item.timestamp is not None else name
-        panel = depth_panel(result.image, result.metric_depth, result.relative_depth, label,
-                            cal.scale, cal.pitch_deg, cal.roll_deg, str(cal.reason))  # fmt: skip
+        panel = depth_panel(
+            result.image,
+            result.metric_depth,
+            result.relative_depth,
+            label,
+            cal.scale,
+            cal.pitch_deg,
+            cal.roll_deg,
+            str(cal.reason),
+        )
         write_bytes(out / "panels" / f"{name}.jpg", _jpeg(panel), durable=False)
 
 

@@ -114,8 +114,14 @@ class Stack:
     _pipelines: dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def of(cls, model, road, framing="auto", interval_floor: float | None = None,
-           calibration: str = DEFAULT_CALIBRATION) -> Stack:  # fmt: skip
+    def of(
+        cls,
+        model,
+        road,
+        framing="auto",
+        interval_floor: float | None = None,
+        calibration: str = DEFAULT_CALIBRATION,
+    ) -> Stack:
         """A stack of parts already loaded (a network object, a road source)."""
         from ..calibration.floors import DEFAULT_FLOOR
 
@@ -144,9 +150,13 @@ class Stack:
             from ..pipeline import MetricDepthPipeline
 
             self._pipelines[camera] = MetricDepthPipeline(
-                self.model, self.road, camera, self.framing, interval_floor=self.interval_floor,
+                self.model,
+                self.road,
+                camera,
+                self.framing,
+                interval_floor=self.interval_floor,
                 calibration=self.calibration,
-            )  # fmt: skip
+            )
         return self._pipelines[camera]
 
 

@@ -37,8 +37,14 @@ def hash01(key: np.ndarray, salt: int) -> np.ndarray:
     return ((h >> 8) & 0xFFFF).astype(np.float32) / 65535.0
 
 
-def shade(world: ShadedWorld, surface: np.ndarray, point: np.ndarray, normal: np.ndarray, extra: np.ndarray,
-          d: np.ndarray) -> np.ndarray:  # fmt: skip
+def shade(
+    world: ShadedWorld,
+    surface: np.ndarray,
+    point: np.ndarray,
+    normal: np.ndarray,
+    extra: np.ndarray,
+    d: np.ndarray,
+) -> np.ndarray:
     """(N, 3) uint8 colours of N ray hits.
 
     Args:
@@ -57,8 +63,11 @@ def shade(world: ShadedWorld, surface: np.ndarray, point: np.ndarray, normal: np
     seed = world.seed * 7919
     road = surface == Surface.ROAD
     if road.any():
-        g = 0.28 + 0.16 * fractal_noise(x[road] / 0.35, y[road] / 0.35, 3, seed) \
-            + 0.06 * value_noise(x[road] / 0.08, y[road] / 0.08, seed + 1)  # fmt: skip
+        g = (
+            0.28
+            + 0.16 * fractal_noise(x[road] / 0.35, y[road] / 0.35, 3, seed)
+            + 0.06 * value_noise(x[road] / 0.08, y[road] / 0.08, seed + 1)
+        )
         col = np.stack([g, g, g * 1.02], -1)
         tr, sr = t[road], s[road]
         white = (np.abs(np.abs(tr) - 3.5) < 0.08) | ((np.abs(tr) < 0.07) & (np.mod(sr, 9.0) < 4.5))

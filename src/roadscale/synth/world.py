@@ -226,16 +226,28 @@ class SynthWorld:
             s = rng.uniform(2.0, 10.0)
             while s < L:
                 if rng.random() < 0.75:
-                    cars.append((s, side * (ROAD_HALF_WIDTH - 1.05), rng.uniform(-0.05, 0.05),
-                                 rng.uniform(0.05, 0.95, 3)))  # fmt: skip
+                    cars.append(
+                        (
+                            s,
+                            side * (ROAD_HALF_WIDTH - 1.05),
+                            rng.uniform(-0.05, 0.05),
+                            rng.uniform(0.05, 0.95, 3),
+                        )
+                    )
                 s += rng.uniform(5.5, 12.0)
         self.cars = cars
         colours = [c[3] for c in cars] + ([(0.85, 0.85, 0.8)] if self.truck_frames else [])
         self.car_colours = np.array(colours, dtype=np.float32).reshape(-1, 3)  # a truck's is last
-        self.poles = [(s, side * (ROAD_HALF_WIDTH + 0.5)) for side in (1.0, -1.0)
-                      for s in np.arange(rng.uniform(0, 20), L, 27.0)]  # fmt: skip
-        self.trees = [(s, side * (ROAD_HALF_WIDTH + 1.7)) for side in (1.0, -1.0)
-                      for s in np.arange(rng.uniform(5, 30), L, rng.uniform(14, 22))]  # fmt: skip
+        self.poles = [
+            (s, side * (ROAD_HALF_WIDTH + 0.5))
+            for side in (1.0, -1.0)
+            for s in np.arange(rng.uniform(0, 20), L, 27.0)
+        ]
+        self.trees = [
+            (s, side * (ROAD_HALF_WIDTH + 1.7))
+            for side in (1.0, -1.0)
+            for s in np.arange(rng.uniform(5, 30), L, rng.uniform(14, 22))
+        ]
 
     # ---- the camera ------------------------------------------------------------------------
 
@@ -272,8 +284,9 @@ class SynthWorld:
 
     # ---- rendering -------------------------------------------------------------------------
 
-    def render(self, k: int, shape: tuple[int, int] = (192, 640), K: np.ndarray | None = None,
-               lidar: bool = True) -> SynthFrame:  # fmt: skip
+    def render(
+        self, k: int, shape: tuple[int, int] = (192, 640), K: np.ndarray | None = None, lidar: bool = True
+    ) -> SynthFrame:
         """Render frame k at ``shape`` (H, W) with intrinsics K (default: Monodepth2's KITTI K)."""
         h, w = shape
         if K is None:
@@ -432,8 +445,9 @@ class SynthWorld:
             self._cast_box(o, d, take, view, s, t, yaw, (2.1, 0.9, 1.5), (2.3, 1.6), float(i))
         if self._truck_s is not None:  # the lead truck: 8 x 2.5 x 3.5 m in the camera's lane
             half = (TRUCK_HALF_LENGTH, 1.25, 3.5)
-            self._cast_box(o, d, take, view, self._truck_s, LANE_OFFSET, 0.0, half, (4.3, 3.6),
-                           float(len(self.cars)))  # fmt: skip
+            self._cast_box(
+                o, d, take, view, self._truck_s, LANE_OFFSET, 0.0, half, (4.3, 3.6), float(len(self.cars))
+            )
         for i in self._near(self.poles, o):
             s, t = self.poles[i]
             self._vertical_cylinder(o, d, s, t, 0.12, 0.0, 6.0, Surface.POLE, take, view)
@@ -488,8 +502,11 @@ class SynthWorld:
             return
         dd = d[idx]
         ex, ey = o[0] - cx, o[1] - cy
-        r1, _ = _smallest_positive_root(dd[:, 0] ** 2 + dd[:, 1] ** 2, 2 * (ex * dd[:, 0] + ey * dd[:, 1]),
-                                        ex * ex + ey * ey - radius * radius)  # fmt: skip
+        r1, _ = _smallest_positive_root(
+            dd[:, 0] ** 2 + dd[:, 1] ** 2,
+            2 * (ex * dd[:, 0] + ey * dd[:, 1]),
+            ex * ex + ey * ey - radius * radius,
+        )
         z = o[2] + r1 * dd[:, 2] - base
         ok = (z >= z0) & (z <= z1)
         p = o + np.nan_to_num(r1)[:, None] * dd
@@ -515,8 +532,9 @@ class SynthWorld:
         return fit.normal, fit.offset
 
 
-def lidar_sample(depth: np.ndarray, K: np.ndarray, beams: int = 64, elevation=(2.0, -24.8),
-                 azimuth_step_deg: float = 0.18) -> np.ndarray:  # fmt: skip
+def lidar_sample(
+    depth: np.ndarray, K: np.ndarray, beams: int = 64, elevation=(2.0, -24.8), azimuth_step_deg: float = 0.18
+) -> np.ndarray:
     """Sparse depth where a spinning 64-beam scanner at the camera centre would measure.
 
     Beams at evenly spaced elevations (KITTI's HDL-64E: about +2 to -24.8 deg), one

@@ -74,8 +74,10 @@ def _date_for(root: Path, seed: int, calibration: str) -> str:
         elif path.read_text() == calibration:
             mine = mine or date
         elif (root / drive_folder(seed, date)).is_dir():
-            raise InputError(f"{root / drive_folder(seed, date)}: seed {seed} is rendered here with "
-                             "another camera; give another seed or another --out")  # fmt: skip
+            raise InputError(
+                f"{root / drive_folder(seed, date)}: seed {seed} is rendered here with "
+                "another camera; give another seed or another --out"
+            )
     if mine or free:
         return mine or free
     raise InputError(f"{root}: holds {len(_DATES)} cameras already; write to another --out")
@@ -99,9 +101,13 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 def _init_worker(seed, speed, camera_height, truck_frames=None, mount=(0.0, 0.0)):
     _WORKER["world"] = SynthWorld(
-        seed=seed, speed=speed, camera_height=camera_height, truck_frames=truck_frames,
-        mount_pitch_deg=mount[0], mount_roll_deg=mount[1],
-    )  # fmt: skip
+        seed=seed,
+        speed=speed,
+        camera_height=camera_height,
+        truck_frames=truck_frames,
+        mount_pitch_deg=mount[0],
+        mount_roll_deg=mount[1],
+    )
 
 
 def _render_and_write(args):

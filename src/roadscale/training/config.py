@@ -98,9 +98,13 @@ class TrainConfig:
                     raise InputError(f"config {f.name} must be true or false, got {value!r}")
             else:
                 low, high, low_open = _RANGES[f.name]
-                setattr(self, f.name, check_number(
-                    f"config {f.name}", value, low, high, low_open=low_open, integer=kind == "int"
-                ))  # fmt: skip
+                setattr(
+                    self,
+                    f.name,
+                    check_number(
+                        f"config {f.name}", value, low, high, low_open=low_open, integer=kind == "int"
+                    ),
+                )
         for name, choices in _CHOICES.items():
             check_choice(f"config {name}", getattr(self, name), choices)
         if self.height % 32 or self.width % 32:

@@ -123,10 +123,20 @@ class MonoDataset(Dataset):
 
     frame_ids = (0, -1, 1)
 
-    def __init__(self, entries: list[SplitEntry], raw_root: str | os.PathLike, height: int, width: int,
-                 scales=(0, 1, 2, 3), augment: bool = True, cache: bool = True, seed: int = 0,
-                 jitter: ColorJitterParams = ColorJitterParams(), framing: str = "squash",
-                 camera_height: float = NOMINAL_CAMERA_HEIGHT):  # fmt: skip
+    def __init__(
+        self,
+        entries: list[SplitEntry],
+        raw_root: str | os.PathLike,
+        height: int,
+        width: int,
+        scales=(0, 1, 2, 3),
+        augment: bool = True,
+        cache: bool = True,
+        seed: int = 0,
+        jitter: ColorJitterParams = ColorJitterParams(),
+        framing: str = "squash",
+        camera_height: float = NOMINAL_CAMERA_HEIGHT,
+    ):
         if framing not in TRAIN_FRAMINGS:
             raise InputError(f"training framing must be one of {', '.join(TRAIN_FRAMINGS)}, got {framing!r}")
         self.framing = framing
@@ -187,8 +197,10 @@ class MonoDataset(Dataset):
         with Image.open(path) as im:
             if view is not None:
                 if tuple(view.image_size) != im.size[::-1]:
-                    raise InputError(f"{path}: {im.size[0]}x{im.size[1]}, its drive's camera is "
-                                     f"{view.image_size[1]}x{view.image_size[0]}")  # fmt: skip
+                    raise InputError(
+                        f"{path}: {im.size[0]}x{im.size[1]}, its drive's camera is "
+                        f"{view.image_size[1]}x{view.image_size[0]}"
+                    )
                 r0, r1, c0, c1 = view.part
                 im = im.crop((c0, r0, c1, r1))
             image = np.asarray(im.convert("RGB").resize((w, h), Image.LANCZOS))

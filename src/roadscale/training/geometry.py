@@ -44,8 +44,9 @@ def transformation_from_parameters(axisangle, translation, invert: bool = False)
     return R @ T if invert else T @ R
 
 
-def warp(source: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, inv_K: torch.Tensor,
-         T: torch.Tensor) -> torch.Tensor:  # fmt: skip
+def warp(
+    source: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, inv_K: torch.Tensor, T: torch.Tensor
+) -> torch.Tensor:
     """Resample ``source`` into the target view.
 
     Args:

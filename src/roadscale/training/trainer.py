@@ -39,7 +39,7 @@ from ..networks import (
     new_pose_model,
     save_depth_model,
     save_pose_model,
-)  # fmt: skip
+)
 from ..networks.checkpoint import check_state_dict, load_state_dict_file
 from ..networks.layers import disp_to_depth
 from .config import TrainConfig
@@ -94,8 +94,10 @@ def compute_losses(inputs: dict, disparities: dict, poses: dict, config: TrainCo
     for s in config.scales:
         disp = F.interpolate(disparities[s], (h, w), mode="bilinear", align_corners=False)
         _, depth = disp_to_depth(disp, config.min_depth, config.max_depth)
-        warped = [warp(inputs[("color", f, 0)], depth, inputs[("K", 0)], inputs[("inv_K", 0)], poses[f])
-                  for f in sources]  # fmt: skip
+        warped = [
+            warp(inputs[("color", f, 0)], depth, inputs[("K", 0)], inputs[("inv_K", 0)], poses[f])
+            for f in sources
+        ]
         identity = [inputs[("color", f, 0)] for f in sources] if config.automask else None
         reprojection, _ = min_reprojection_with_automask(target, warped, identity, config.ssim_weight)
         smooth = smoothness_loss(disparities[s], inputs[("color", 0, s)])
@@ -145,10 +147,17 @@ class Trainer:
         )
         entries = read_split_file(config.split)
         self.dataset = MonoDataset(
-            entries, config.data_path, config.height, config.width, config.scales,
-            augment=config.augment, cache=config.cache_images, seed=config.seed,
-            framing=config.framing, camera_height=config.camera_height,
-        )  # fmt: skip
+            entries,
+            config.data_path,
+            config.height,
+            config.width,
+            config.scales,
+            augment=config.augment,
+            cache=config.cache_images,
+            seed=config.seed,
+            framing=config.framing,
+            camera_height=config.camera_height,
+        )
         if config.val_split:
             # Checked now, not after the first epoch's hours: every validation line needs its image.
             val = KittiFrames(read_split_file(config.val_split), raw_root=config.data_path)
@@ -156,8 +165,9 @@ class Trainer:
                 val.image_path(i)
         self.sampler = (
             DistributedSampler(self.dataset, self.world_size, self.rank, shuffle=True, seed=config.seed)
-            if self.world_size > 1 else None
-        )  # fmt: skip
+            if self.world_size > 1
+            else None
+        )
         self.step = 0
         self.epoch = 0
         if resume:
@@ -182,9 +192,15 @@ class Trainer:
             torch.save(
                 {"optimizer": self.optimizer.state_dict(), "scheduler": self.scheduler.state_dict()}, f
             )
-        write_json(folder / "trainer_state.json", {"epoch": self.epoch, "step": self.step,
-                                                   "lr": self.optimizer.param_groups[0]["lr"],
-                                                   "config": self.config.as_dict()})  # fmt: skip
+        write_json(
+            folder / "trainer_state.json",
+            {
+                "epoch": self.epoch,
+                "step": self.step,
+                "lr": self.optimizer.param_groups[0]["lr"],
+                "config": self.config.as_dict(),
+            },
+        )
         write_json(self.out / "models" / "latest.json", {"folder": folder.name, "epoch": self.epoch})
         return folder
 
@@ -194,8 +210,12 @@ class Trainer:
             return
         folder = self.out / "models" / json.loads(latest.read_text())["folder"]
         s = self.system
-        for module, name in ((s.depth_encoder, "encoder.pth"), (s.depth_decoder, "depth.pth"),
-                             (s.pose_encoder, "pose_encoder.pth"), (s.pose_decoder, "pose.pth")):  # fmt: skip
+        for module, name in (
+            (s.depth_encoder, "encoder.pth"),
+            (s.depth_decoder, "depth.pth"),
+            (s.pose_encoder, "pose_encoder.pth"),
+            (s.pose_decoder, "pose.pth"),
+        ):
             state = load_state_dict_file(folder / name)
             module.load_state_dict(check_state_dict(state, module, folder / name), strict=False)
         opt = torch.load(folder / "adam.pth", map_location=self.device, weights_only=True)
@@ -307,15 +327,25 @@ class Trainer:
             if self.sampler is not None:
                 self.sampler.set_epoch(self.epoch)
             generator = torch.Generator().manual_seed(c.seed + self.epoch)
-            loader = DataLoader(self.dataset, sampler=self.sampler, shuffle=self.sampler is None,
-                                generator=generator, **loader_args)  # fmt: skip
+            loader = DataLoader(
+                self.dataset,
+                sampler=self.sampler,
+                shuffle=self.sampler is None,
+                generator=generator,
+                **loader_args,
+            )
             bar = tqdm(loader, desc=f"epoch {self.epoch}", unit="batch", disable=not main, leave=False)
             for inputs in bar:
                 loss = self._step(inputs, frozen)
                 bar.set_postfix(loss=f"{loss:.4f}")
-                last = {"step": self.step, "epoch": self.epoch, "loss": loss,
-                        "lr": self.optimizer.param_groups[0]["lr"], "val_abs_rel": "",
-                        "seconds": round(time.perf_counter() - start, 1)}  # fmt: skip
+                last = {
+                    "step": self.step,
+                    "epoch": self.epoch,
+                    "loss": loss,
+                    "lr": self.optimizer.param_groups[0]["lr"],
+                    "val_abs_rel": "",
+                    "seconds": round(time.perf_counter() - start, 1),
+                }
                 if main and self.step % c.log_frequency == 0:
                     self._log(last)
                 if self._out_of_budget(start):
