@@ -152,10 +152,12 @@ def evaluate(
     check_output_folder(out, "--out", inputs=inputs, outputs=("cache",))
     if depth_model is not None:  # every option checked: a release may download now
         depth_model = str(resolve_depth_model(depth_model, "--depth-model", fetch=True))
+    from ..calibration import CalibrationKind
     from ..calibration.floors import resolve_interval
 
+    shift_floor = resolve_interval(depth_model, interval_floor, CalibrationKind.SCALE_SHIFT)[0]
     interval_floor, jitter, note = resolve_interval(depth_model, interval_floor)
-    console.print(note, markup=False, highlight=False)
+    console.print(f"{note}; scale + shift row {shift_floor:g}", markup=False, highlight=False)
     config = EvalConfig(
         camera_height=camera_height,
         max_distance=max_distance,
@@ -164,6 +166,7 @@ def evaluate(
         train_scale=train_scale,
         on_failure=on_failure,
         interval_floor=interval_floor,
+        shift_interval_floor=shift_floor,
         fused_jitter=jitter,
         **({} if ablations else {"distances": (), "laterals": ()}),
     )

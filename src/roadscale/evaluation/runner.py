@@ -63,6 +63,9 @@ class EvalConfig:
     train_scale: float | None = None
     on_failure: str = "none"
     interval_floor: float = DEFAULT_FLOOR
+    #: the scale + shift row's floor (``calibration.floors``: measured per calibration kind; None:
+    #: ``interval_floor``)
+    shift_interval_floor: float | None = None
     fused_jitter: float = DEFAULT_JITTER
     min_depth: float = 1e-3
     max_depth: float = 80.0
@@ -86,8 +89,13 @@ class EvalConfig:
             method=self.fit_method,
             min_points=self.min_points,
             seed=self.seed,
-            interval_floor=self.interval_floor,
+            interval_floor=self._floor_of(kind),
         )
+
+    def _floor_of(self, kind: CalibrationKind) -> float:
+        if kind is CalibrationKind.SCALE_SHIFT and self.shift_interval_floor is not None:
+            return self.shift_interval_floor
+        return self.interval_floor
 
     def scaling_key(self) -> str:
         """Hash of what the per-frame scales depend on (not the failure policy or train scale)."""
