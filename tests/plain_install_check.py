@@ -66,6 +66,10 @@ CASES = [
                            "shipped", "--out", "@TMP/e"], 2, "split.txt"),
     ("synth-bad-seeds", ["synth", "--out", "@TMP/s", "--seeds", "x-y"], 2, "--seeds"),
     ("train-no-config", ["train", "--config", "@TMP/none.json"], 2, "none.json"),
+    ("adapt-no-pose-network", ["adapt", "@IMG", "--depth-model", "shipped", "-o", "@TMP/a1"], 2,
+     "--pose-warmup"),
+    ("adapt-bag-without-rosbags", ["adapt", "@TMP/drive.bag", "--depth-model", "shipped",
+                                   "--pose-warmup", "1", "-o", "@TMP/a2"], 2, "roadscale[ros]"),
 ]  # fmt: skip
 
 

@@ -6,6 +6,7 @@ import sys
 
 import typer
 
+from .adapt import adapt
 from .calibrate import calibrate
 from .calibrate_height import calibrate_height
 from .common import (
@@ -51,6 +52,7 @@ app.command()(calibrate)
 app.command("calibrate-height")(calibrate_height)
 app.command()(evaluate)
 app.command()(predict)
+app.command()(adapt)
 app.command()(synth)
 app.command()(train)
 app.command("export-gt")(export_gt)

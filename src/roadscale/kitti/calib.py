@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry.intrinsics import rescale_intrinsics
-from ..io import InputError
+from ..io import InputError, write_text
 
 __all__ = [
     "CameraCalibration",
@@ -22,6 +22,8 @@ __all__ = [
     "load_raw_calibration",
     "load_object_calibration",
     "CAMERA_OF_SIDE",
+    "raw_calibration_text",
+    "write_raw_calibration",
 ]
 
 #: Split-file side letter -> KITTI camera index (image_02 is the left colour camera).
@@ -173,3 +175,22 @@ def load_object_calibration(
         image_size=(int(image_size[0]), int(image_size[1])),
         camera=cam,
     )
+
+
+def raw_calibration_text(K: np.ndarray, shape: tuple[int, int], calib_time: str = "roadscale") -> str:
+    """A ``calib_cam_to_cam.txt`` whose rectified cameras 0 and 2 are one pinhole ``K`` of
+    ``shape`` (H, W) pixels, with no baseline (the frames of one camera: synthetic or adapted)."""
+    h, w = shape
+    P = " ".join(f"{v:.12e}" for v in np.hstack([np.asarray(K, dtype=np.float64), np.zeros((3, 1))]).ravel())
+    rect = "".join(
+        f"S_rect_0{c}: {w:.6e} {h:.6e}\nR_rect_0{c}: 1 0 0 0 1 0 0 0 1\nP_rect_0{c}: {P}\n" for c in (0, 2)
+    )
+    return f"calib_time: {calib_time}\n{rect}"
+
+
+def write_raw_calibration(date_dir: str | os.PathLike, calibration: str) -> None:
+    """A KITTI raw date folder's calibration: ``calibration`` (``raw_calibration_text``) and a LiDAR
+    at the camera (x forward, y left, z up in its own frame)."""
+    date_dir = Path(date_dir)
+    write_text(date_dir / "calib_cam_to_cam.txt", calibration)
+    write_text(date_dir / "calib_velo_to_cam.txt", "R: 0 -1 0 0 0 -1 1 0 0\nT: 0 0 0\n")

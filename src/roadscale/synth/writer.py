@@ -31,6 +31,7 @@ from ..camera import Camera, write_camera_file
 from ..camera.files import DRIVE_CAMERA_FILE
 from ..geometry.intrinsics import MONODEPTH2_KITTI_K_NORMALIZED, intrinsics_from_normalized
 from ..io import InputError, atomic_open, save_npy, write_bytes, write_text
+from ..kitti.calib import raw_calibration_text, write_raw_calibration
 from ..kitti.split import SplitEntry, write_split_file
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 from .world import SynthWorld
@@ -46,20 +47,6 @@ def drive_folder(seed: int, date: str = SYNTH_DATE) -> str:
 
 #: Date folders in the order cameras take them: one calibration per camera, as KITTI has one a day.
 _DATES = tuple(f"2030_{m:02d}_{d:02d}" for m in range(1, 13) for d in range(1, 29))
-
-
-def _calibration_text(K: np.ndarray, shape: tuple[int, int]) -> str:
-    h, w = shape
-    P = np.hstack([K, np.zeros((3, 1))])
-    return (
-        "calib_time: synthetic\n"
-        f"S_rect_00: {w:.6e} {h:.6e}\n"
-        "R_rect_00: 1 0 0 0 1 0 0 0 1\n"
-        f"P_rect_00: {' '.join(f'{v:.12e}' for v in P.ravel())}\n"
-        f"S_rect_02: {w:.6e} {h:.6e}\n"
-        "R_rect_02: 1 0 0 0 1 0 0 0 1\n"
-        f"P_rect_02: {' '.join(f'{v:.12e}' for v in P.ravel())}\n"
-    )
 
 
 def _date_for(root: Path, seed: int, calibration: str) -> str:
@@ -87,12 +74,6 @@ def _png(path: Path, array: np.ndarray) -> None:
     buffer = io.BytesIO()
     Image.fromarray(array).save(buffer, format="PNG")
     write_bytes(path, buffer.getvalue(), durable=False)
-
-
-def _write_calibration(date_dir: Path, calibration: str) -> None:
-    write_text(date_dir / "calib_cam_to_cam.txt", calibration)
-    # The scanner sits at the camera (x forward, y left, z up in its own frame).
-    write_text(date_dir / "calib_velo_to_cam.txt", "R: 0 -1 0 0 0 -1 1 0 0\nT: 0 0 0\n")
 
 
 _WORKER: dict = {}
@@ -169,7 +150,7 @@ def write_sequence(
         K = intrinsics_from_normalized(MONODEPTH2_KITTI_K_NORMALIZED, tuple(shape))
         camera = Camera.from_K(K, tuple(shape), camera_height=camera_height)
     root = Path(root)
-    calibration = _calibration_text(K, tuple(shape))
+    calibration = raw_calibration_text(K, tuple(shape), "synthetic")
     date = _date_for(root, seed, calibration)
     drive_dir = root / drive_folder(seed, date)
     workers = workers or os.cpu_count() or 1
@@ -202,7 +183,7 @@ def write_sequence(
                 else:
                     os.environ[k] = v
     results.sort(key=lambda r: r[0])
-    _write_calibration(root / date, calibration)
+    write_raw_calibration(root / date, calibration)
     write_text(drive_dir / "poses.txt", "".join(" ".join(f"{v:.9e}" for v in r[1]) + "\n" for r in results))
     write_text(drive_dir / "truth.jsonl", "".join(json.dumps(r[2]) + "\n" for r in results))
     write_camera_file(drive_dir / DRIVE_CAMERA_FILE, camera, comment=f"synthetic drive {seed}: nominal")

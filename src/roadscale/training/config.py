@@ -25,6 +25,8 @@ _RANGES = {
     "max_steps": (0, None, False), "max_minutes": (0.0, None, False), "num_workers": (0, 256, False),
     "seed": (0, 2**32 - 1, False), "log_frequency": (1, None, False), "save_frequency": (1, None, False),
     "camera_height": (0.0, 100.0, True), "freeze_depth_epochs": (0, 100000, False),
+    "freeze_depth_steps": (0, None, False), "road_weight": (0.0, None, False),
+    "road_offset": (0.0, None, False),
 }  # fmt: skip
 _CHOICES = {
     "arch": ARCHITECTURES,
@@ -80,6 +82,17 @@ class TrainConfig:
     # depth network from, e.g. to fine-tune on another camera's drives; "" trains from scratch.
     init_depth: str = ""
     freeze_depth_epochs: int = 0  # epochs at the start in which only the pose network learns
+    freeze_depth_steps: int = 0  # steps at the start in which only the pose network learns
+    # A pose checkpoint folder (pose_encoder.pth, pose.pth) to start the pose network from; "": fresh.
+    init_pose: str = ""
+    # The road term (roadscale adapt): every target's road plane held at ``road_offset`` below the
+    # camera, in the network's depth units, with this weight (0: off). The data holds road masks
+    # (``road_02/`` beside ``image_02/``) and the drives' camera files give the road's normal.
+    road_weight: float = 0.0
+    road_offset: float = 0.0
+    # Seed each step's random numbers by its number: a resumed run then repeats an uninterrupted one.
+    seeded_steps: bool = False
+    keep_last_only: bool = False  # a new checkpoint folder replaces the run's older ones (disk)
 
     @property
     def scales(self) -> tuple[int, ...]:
@@ -111,6 +124,8 @@ class TrainConfig:
             raise InputError(f"height and width must be multiples of 32, got {self.height}x{self.width}")
         if self.min_depth >= self.max_depth:
             raise InputError(f"config min_depth {self.min_depth} must be below max_depth {self.max_depth}")
+        if self.road_weight and not self.road_offset:
+            raise InputError("config road_weight needs road_offset (the road plane's distance, depth units)")
         if not self.data_path or not self.split:
             raise InputError("give the data root (--data-path) and the training split (--split)")
         return self

@@ -19,6 +19,7 @@ from torch.utils.data import Dataset
 
 from ..camera import Camera, FramedView, Framing, read_camera_file
 from ..camera.files import DRIVE_CAMERA_FILE
+from ..geometry.orientation import normal_from_pitch_roll
 from ..io import InputError
 from ..kitti import KittiFrames, SplitEntry
 from ..nominal import NOMINAL_CAMERA_HEIGHT
@@ -119,6 +120,10 @@ class MonoDataset(Dataset):
             it: a camera of another aspect trains as it is predicted).
         camera_height: the height of a drive without its own camera file (for crop's
             placement of the near road).
+        road: add each target's road mask (``road_02/data/<frame>.png`` beside its image; none:
+            no road) as ``("road", 0)``, (1, h, w) float, and the road's unit normal in the
+            camera's frame (from its drive's camera: pitch and roll; flipped with the image) as
+            ``"road_normal"``, (3,).
     """
 
     frame_ids = (0, -1, 1)
@@ -136,11 +141,13 @@ class MonoDataset(Dataset):
         jitter: ColorJitterParams = ColorJitterParams(),
         framing: str = "squash",
         camera_height: float = NOMINAL_CAMERA_HEIGHT,
+        road: bool = False,
     ):
         if framing not in TRAIN_FRAMINGS:
             raise InputError(f"training framing must be one of {', '.join(TRAIN_FRAMINGS)}, got {framing!r}")
         self.framing = framing
         self.camera_height = float(camera_height)
+        self.road = road
         self._views: dict[str, FramedView] = {}
         self.frames = KittiFrames(entries, raw_root=raw_root)
         self.height, self.width = int(height), int(width)
@@ -255,5 +262,21 @@ class MonoDataset(Dataset):
         )
         for k, f in enumerate(self.frame_ids):
             sample[("color_aug", f, 0)] = augmented[k] if jitter else sample[("color", f, 0)]
+        if self.road:
+            sample[("road", 0)], sample["road_normal"] = self._road(i, paths[0], flip)
         sample["index"] = i
         return sample
+
+    def _road(self, i: int, image_path, flip: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """Sample i's road mask on the training grid and the road's normal (as the image is flipped)."""
+        path = image_path.parents[2] / "road_02" / "data" / f"{image_path.stem}.png"
+        mask = np.zeros((self.height, self.width), dtype=np.float32)
+        if path.is_file():
+            with Image.open(path) as im:
+                mask = np.asarray(im.convert("L").resize((self.width, self.height), Image.NEAREST)) > 127
+        if flip:
+            mask = mask[:, ::-1]
+        camera = self.camera(i)
+        normal = normal_from_pitch_roll(camera.pitch_deg, -camera.roll_deg if flip else camera.roll_deg)
+        road = torch.from_numpy(np.ascontiguousarray(mask, dtype=np.float32))[None]
+        return road, torch.from_numpy(normal.astype(np.float32))

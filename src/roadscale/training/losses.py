@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch.nn import functional as F
 
@@ -21,7 +23,12 @@ __all__ = [
     "photometric_loss",
     "min_reprojection_with_automask",
     "smoothness_loss",
+    "road_plane_loss",
+    "MIN_ROAD_PIXELS",
 ]
+
+#: Road pixels an image needs for the road term to look at it.
+MIN_ROAD_PIXELS = 100
 
 #: Weight of the SSIM term in the photometric error (the L1 term gets 1 - this).
 SSIM_WEIGHT = 0.85
@@ -91,3 +98,42 @@ def smoothness_loss(disparity: torch.Tensor, image: torch.Tensor) -> torch.Tenso
     grad_img_x = torch.mean(torch.abs(image[:, :, :, :-1] - image[:, :, :, 1:]), 1, keepdim=True)
     grad_img_y = torch.mean(torch.abs(image[:, :, :-1, :] - image[:, :, 1:, :]), 1, keepdim=True)
     return (grad_disp_x * torch.exp(-grad_img_x)).mean() + (grad_disp_y * torch.exp(-grad_img_y)).mean()
+
+
+def road_plane_loss(
+    depth: torch.Tensor,
+    inv_K: torch.Tensor,
+    road: torch.Tensor,
+    normal: torch.Tensor,
+    offset: float,
+    min_pixels: int = MIN_ROAD_PIXELS,
+) -> torch.Tensor:
+    """The road as a metre stick: how far each image's road plane lies from ``offset`` below the camera.
+
+    Args:
+        depth: (B, 1, H, W) depth in the network's units.
+        inv_K: (B, 4, 4) inverse intrinsics of the (H, W) grid.
+        road: (B, 1, H, W) road mask (> 0.5: road) inside the flat-road window.
+        normal: (B, 3) the road's unit normal, pointing down, in camera coordinates.
+        offset: the road plane's distance the network should give (depth units, > 0).
+
+    Returns:
+        The mean over the images with ``min_pixels`` road pixels of (log d - log offset)^2, d the
+        median of n . p over the image's road points p (robust to the mask's stray pixels); 0 with
+        a gradient of 0 when no image has enough road.
+    """
+    b, _, h, w = depth.shape
+    ys, xs = torch.meshgrid(
+        torch.arange(h, dtype=depth.dtype), torch.arange(w, dtype=depth.dtype), indexing="ij"
+    )
+    pixels = torch.stack([xs.reshape(-1), ys.reshape(-1), torch.ones(h * w, dtype=depth.dtype)]).to(
+        depth.device
+    )
+    rays = inv_K[:, :3, :3] @ pixels  # (B, 3, H W)
+    heights = (normal[:, :, None] * rays).sum(1) * depth.reshape(b, -1)
+    terms = []
+    for i in range(b):
+        values = heights[i][road[i].reshape(-1) > 0.5]
+        if values.numel() >= min_pixels:
+            terms.append((torch.log(values.median().clamp_min(1e-6)) - math.log(offset)) ** 2)
+    return torch.stack(terms).mean() if terms else depth.sum() * 0.0

@@ -17,6 +17,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -36,6 +37,7 @@ from ..networks import (
     DepthModel,
     build_depth_networks,
     load_depth_model,
+    load_pose_model,
     new_pose_model,
     save_depth_model,
     save_pose_model,
@@ -45,7 +47,7 @@ from ..networks.layers import disp_to_depth
 from .config import TrainConfig
 from .data import MonoDataset, drive_camera
 from .geometry import transformation_from_parameters, warp
-from .losses import min_reprojection_with_automask, smoothness_loss
+from .losses import min_reprojection_with_automask, road_plane_loss, smoothness_loss
 
 __all__ = ["MonoDepthSystem", "Trainer", "compute_losses"]
 
@@ -58,12 +60,7 @@ class MonoDepthSystem(nn.Module):
         self.depth_encoder, self.depth_decoder = build_depth_networks(arch)
         pose = new_pose_model(pose_layers)
         self.pose_encoder, self.pose_decoder = pose.encoder, pose.decoder
-        # The ResNets' ImageNet classifiers (fc) are kept for the checkpoint format but never used:
-        # frozen, so that DDP does not wait for their gradients.
-        for encoder in (self.depth_encoder, self.pose_encoder):
-            fc = getattr(getattr(encoder, "encoder", None), "fc", None)
-            if fc is not None:
-                fc.requires_grad_(False)
+        self.freeze_classifiers()
         if pose_init_forward:
             # Output channels per frame: axis-angle (3) then translation (3); pairs are ordered earlier ->
             # later, so forward motion is -Z for every pair. The decoder scales its output by 0.01.
@@ -71,6 +68,14 @@ class MonoDepthSystem(nn.Module):
             with torch.no_grad():
                 for frame in range(last.bias.shape[0] // 6):
                     last.bias[6 * frame + 5] = -pose_init_forward / 0.01
+
+    def freeze_classifiers(self) -> None:
+        """The ResNets' ImageNet classifiers (fc) are kept for the checkpoint format but never used:
+        frozen, so that DDP does not wait for their gradients."""
+        for encoder in (self.depth_encoder, self.pose_encoder):
+            fc = getattr(getattr(encoder, "encoder", None), "fc", None)
+            if fc is not None:
+                fc.requires_grad_(False)
 
     def forward(self, inputs: dict, frame_ids=(0, -1, 1)):
         disparities = self.depth_decoder(self.depth_encoder(inputs[("color_aug", 0, 0)]))
@@ -94,6 +99,10 @@ def compute_losses(inputs: dict, disparities: dict, poses: dict, config: TrainCo
     for s in config.scales:
         disp = F.interpolate(disparities[s], (h, w), mode="bilinear", align_corners=False)
         _, depth = disp_to_depth(disp, config.min_depth, config.max_depth)
+        if s == 0 and config.road_weight:
+            losses["road"] = road_plane_loss(
+                depth, inputs[("inv_K", 0)], inputs[("road", 0)], inputs["road_normal"], config.road_offset
+            )
         warped = [
             warp(inputs[("color", f, 0)], depth, inputs[("K", 0)], inputs[("inv_K", 0)], poses[f])
             for f in sources
@@ -104,6 +113,8 @@ def compute_losses(inputs: dict, disparities: dict, poses: dict, config: TrainCo
         losses[("loss", s)] = reprojection + config.disparity_smoothness * smooth / (2**s)
         total = total + losses[("loss", s)]
     losses["loss"] = total / len(config.scales)
+    if config.road_weight:
+        losses["loss"] = losses["loss"] + config.road_weight * losses["road"]
     return losses
 
 
@@ -135,6 +146,10 @@ class Trainer:
             start = load_depth_model(config.init_depth, arch=config.arch)
             system.depth_encoder.load_state_dict(start.encoder.state_dict())
             system.depth_decoder.load_state_dict(start.decoder.state_dict())
+        if config.init_pose:  # the release's own pose network (its ResNet depth, whatever pose_layers says)
+            pose = load_pose_model(config.init_pose)
+            system.pose_encoder, system.pose_decoder = pose.encoder.train(), pose.decoder.train()
+            system.freeze_classifiers()
         self.system = system.to(self.device)
         self.model = self.system
         if self.world_size > 1:
@@ -157,6 +172,7 @@ class Trainer:
             seed=config.seed,
             framing=config.framing,
             camera_height=config.camera_height,
+            road=bool(config.road_weight),
         )
         if config.val_split:
             # Checked now, not after the first epoch's hours: every validation line needs its image.
@@ -202,6 +218,10 @@ class Trainer:
             },
         )
         write_json(self.out / "models" / "latest.json", {"folder": folder.name, "epoch": self.epoch})
+        if self.config.keep_last_only:  # only this run's own checkpoint folders, older than the new one
+            for older in (self.out / "models").glob("weights_*"):
+                if older != folder and older.is_dir():
+                    shutil.rmtree(older)
         return folder
 
     def _resume(self) -> None:
@@ -295,8 +315,10 @@ class Trainer:
         except ImportError:  # tensorboard is optional: the CSV log has the same scalars
             pass
 
-    def _step(self, inputs: dict, frozen: bool) -> float:
-        """One optimiser step on a batch; its loss."""
+    def _step(self, inputs: dict, frozen: bool) -> dict:
+        """One optimiser step on a batch; its losses (``loss``, and ``road`` with the road term)."""
+        if self.config.seeded_steps:  # the automask's tie-breaking noise, whatever came before
+            torch.manual_seed(self.config.seed * 1_000_003 + self.step)
         inputs = {k: v.to(self.device) if torch.is_tensor(v) else v for k, v in inputs.items()}
         disparities, poses = self.model(inputs)
         losses = compute_losses(inputs, disparities, poses, self.config)
@@ -310,7 +332,7 @@ class Trainer:
                     p.grad = None
         self.optimizer.step()
         self.step += 1
-        return float(losses["loss"].detach())
+        return {k: float(losses[k].detach()) for k in ("loss", "road") if k in losses}
 
     def train(self) -> dict:
         c = self.config
@@ -318,12 +340,11 @@ class Trainer:
         self._open_logs()
         loader_args = dict(batch_size=c.batch_size, num_workers=c.num_workers, drop_last=True)
         start, last = time.perf_counter(), {}
+        if self._out_of_budget(start):  # a resumed run that had already spent its steps
+            return last
         self.system.train()
         while self.epoch < c.num_epochs:
             self.dataset.set_epoch(self.epoch)
-            frozen = self.epoch < c.freeze_depth_epochs
-            for module in (self.system.depth_encoder, self.system.depth_decoder):
-                module.train(not frozen)  # a frozen ResNet's batch-norm statistics stay too
             if self.sampler is not None:
                 self.sampler.set_epoch(self.epoch)
             generator = torch.Generator().manual_seed(c.seed + self.epoch)
@@ -336,12 +357,12 @@ class Trainer:
             )
             bar = tqdm(loader, desc=f"epoch {self.epoch}", unit="batch", disable=not main, leave=False)
             for inputs in bar:
-                loss = self._step(inputs, frozen)
-                bar.set_postfix(loss=f"{loss:.4f}")
+                losses = self._step(inputs, self._freeze_depth())
+                bar.set_postfix({k: f"{v:.4f}" for k, v in losses.items()})
                 last = {
                     "step": self.step,
                     "epoch": self.epoch,
-                    "loss": loss,
+                    "loss": losses["loss"],
                     "lr": self.optimizer.param_groups[0]["lr"],
                     "val_abs_rel": "",
                     "seconds": round(time.perf_counter() - start, 1),
@@ -366,6 +387,15 @@ class Trainer:
         if self._tensorboard is not None:
             self._tensorboard.close()
         return last
+
+    def _freeze_depth(self) -> bool:
+        """Whether this step trains the pose network alone (``freeze_depth_epochs``/``_steps``); the
+        depth network's modes follow (a frozen ResNet's batch-norm statistics stay too)."""
+        c = self.config
+        frozen = self.epoch < c.freeze_depth_epochs or self.step < c.freeze_depth_steps
+        for module in (self.system.depth_encoder, self.system.depth_decoder):
+            module.train(not frozen)
+        return frozen
 
     def _out_of_budget(self, start: float) -> bool:
         c = self.config
