@@ -59,7 +59,7 @@ def test_road_term_is_zero_at_the_offset_and_pulls_towards_it():
     loss.backward()
     assert float(shallow.grad.sum()) < 0  # more depth lowers the loss
     none = road_plane_loss(shallow, inv_K[None], mask * 0, normal, 2.0)
-    assert float(none) == 0.0
+    assert float(none.detach()) == 0.0
 
 
 @requires_shared
@@ -98,32 +98,6 @@ def test_adapt_on_a_real_drive_writes_a_checkpoint_predict_takes(tmp_path):
     assert (pred / "depth").is_dir()
 
 
-@requires_shared
-@pytest.mark.slow
-def test_the_pose_warmup_leaves_the_depth_network_as_it_was(tmp_path):
-    out = tmp_path / "warm"
-    done = _adapt(DRIVE, "-o", out, *TINY, "--steps", 1, "--pose-warmup", 1, "--road-weight", 0)
-    assert done.returncode == 0, done.stderr
-    before, after = _tensors(RTMONODEPTH / "depth.pth"), _tensors(out / "depth.pth")
-    assert all(torch.equal(before[k], after[k].to(before[k].dtype)) for k in before)
-    assert _tensors(out / "pose.pth")  # the pose network, trained, is in the checkpoint
-
-
-@requires_shared
-@pytest.mark.slow
-def test_a_resumed_adapt_ends_where_an_uninterrupted_one_does(tmp_path):
-    common = [*TINY, "--pose-warmup", 1]
-    whole = _adapt(DRIVE, "-o", tmp_path / "whole", "--steps", 3, *common)
-    assert whole.returncode == 0, whole.stderr
-    first = _adapt(DRIVE, "-o", tmp_path / "parts", "--steps", 2, *common)
-    assert first.returncode == 0, first.stderr
-    again = _adapt(DRIVE, "-o", tmp_path / "parts", "--steps", 3, "--resume", *common)
-    assert again.returncode == 0, again.stderr
-    assert "reusing the prepared frames" in again.stdout
-    a, b = _tensors(tmp_path / "whole" / "depth.pth"), _tensors(tmp_path / "parts" / "depth.pth")
-    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-
-
 def _synthetic_video(path, frames, speed=1.0):
     from roadscale.io.video import write_mp4
     from roadscale.synth import SynthWorld
@@ -141,19 +115,54 @@ def _camera(path):
     )
 
 
+@pytest.fixture(scope="module")
+def synthetic_drive(tmp_path_factory):
+    """An 8-frame synthetic drive as an MP4 and its camera file; the shipped network's options."""
+    root = tmp_path_factory.mktemp("drive")
+    _synthetic_video(root / "drive.mp4", 8)
+    _camera(root / "cam.yaml")
+    return root / "drive.mp4", ["--camera", root / "cam.yaml", "--depth-model", "shipped"]
+
+
 @pytest.mark.slow
-def test_adapt_learns_from_a_synthetic_video_with_the_shipped_network(tmp_path):
-    _synthetic_video(tmp_path / "drive.mp4", 8)
-    _camera(tmp_path / "cam.yaml")
+def test_adapt_learns_from_a_synthetic_video_with_the_shipped_network(tmp_path, synthetic_drive):
+    video, options = synthetic_drive
     out = tmp_path / "adapted"
-    video, camera = tmp_path / "drive.mp4", tmp_path / "cam.yaml"
-    done = _adapt(
-        video, "--camera", camera, "--depth-model", "shipped", "-o", out, "--steps", 2, "--pose-warmup", 1
-    )
+    done = _adapt(video, *options, "-o", out, "--steps", 2, "--pose-warmup", 1)
     assert done.returncode == 0, done.stderr
     assert "6 training targets from 8 frames" in done.stdout
     model = load_depth_model(out)
     assert (model.height, model.width) == (64, 192)
+
+
+@pytest.mark.slow
+def test_the_pose_warmup_leaves_the_depth_network_as_it_was(tmp_path, synthetic_drive):
+    from roadscale.pretrained import shipped_model_folder
+
+    video, options = synthetic_drive
+    out = tmp_path / "warm"
+    done = _adapt(video, *options, "-o", out, "--steps", 1, "--pose-warmup", 1, "--road-weight", 0)
+    assert done.returncode == 0, done.stderr
+    before, after = _tensors(shipped_model_folder() / "depth.pth"), _tensors(out / "depth.pth")
+    assert all(torch.equal(before[k], after[k].to(before[k].dtype)) for k in before)
+    assert _tensors(out / "pose.pth")  # the pose network, trained, is in the checkpoint
+
+
+@pytest.mark.slow
+def test_a_resumed_adapt_ends_where_an_uninterrupted_one_does(tmp_path, synthetic_drive):
+    video, options = synthetic_drive
+    common = [*options, "--pose-warmup", 1]
+    whole = _adapt(video, "-o", tmp_path / "whole", "--steps", 3, *common)
+    assert whole.returncode == 0, whole.stderr
+    first = _adapt(video, "-o", tmp_path / "parts", "--steps", 2, *common)
+    assert first.returncode == 0, first.stderr
+    again = _adapt(video, "-o", tmp_path / "parts", "--steps", 3, "--resume", *common)
+    assert again.returncode == 0, again.stderr
+    assert "reusing the prepared frames" in again.stdout
+    a, b = _tensors(tmp_path / "whole" / "depth.pth"), _tensors(tmp_path / "parts" / "depth.pth")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    last = _tensors(tmp_path / "whole" / "work" / "train" / "models" / "weights_3" / "depth.pth")
+    assert all(torch.equal(a[k], last[k]) for k in a)  # the checkpoint is the run's last state
 
 
 def test_refusals_are_one_line_and_write_nothing(tmp_path, capfd):

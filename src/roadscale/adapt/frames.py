@@ -12,6 +12,7 @@ flat-road window (``road_02/``) and its road scale, for the road term.
 
 from __future__ import annotations
 
+import io
 import math
 import shutil
 from collections.abc import Callable, Iterable
@@ -20,12 +21,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from PIL import Image
 
 from ..camera import Camera, write_camera_file
 from ..camera.files import DRIVE_CAMERA_FILE
 from ..errors import InputError
 from ..geometry.road_prior import flat_road_window
-from ..io import write_bytes, write_json
+from ..io import write_bytes
 from ..kitti import SplitEntry
 from ..kitti.calib import raw_calibration_text, write_raw_calibration
 from ..kitti.split import write_split_file
@@ -130,10 +132,6 @@ class TrainingFrames:
 
 
 def _jpeg(image: np.ndarray) -> bytes:
-    import io
-
-    from PIL import Image
-
     buffer = io.BytesIO()
     # Monodepth2's own KITTI training copies are JPEG at this quality: a tenth of the PNG's size.
     Image.fromarray(image).save(buffer, format="JPEG", quality=95)
@@ -141,10 +139,6 @@ def _jpeg(image: np.ndarray) -> bytes:
 
 
 def _png(mask: np.ndarray) -> bytes:
-    import io
-
-    from PIL import Image
-
     buffer = io.BytesIO()
     Image.fromarray(mask.astype(np.uint8) * 255).save(buffer, format="PNG")
     return buffer.getvalue()
@@ -273,7 +267,3 @@ def remove_partial(out: Path) -> None:
     """Remove a ``prepare_frames`` folder that did not finish (only ever one this module wrote)."""
     if out.is_dir():
         shutil.rmtree(out)
-
-
-def frames_record(frames: TrainingFrames, path: Path) -> None:
-    write_json(path, frames.as_dict())

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
+from ..adapt.run import AdaptSpec
 from ..road_spec import parse_road_spec
 from ..runs.cameras import CameraOverrides
 from .common import UserError, check_video_span, console, parse_intrinsics, reports_errors
@@ -95,18 +96,18 @@ def adapt(
     roll: Roll = None,
     framing: Framing = "auto",
     steps: Steps = 0,
-    minutes: Minutes = 40.0,
-    batch_size: BatchSize = 4,
-    learning_rate: LearningRate = 5e-5,
+    minutes: Minutes = AdaptSpec.minutes,
+    batch_size: BatchSize = AdaptSpec.batch_size,
+    learning_rate: LearningRate = AdaptSpec.learning_rate,
     pose_warmup: PoseWarmup = 0,
-    road_weight: RoadWeight = 0.1,
-    samples: Samples = 1000,
+    road_weight: RoadWeight = AdaptSpec.road_weight,
+    samples: Samples = AdaptSpec.max_samples,
     every: Every = 0,
     start: VideoStart = 0.0,
     end: VideoEnd = None,
     topic: BagTopic = None,
     camera_info_topic: CameraInfoTopic = None,
-    seed: Seed = 0,
+    seed: Seed = AdaptSpec.seed,
     device: Device = "auto",
     resume: Resume = False,
 ):
@@ -136,7 +137,7 @@ def adapt(
     chooser = _chooser(camera, calib or drive_calib, intrinsics, overrides, (topic, camera_info_topic))
     for f in files:  # every camera checked before anything is written
         chooser(f.path, sizes[f.path])
-    from ..adapt import AdaptSpec, run_adapt
+    from ..adapt import run_adapt
     from ..adapt.run import percent
 
     spec = AdaptSpec(

@@ -90,16 +90,17 @@ def reports_errors(fn):
     """Apply the error policy to a command (see this module's docstring), after the checks its
     options declare (``options.Check``)."""
     signature = inspect.signature(fn)
-    checks: list = []
 
-    def check_options(args, kwargs) -> None:
+    @functools.cache
+    def checks() -> list:
         from .options import declared_checks
 
-        if not checks:  # the hints resolve once the verb's module is imported whole
-            checks.extend(declared_checks(fn) or [None])
+        return declared_checks(fn)  # at the first call: the hints resolve once the module is whole
+
+    def check_options(args, kwargs) -> None:
         bound = signature.bind(*args, **kwargs)
         bound.apply_defaults()
-        for name, option, check in filter(None, checks):
+        for name, option, check in checks():
             check(option, bound.arguments[name])
 
     @functools.wraps(fn)

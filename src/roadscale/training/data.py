@@ -148,6 +148,7 @@ class MonoDataset(Dataset):
         self.framing = framing
         self.camera_height = float(camera_height)
         self.road = road
+        self._mountings: dict[str, tuple[float, float]] = {}
         self._views: dict[str, FramedView] = {}
         self.frames = KittiFrames(entries, raw_root=raw_root)
         self.height, self.width = int(height), int(width)
@@ -276,7 +277,11 @@ class MonoDataset(Dataset):
                 mask = np.asarray(im.convert("L").resize((self.width, self.height), Image.NEAREST)) > 127
         if flip:
             mask = mask[:, ::-1]
-        camera = self.camera(i)
-        normal = normal_from_pitch_roll(camera.pitch_deg, -camera.roll_deg if flip else camera.roll_deg)
+        drive = self.frames.entries[self.samples[i]].folder
+        if drive not in self._mountings:  # a drive's camera file, read once
+            camera = self.camera(i)
+            self._mountings[drive] = camera.pitch_deg, camera.roll_deg
+        pitch, roll = self._mountings[drive]
+        normal = normal_from_pitch_roll(pitch, -roll if flip else roll)
         road = torch.from_numpy(np.ascontiguousarray(mask, dtype=np.float32))[None]
         return road, torch.from_numpy(normal.astype(np.float32))
