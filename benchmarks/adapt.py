@@ -2,7 +2,8 @@
 
 The camera: the synthetic world's KITTI-like camera mounted at 1.30 m instead of the 1.65 m the
 shipped network was trained at (docs/cameras.md: its own GT-median Abs Rel 0.163 -> 0.297 there).
-`roadscale adapt` (a real process, its default options but the budget) learns from one drive of
+`roadscale adapt` (a real process: its defaults but the budget, `--pose-warmup 100`, the
+shipped network's `--framing crop` and the camera's height) learns from one drive of
 that camera (seed 340), with and without the road term; the network before and after is scored on
 four other drives of the same camera (seeds 320-323, as docs/cameras.md) and, for what adaptation
 costs the original camera, on the same drives at 1.65 m. Scoring is benchmarks/cameras.py's

@@ -11,7 +11,7 @@ from tqdm import tqdm
 from ..adapt.run import AdaptSpec
 from ..road_spec import parse_road_spec
 from ..runs.cameras import CameraOverrides
-from .common import UserError, check_video_span, console, parse_intrinsics, reports_errors
+from .common import UserError, check_video_span, parse_intrinsics, reports_errors, say
 from .options import (
     BagTopic,
     CameraFile,
@@ -155,8 +155,8 @@ def adapt(
         max_samples=samples,
         device=device,
     )
-    result = run_adapt(spec, out, sizes, resume=resume, say=_say, progress=_progress)
-    _say(
+    result = run_adapt(spec, out, sizes, resume=resume, say=say, progress=_progress)
+    say(
         f"adapted in {result.steps} steps: loss {result.last.get('loss', float('nan')):.4f}; road scale "
         f"spread {percent(result.spread_before)} before, {percent(result.spread_after)} after; "
         f"checkpoint {out} (roadscale predict ... --depth-model {out})"
@@ -171,12 +171,8 @@ def _every_for(files) -> int:
     rates = [probe_video(f.path).fps for f in files if f.kind == "video"]
     every = frame_step(max(rates)) if rates else 1
     if rates:
-        _say(f"--every {every}: the video's {max(rates):g} frames a second kept at about 10 a second")
+        say(f"--every {every}: the video's {max(rates):g} frames a second kept at about 10 a second")
     return every
-
-
-def _say(text: str) -> None:
-    console.print(text, markup=False, highlight=False)
 
 
 def _progress(total, desc: str):

@@ -12,7 +12,7 @@ from tqdm import tqdm
 from ..io.paths import check_output_file
 from ..odometry.speed import SPEED_FORMATS
 from ..road_spec import parse_road_spec
-from .common import UserError, check_video_span, console, parse_intrinsics, reports_errors
+from .common import UserError, check_video_span, parse_intrinsics, reports_errors, say
 from .options import (
     BagTopic,
     CameraInfoTopic,
@@ -137,7 +137,6 @@ def calibrate_height(
         speed_topic=speed_topic,
         speed_offset=speed_offset,
     )
-    say = lambda text: console.print(text, markup=False, highlight=False)  # noqa: E731
     for note in plan.track.notes:
         say(f"speed: {note}")
     say(plan.pairs_note())

@@ -59,6 +59,11 @@ def one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def say(text: str) -> None:
+    """Print one line of a run's log on the console, verbatim (no markup, no highlighting)."""
+    console.print(text, markup=False, highlight=False)
+
+
 def error_line(message: str) -> None:
     """Print ``error: message`` on stderr as one line, verbatim."""
     sys.stderr.write(f"error: {one_line(message)}\n")

@@ -21,7 +21,7 @@ from ..kitti import KittiFrames, read_split_file
 from ..kitti.dataset import GT_KINDS
 from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..road_spec import parse_road_spec
-from .common import UserError, console, print_metrics_table, reports_errors
+from .common import UserError, console, print_metrics_table, reports_errors, say
 from .options import CameraHeight, IntervalFloor, MaxDistance, MaxLateral, RayWorkers, Seed, in_range, one_of
 
 
@@ -211,7 +211,6 @@ def _run_evaluation(job: EvalJob, split: Path, train_split: Path | None, out: Pa
         if ray is not None:
             from ..runs.distributed import evaluate_on_ray
 
-            say = lambda text: console.print(text, markup=False)  # noqa: E731
             evaluate_on_ray(job, len(frames), ray, workers=ray_workers, say=say)
         result = evaluate_kitti(
             frames,

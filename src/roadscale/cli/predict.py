@@ -21,9 +21,9 @@ from .common import (
     calibration_option,
     check_calibration,
     check_video_span,
-    console,
     parse_intrinsics,
     reports_errors,
+    say,
 )
 from .options import (
     Arch,
@@ -223,9 +223,9 @@ def predict(
         chooser(f.path, sizes[f.path])
     outputs_of_run = {"video_out": video_out, "mcap_out": mcap_out, "rerun": rerun}
     result = _run(job, files, sizes, out, ray, ray_workers, resume, overwrite, outputs_of_run)
-    _say(_summary_line(result, out, video_out))
+    say(_summary_line(result, out, video_out))
     for group, row in result.static_bands.items():
-        _say(_bonnet_warning(group, row))
+        say(_bonnet_warning(group, row))
 
 
 def _run(job, files, sizes, out: Path, ray, ray_workers, resume: bool, overwrite: bool, run_files: dict):
@@ -239,18 +239,14 @@ def _run(job, files, sizes, out: Path, ray, ray_workers, resume: bool, overwrite
             overwrite=overwrite,
             sizes=sizes,
             progress=_progress,
-            say=_say,
+            say=say,
             **run_files,
         )
     from ..runs.distributed import run_on_ray
 
     if resume and overwrite:
         raise UserError("give --overwrite or --resume, not both")
-    return run_on_ray(job, files, out, ray, resume=resume, overwrite=overwrite, workers=ray_workers, say=_say)
-
-
-def _say(text: str) -> None:
-    console.print(text, markup=False, highlight=False)
+    return run_on_ray(job, files, out, ray, resume=resume, overwrite=overwrite, workers=ray_workers, say=say)
 
 
 def _progress(total: int):
