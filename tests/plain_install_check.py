@@ -19,6 +19,7 @@ import pkgutil
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 #: (id, arguments, exit code, fragment of the one error line); @TMP is a scratch folder,
@@ -88,6 +89,25 @@ def import_every_module() -> list[str]:
     return failures
 
 
+#: What the command line's start-up and the numpy core must not load: seconds of import for torch,
+#: tenths for the others, paid by every verb's error path and every ``--help``.
+HEAVY_AT_START = ("torch", "cv2", "av", "matplotlib", "openvino", "onnxruntime", "ray", "rosbags", "rerun")
+START_MODULES = ("roadscale.cli", "roadscale.geometry", "roadscale.plane", "roadscale.calibration",
+                 "roadscale.metrics", "roadscale.camera")  # fmt: skip
+
+
+def check_start_up(env: dict[str, str] | None = None) -> list[str]:
+    """Each of START_MODULES imported in a fresh process loads none of HEAVY_AT_START."""
+    failures = []
+    for module in START_MODULES:
+        probe = f"import sys, {module}; print(','.join(m for m in {HEAVY_AT_START!r} if m in sys.modules))"
+        proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env)
+        loaded = proc.stdout.strip()
+        if proc.returncode or loaded:
+            failures.append(f"import {module} loads {loaded or proc.stderr.strip()[-200:]}")
+    return failures
+
+
 def _workspace(root: Path) -> dict[str, str]:
     import numpy as np
     from PIL import Image
@@ -117,10 +137,11 @@ def _expand(argument: str, names: dict[str, str]) -> str:
 
 def run_cases(env: dict[str, str] | None = None) -> list[str]:
     """Each CLI case in a process of its own; the failures, one line each."""
-    failures = []
     with tempfile.TemporaryDirectory(prefix="roadscale-plain-") as tmp:
         names = _workspace(Path(tmp))
-        for case_id, arguments, code, fragment in CASES:
+
+        def run_case(case) -> str | None:
+            case_id, arguments, code, fragment = case
             argv = [sys.executable, "-m", "roadscale", *(_expand(a, names) for a in arguments)]
             proc = subprocess.run(
                 argv, capture_output=True, text=True, timeout=300, env=env, stdin=subprocess.DEVNULL
@@ -134,14 +155,18 @@ def run_cases(env: dict[str, str] | None = None) -> list[str]:
                 and "Traceback" not in proc.stderr
                 and "internal error" not in proc.stderr
             )
-            if not fine:
-                shown = " | ".join(lines[-3:])[:400]
-                failures.append(f"{case_id}: exit {proc.returncode} (wanted {code}), stderr: {shown}")
-    return failures
+            if fine:
+                return None
+            shown = " | ".join(lines[-3:])[:400]
+            return f"{case_id}: exit {proc.returncode} (wanted {code}), stderr: {shown}"
+
+        # The cases share nothing but the read-only workspace (each writes under its own name).
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            return [failure for failure in pool.map(run_case, CASES) if failure]
 
 
 def main() -> int:
-    failures = import_every_module() + run_cases(dict(os.environ))
+    failures = import_every_module() + check_start_up(dict(os.environ)) + run_cases(dict(os.environ))
     for line in failures:
         print(f"plain install: {line}")
     print(f"plain install: {len(CASES)} command-line cases and every module checked, {len(failures)} failed")

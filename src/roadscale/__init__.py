@@ -36,6 +36,8 @@ from .geometry import RoadWindow
 from .plane import DegenerateFitError, PlaneFit, fit_plane
 from .temporal import ScaleTracker, smooth_scales
 
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __version__ = "0.1.0"
 
 

@@ -17,6 +17,8 @@ of them into one line on stderr and exit code 2. ``InputError`` is also a
 
 from __future__ import annotations
 
+import importlib.util
+
 __all__ = [
     "RoadscaleError",
     "InputError",
@@ -60,7 +62,6 @@ class DegenerateFitError(RoadscaleError, ValueError):
 def require_packages(what: str, packages: tuple[str, ...], extra: str) -> None:
     """InputError naming the extra to install when one of ``packages`` is not installed (an optional
     dependency: OpenVINO, ONNX Runtime, Ray, rosbags)."""
-    import importlib.util
 
     missing = [p for p in packages if importlib.util.find_spec(p) is None]
     if missing:

@@ -7,6 +7,8 @@ import numpy as np
 
 from .errors import InputError
 
+# OpenCV imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["resize_bilinear", "resize_nearest", "resize_mask", "rgb_to_gray"]
 
 

@@ -22,8 +22,10 @@ from .calibration.floors import DEFAULT_FLOOR
 from .calibration.result import resolve_calibration
 from .camera import Camera, FramedView, Framing, Undistorter
 from .errors import InputError
-from .networks.layers import disp_to_depth
+from .geometry.disparity import disp_to_depth
 from .road_sources import ImageRoadSource, RoadFrame, as_road_source
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 if TYPE_CHECKING:
     import torch

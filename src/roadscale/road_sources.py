@@ -32,8 +32,15 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from .calibration.result import Reason
+from .ground import GroundDetector
 from .imaging import resize_mask
+from .io.paths import road_spec_fingerprint
+from .kitti import lidar_ground
 from .nominal import NOMINAL_CAMERA_HEIGHT
+from .road_spec import parse_road_spec
+from .synth import read_road_mask
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 if TYPE_CHECKING:
     from .camera import Camera
@@ -173,7 +180,6 @@ class LidarRoad:
         self.identity = "lidar" if ground_tolerance == 0.10 else f"lidar:{ground_tolerance}"
 
     def road_mask(self, frame: RoadFrame) -> np.ndarray | None:
-        from .kitti import lidar_ground
 
         if frame.frames is None or frame.index is None:
             return None  # a failed frame of its own: Reason.NO_LIDAR
@@ -212,7 +218,6 @@ class LabelRoad:
         self.identity = "labels"
 
     def road_mask(self, frame: RoadFrame) -> np.ndarray:
-        from .synth import read_road_mask
 
         frames, index = frame.in_data_set()
         return resize_mask(read_road_mask(self.root, frames.entries[index]), frame.depth.shape)
@@ -221,7 +226,6 @@ class LabelRoad:
 def as_road_source(source) -> RoadSource:
     """``source`` itself if it follows the protocol, else the adapter for a ``GroundDetector`` or a
     segmenter (``road_mask(image)``)."""
-    from .ground import GroundDetector
 
     if isinstance(source, RoadSource):
         return source
@@ -241,13 +245,9 @@ def road_source_from_spec(
 ) -> RoadSource:
     """The road source an option names: ``ground``, ``lidar``, a network ``KIND:PATH[@HxW]``, or a bare
     downloadable ``KIND`` (``say`` is told the weights' licence when they are downloaded)."""
-    from .io.paths import road_spec_fingerprint
-    from .road_spec import parse_road_spec
 
     parsed = parse_road_spec(spec)
     if parsed.kind == "ground":
-        from .ground import GroundDetector
-
         return GroundRoad(GroundDetector(camera_height=camera_height))
     if parsed.kind == "lidar":
         return LidarRoad()

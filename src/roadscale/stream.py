@@ -21,9 +21,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .calibration.floors import resolve_interval
+from .calibration.result import resolve_calibration
 from .camera import Camera
 from .errors import InputError
+from .road_sources import road_source_from_spec
+from .runs.stack import Stack
+from .temporal import ScaleTracker
 from .validation import check_number
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 __all__ = ["MetricDepthStream", "StreamFrame"]
 
@@ -92,11 +99,6 @@ class MetricDepthStream:
         calibration: str = "auto",
         interval_floor: float | None = None,
     ):
-        from .calibration.floors import resolve_interval
-        from .calibration.result import resolve_calibration
-        from .road_sources import road_source_from_spec
-        from .runs.stack import Stack
-        from .temporal import ScaleTracker
 
         if not isinstance(camera, Camera):
             raise InputError(f"camera must be a roadscale.Camera, got {type(camera).__name__}")

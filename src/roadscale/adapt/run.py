@@ -23,10 +23,14 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import write_json
+from ..kitti import KittiFrames, read_split_file
+from ..pipeline import MetricDepthPipeline
 from ..runs.cameras import CameraChooser
 from ..runs.inputs import InputFile, VideoSelection, estimate_frames, input_sha256, iter_frames
-from ..runs.stack import StackSpec
+from ..runs.stack import StackSpec, build_stack
 from .frames import MIN_MOTION, TrainingFrames, prepare_frames, remove_partial
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 __all__ = [
     "AdaptSpec",
@@ -137,7 +141,6 @@ def run_adapt(
 ) -> AdaptResult:
     """Prepare the frames, fine-tune, and write ``out`` as a checkpoint folder with its record."""
     from ..networks.downloads import resolve_depth_model
-    from ..runs.stack import build_stack
 
     source = resolve_depth_model(spec.stack.depth_model, "--depth-model", fetch=True)
     assert source is not None  # fetch=True: a release downloads or raises
@@ -249,8 +252,6 @@ def _train_config(spec: AdaptSpec, source: Path, model, frames: TrainingFrames, 
 
 def _spread(model, frames: TrainingFrames, stack, most: int = 200) -> float:
     """The road scale's spread (IQR / median) of up to ``most`` targets under ``model``."""
-    from ..kitti import KittiFrames, read_split_file
-    from ..pipeline import MetricDepthPipeline
 
     assert frames.camera is not None  # set by prepare_frames, and by a resumed run's record
     pipeline = MetricDepthPipeline(model.eval(), stack.road, frames.camera, "squash", calibration="scale")

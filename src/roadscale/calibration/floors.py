@@ -21,6 +21,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+# PIL (roadscale.io's readers) imported where used: the command line starts, and the numpy core runs, without
+# loading it.
+
 __all__ = [
     "MeasuredFloor", "DEFAULT_FLOOR", "DEFAULT_JITTER", "MEASURED_FLOORS", "interval_floor_for",
     "resolve_interval",

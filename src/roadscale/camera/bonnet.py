@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+# OpenCV imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["StaticBottomBand"]
 
 

@@ -35,9 +35,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.orientation import pitch_roll_from_normal
 from ..io import write_text
+from ..kitti.camera import read_camera_intrinsics
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 from .model import Camera
+
+# OpenCV, PyYAML imported where used: the command line starts, and the numpy core runs, without loading
+# them.
 
 __all__ = ["read_camera_file", "write_camera_file", "CAMERA_FILE_EXTS", "DRIVE_CAMERA_FILE"]
 
@@ -179,7 +184,6 @@ def _looks_like_kitti(text: str) -> bool:
 
 
 def _read_kitti(path: Path, cam: int, image_size, defaults) -> Camera:
-    from ..kitti.camera import read_camera_intrinsics
 
     K, size = read_camera_intrinsics(path, cam)
     size = size or image_size
@@ -286,7 +290,6 @@ def _nuscenes_mount(path: Path, translation, rotation) -> dict:
     (nuScenes devkit issues #161, #691), so the translation's z is the camera's height above the
     road the car stands on, and the ego frame's down axis seen from the camera is the road normal.
     """
-    from ..geometry.orientation import pitch_roll_from_normal
 
     t = _numbers(path, "translation", translation)
     q = _numbers(path, "rotation", rotation)

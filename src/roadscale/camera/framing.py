@@ -41,10 +41,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from PIL import Image
 
 from ..errors import InputError
+from ..imaging import resize_mask
 from ..validation import check_choice, check_number
 from .model import Camera
+
+# OpenCV imported where used: the command line starts, and the numpy core runs, without loading it.
 
 __all__ = ["FRAMINGS", "Framing", "FramedView"]
 
@@ -145,7 +149,6 @@ class FramedView:
     def to_grid(self, window: np.ndarray) -> np.ndarray:
         """(h, w, 3) uint8: the network's input from ``window``'s image part (Lanczos, as PIL and
         Monodepth2 resize), black where the window is padding."""
-        from PIL import Image
 
         h, w = self.grid
         r0, r1, c0, c1 = self.grid_part
@@ -158,7 +161,6 @@ class FramedView:
 
     def mask_to_grid(self, mask: np.ndarray) -> np.ndarray:
         """(h, w) bool: a mask of the image part, on the grid (False on padding)."""
-        from ..imaging import resize_mask
 
         r0, r1, c0, c1 = self.grid_part
         out = np.zeros(self.grid, dtype=bool)

@@ -19,6 +19,8 @@ from ..geometry.intrinsics import MIN_FOCAL_FRACTION
 from ..nominal import CAMERA_HEIGHT_RANGE, MOUNTING_LIMIT_DEG, NOMINAL_CAMERA_HEIGHT
 from ..validation import check_number
 
+# OpenCV imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["Camera", "DISTORTION_LENGTHS", "MIN_FOCAL_FRACTION", "distorted_pixels"]
 
 #: OpenCV's distortion vectors: (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tx, ty]]]]).

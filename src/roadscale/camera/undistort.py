@@ -14,6 +14,8 @@ import numpy as np
 from ..errors import InputError
 from .model import Camera
 
+# OpenCV imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["Undistorter"]
 
 

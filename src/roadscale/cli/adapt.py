@@ -8,9 +8,15 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
-from ..adapt.run import AdaptSpec
+from ..adapt import run_adapt
+from ..adapt.frames import frame_step
+from ..adapt.run import AdaptSpec, check_pose_network, percent
+from ..io.paths import check_output_folder
+from ..io.video import probe_video
 from ..road_spec import parse_road_spec
-from ..runs.cameras import CameraOverrides
+from ..runs.cameras import CameraChooser, CameraOverrides
+from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
+from ..runs.stack import StackSpec
 from .common import UserError, check_video_span, parse_intrinsics, reports_errors, say
 from .options import (
     BagTopic,
@@ -29,6 +35,8 @@ from .options import (
     in_range,
     one_of,
 )
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 Inputs = Annotated[
     list[str], typer.Argument(help="Drives of one camera: videos, folders of images in order, ROS bags.")
@@ -113,8 +121,6 @@ def adapt(
 ):
     """Teach the depth network your camera: self-supervised fine-tuning on your own drives, in the
     framing predict shows it, with the road as a metre stick; OUT is a checkpoint folder."""
-    from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
-    from ..runs.stack import StackSpec
 
     check_video_span(start, end)
     if not steps and not minutes:
@@ -126,8 +132,6 @@ def adapt(
 
     folder = resolve_depth_model(depth_model, "--depth-model", fetch=False)
     if folder is not None:  # a release not downloaded yet is checked once it is
-        from ..adapt.run import check_pose_network
-
         check_pose_network(folder, pose_warmup)
     files, drive_calib = discover_inputs(inputs)
     _check_out(out, files, resume)
@@ -137,8 +141,6 @@ def adapt(
     chooser = _chooser(camera, calib or drive_calib, intrinsics, overrides, (topic, camera_info_topic))
     for f in files:  # every camera checked before anything is written
         chooser(f.path, sizes[f.path])
-    from ..adapt import run_adapt
-    from ..adapt.run import percent
 
     spec = AdaptSpec(
         files=tuple(files),
@@ -165,8 +167,6 @@ def adapt(
 
 def _every_for(files) -> int:
     """The --every of the fastest video among the inputs (``adapt.frames.frame_step``), said once."""
-    from ..adapt.frames import frame_step
-    from ..io.video import probe_video
 
     rates = [probe_video(f.path).fps for f in files if f.kind == "video"]
     every = frame_step(max(rates)) if rates else 1
@@ -180,7 +180,6 @@ def _progress(total, desc: str):
 
 
 def _check_out(out: Path, files, resume: bool) -> None:
-    from ..io.paths import check_output_folder
 
     check_output_folder(out, "--out", inputs=[f.path for f in files])
     if out.is_dir() and any(out.iterdir()) and not resume:
@@ -190,7 +189,6 @@ def _check_out(out: Path, files, resume: bool) -> None:
 
 
 def _chooser(camera, kitti, intrinsics, overrides: CameraOverrides, bag_topics: tuple):
-    from ..runs.cameras import CameraChooser
 
     K = parse_intrinsics(intrinsics) if intrinsics else None
     use_kitti = kitti is not None and camera is None and K is None

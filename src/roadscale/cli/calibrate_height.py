@@ -9,9 +9,14 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
+from ..camera import write_camera_file
 from ..io.paths import check_output_file
 from ..odometry.speed import SPEED_FORMATS
 from ..road_spec import parse_road_spec
+from ..runs.cameras import CameraChooser
+from ..runs.height import MOTIONS, POSE_NETWORK, plan_height_run, run_height_plan
+from ..runs.inputs import discover_inputs, estimate_frames
+from ..runs.stack import StackSpec, build_stack
 from .common import UserError, check_video_span, parse_intrinsics, reports_errors, say
 from .options import (
     BagTopic,
@@ -23,6 +28,8 @@ from .options import (
     RoadSource,
     in_range,
 )
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 Input = Annotated[
     str, typer.Argument(help="A KITTI drive folder, a folder of images, a video or a ROS bag of one drive.")
@@ -99,7 +106,6 @@ def calibrate_height(
 ):
     """Measure the camera's height: speed x time over the camera's translation in units of its
     height (the road's homography between frames), the median over the drive with a 90% interval."""
-    from ..runs.height import MOTIONS, POSE_NETWORK
 
     if motion not in MOTIONS:
         raise UserError(f"--motion must be one of {', '.join(MOTIONS)}, got {motion!r}")
@@ -114,9 +120,6 @@ def calibrate_height(
         given = [p for p in (input, speed, camera, calib) if p is not None]
         check_output_file(out, "--out", inputs=given, suffixes=(".yaml", ".yml"))
     from ..networks.downloads import resolve_depth_model
-    from ..runs.height import plan_height_run
-    from ..runs.inputs import discover_inputs
-    from ..runs.stack import StackSpec
 
     resolve_depth_model(depth_model, "--depth-model", fetch=False)
     if pose_model is not None and not pose_model.is_dir():
@@ -147,8 +150,6 @@ def calibrate_height(
         "(docs/evaluation.md)"
     )
     if out is not None:
-        from ..camera import write_camera_file
-
         note = f"camera height measured by roadscale calibrate-height from {input} and {speed or input}"
         write_camera_file(out, replace(plan.camera, camera_height=round(estimate.camera_height, 4)), note)
         say(f"wrote {out} (predict --camera reads it)")
@@ -156,9 +157,6 @@ def calibrate_height(
 
 def _measure(plan, spec, pose_model: Path | None, motion: str, say):
     """The plan's frames through the stack (and the pose network where given): the height estimate."""
-    from ..runs.height import run_height_plan
-    from ..runs.inputs import estimate_frames
-    from ..runs.stack import build_stack
 
     stack = build_stack(spec, say=say)
     pose = None
@@ -174,7 +172,6 @@ def _measure(plan, spec, pose_model: Path | None, motion: str, say):
 
 def _chooser(camera: Path | None, kitti: Path | None, intrinsics: str | None, bag_topics: tuple):
     """The drive's camera: a camera file, intrinsics, a KITTI calibration, or a bag's CameraInfo."""
-    from ..runs.cameras import CameraChooser
 
     use_kitti = kitti is not None and camera is None and intrinsics is None
     K = parse_intrinsics(intrinsics) if intrinsics else None

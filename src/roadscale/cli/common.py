@@ -18,11 +18,16 @@ import sys
 
 import numpy as np
 import typer
+from PIL import Image
 from rich.console import Console
+from rich.table import Table
 
+from ..calibration.result import CALIBRATION_CHOICES, CALIBRATION_KINDS, SHIFT_MIN_NETWORK_WIDTH
 from ..errors import InputError, RoadscaleError
+from ..evaluation.report import format_number
+from ..metrics import METRIC_NAMES
 from ..nominal import CAMERA_HEIGHT_RANGE
-from ..validation import check_number
+from ..validation import check_choice, check_number
 
 console = Console(markup=False)  # messages print verbatim: "[openvino]" is text, not markup
 if not console.is_terminal:
@@ -72,7 +77,6 @@ def error_line(message: str) -> None:
 
 def describe_expected(exc: BaseException) -> str | None:
     """The one-line message of an expected error, or None for anything else (a bug)."""
-    from PIL import Image
 
     if isinstance(exc, RoadscaleError):
         return str(exc)
@@ -98,7 +102,7 @@ def reports_errors(fn):
 
     @functools.cache
     def checks() -> list:
-        from .options import declared_checks
+        from .options import declared_checks  # options builds on this module's checks: a cycle
 
         return declared_checks(fn)  # at the first call: the hints resolve once the module is whole
 
@@ -180,7 +184,6 @@ def check_range(option: str, value, low=None, high=None, *, low_open=False, allo
 
 def calibration_option(default: str):
     """The ``--calibration`` option of the verbs that calibrate a road (``calibration.CALIBRATION_KINDS``)."""
-    from ..calibration.result import CALIBRATION_KINDS, SHIFT_MIN_NETWORK_WIDTH
 
     kinds = "; ".join(f"'{kind}': {what}" for kind, what in CALIBRATION_KINDS.items())
     auto = f"; 'auto': scale+shift for networks {SHIFT_MIN_NETWORK_WIDTH} or more pixels wide, else scale"
@@ -191,8 +194,6 @@ def calibration_option(default: str):
 
 def check_calibration(value: str) -> str:
     """``value`` if it names a ``CalibrationKind``, else a one-line error listing them."""
-    from ..calibration.result import CALIBRATION_CHOICES
-    from ..validation import check_choice
 
     return check_choice("--calibration", value, CALIBRATION_CHOICES)
 
@@ -208,10 +209,6 @@ def check_video_span(start: float, end: float | None) -> None:
 def print_metrics_table(rows: dict, title: str, bold: str | None = None, with_paper: bool = True) -> None:
     """Table 1 on the console: row key -> ``evaluation.RowSummary`` (with ``with_paper``, the paper's
     value in brackets where a row has one)."""
-    from rich.table import Table
-
-    from ..evaluation.report import format_number
-    from ..metrics import METRIC_NAMES
 
     table = Table(title=title, show_edge=False)
     table.add_column("row")

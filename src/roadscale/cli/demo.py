@@ -9,12 +9,15 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
+from ..demo import DEFAULT_SEED, kitti_data, run_demo, synthetic_data
 from ..io.paths import check_output_folder
 from ..io.run_folder import lock_folder
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 from ..road_spec import parse_road_spec
 from .common import UserError, console, parse_size, print_metrics_table, reports_errors
 from .options import CameraHeight, Workers, in_range
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 
 def _progress(iterable, desc: str, total: int | None = None):
@@ -37,7 +40,6 @@ WorldSeed = Annotated[
 
 def _render(out: Path, seed: int, n: int, shape: tuple[int, int], camera_height: float, workers: int):
     """The synthetic drive the demo runs on, rendered into ``out/data``."""
-    from ..demo import synthetic_data
 
     console.print(f"rendering synthetic drive {seed}: {n} frames of {shape[0]}x{shape[1]} -> {out / 'data'}")
     progress = lambda it, total: _progress(it, "render", total)  # noqa: E731
@@ -68,7 +70,6 @@ def demo(
     workers: Workers = 0,
 ):
     """Render a held-out synthetic drive, predict, calibrate on the road, evaluate; write a report."""
-    from ..demo import DEFAULT_SEED, kitti_data, run_demo
 
     if kitti_root is None and (split is not None or road_model is not None):
         raise UserError("--split and --road-model need --kitti-root (the synthetic demo uses neither)")

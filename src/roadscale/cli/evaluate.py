@@ -9,6 +9,8 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
+from ..calibration import CalibrationKind
+from ..calibration.floors import resolve_interval
 from ..evaluation import EvalConfig, export_ground_truth
 from ..evaluation.inputs import PRED_KINDS
 from ..evaluation.job import EvalJob, build_inputs
@@ -21,8 +23,11 @@ from ..kitti import KittiFrames, read_split_file
 from ..kitti.dataset import GT_KINDS
 from ..nominal import NOMINAL_CAMERA_HEIGHT, ROAD_MAX_DISTANCE, ROAD_MAX_LATERAL
 from ..road_spec import parse_road_spec
+from ..runs.distributed import evaluate_on_ray
 from .common import UserError, console, print_metrics_table, reports_errors, say
 from .options import CameraHeight, IntervalFloor, MaxDistance, MaxLateral, RayWorkers, Seed, in_range, one_of
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 
 def _progress(desc: str):
@@ -152,8 +157,6 @@ def evaluate(
     check_output_folder(out, "--out", inputs=inputs, outputs=("cache",))
     if depth_model is not None:  # every option checked: a release may download now
         depth_model = str(resolve_depth_model(depth_model, "--depth-model", fetch=True))
-    from ..calibration import CalibrationKind
-    from ..calibration.floors import resolve_interval
 
     shift_floor = resolve_interval(depth_model, interval_floor, CalibrationKind.SCALE_SHIFT)[0]
     interval_floor, jitter, note = resolve_interval(depth_model, interval_floor)
@@ -209,8 +212,6 @@ def _run_evaluation(job: EvalJob, split: Path, train_split: Path | None, out: Pa
         job = replace(job, config=config)
     with lock_folder(out, "--out"):
         if ray is not None:
-            from ..runs.distributed import evaluate_on_ray
-
             evaluate_on_ray(job, len(frames), ray, workers=ray_workers, say=say)
         result = evaluate_kitti(
             frames,

@@ -9,6 +9,9 @@ import typer
 from ..io.paths import check_output_file
 from .common import UserError, console, reports_errors
 
+# torch imported where used: the command line starts, and the numpy core runs, without loading it. ONNX
+# Runtime (optional extras) imported where used: a plain install runs without it.
+
 
 @reports_errors
 def export_onnx(

@@ -22,6 +22,7 @@ import typer
 from ..camera import FRAMINGS
 from ..nominal import MOUNTING_LIMIT_DEG, NOMINAL_CAMERA_HEIGHT
 from ..validation import check_choice, check_number
+from .common import check_height
 
 __all__ = [
     "Check",
@@ -78,7 +79,6 @@ def one_of(choices: tuple[str, ...]) -> Check:
 
 
 def _check_height(option: str, value) -> None:
-    from .common import check_height
 
     check_height(value)
 

@@ -9,9 +9,12 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
+from ..errors import require_packages
 from ..io.paths import check_output_file
+from ..io.rrd import SPAWN
 from ..road_spec import parse_road_spec
 from ..runs.cameras import CameraOverrides
+from ..runs.distributed import run_on_ray
 from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
 from ..runs.job import PredictJob, run_job
 from ..runs.predict import FRAME_FILES, OUTPUT_GRIDS, POINTCLOUD_MAX_DEPTH, TEMPORAL_CHOICES, PredictOptions
@@ -45,6 +48,8 @@ from .options import (
     in_range,
     one_of,
 )
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 DEVICES = ("auto", "cpu", "cuda")
 
@@ -242,7 +247,6 @@ def _run(job, files, sizes, out: Path, ray, ray_workers, resume: bool, overwrite
             say=say,
             **run_files,
         )
-    from ..runs.distributed import run_on_ray
 
     if resume and overwrite:
         raise UserError("give --overwrite or --resume, not both")
@@ -309,7 +313,6 @@ def _summary_line(result, out: Path, video_out: Path | None) -> str:
 def _check_run_files(files, ray, video_out, mcap_out, rerun, frame_files) -> tuple[str, ...]:
     """The one-file outputs of a run (--video-out, --mcap-out, --rerun) checked before any model
     loads; the per-frame files they need added to ``frame_files``."""
-    from ..errors import require_packages
 
     inputs = [f.path for f in files]
     for option, value, suffix in (
@@ -323,7 +326,6 @@ def _check_run_files(files, ray, video_out, mcap_out, rerun, frame_files) -> tup
             raise UserError(f"{option} writes one file of one run: not with --ray")
         if option == "--rerun":
             require_packages("--rerun", ("rerun",), "rerun")
-            from ..io.rrd import SPAWN
 
             if value == SPAWN:
                 continue

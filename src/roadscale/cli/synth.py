@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from tqdm import tqdm
 
+from ..camera import read_camera_file
 from ..io.paths import check_output_folder
 from ..io.run_folder import lock_folder
 from ..nominal import NOMINAL_CAMERA_HEIGHT
@@ -51,8 +52,6 @@ def synth(
         truck_frames = (int(bounds[0]), int(bounds[1]))
     cam = None
     if camera is not None:
-        from ..camera import read_camera_file
-
         cam = read_camera_file(camera)
         if not 1.1 <= cam.camera_height <= 2.2 or abs(cam.pitch_deg) > 5 or abs(cam.roll_deg) > 5:
             raise UserError(

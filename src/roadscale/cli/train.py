@@ -11,6 +11,8 @@ import typer
 from ..io.paths import check_output_folder
 from .common import console, reports_errors
 
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
+
 
 @reports_errors
 def train(

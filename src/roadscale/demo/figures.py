@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+# matplotlib imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["scale_figure", "qualitative_figure", "road_plane_figure", "dilate_sparse"]
 
 

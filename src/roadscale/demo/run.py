@@ -27,10 +27,12 @@ from ..evaluation.results import RowSummary
 from ..evaluation.rows import DEMO_ROWS, ORACLE, ROAD
 from ..io import write_bytes, write_json
 from ..metrics import resize_prediction
+from ..pretrained import load_shipped_depth_model, shipped_model_card, shipped_model_folder
 from ..road_sources import RoadFrame
 from . import figures
 from .report import write_reports
 from .sources import DemoData
+from .video import demo_video
 
 __all__ = ["run_demo", "DemoOutputs", "TABLE_ROWS"]
 
@@ -217,8 +219,6 @@ def run_demo(
     out.mkdir(parents=True, exist_ok=True)
     seconds = dict(seconds or {})
     if depth_model is None:
-        from ..pretrained import load_shipped_depth_model, shipped_model_card, shipped_model_folder
-
         depth_model = load_shipped_depth_model()
         model_name = model_name or f"shipped {shipped_model_folder().name}"
         model_card = model_card or shipped_model_card()
@@ -258,8 +258,6 @@ def run_demo(
 
     video = None
     if data.kind == "synthetic":  # the video path: the drive as an MP4 through predict
-        from .video import demo_video
-
         start = time.perf_counter()
         log("the drive as a video through predict: metric-depth MP4")
         video = demo_video(data, out, depth_model)

@@ -10,7 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..kitti import KittiFrames, read_split_file
+from ..road_sources import MaskFolderRoad, road_source_from_spec
+from .inputs import GroundTruthFile, MaskFolder, PredictionSource
+from .kitti_eval import ModelPredictions, check_prediction_array, evaluate_kitti
 from .runner import EvalConfig
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 __all__ = ["EvalJob", "build_inputs", "fill_cache"]
 
@@ -36,10 +42,6 @@ class EvalJob:
 
 def build_inputs(job: EvalJob):
     """(frames, predictions, road source or None, ground-truth file or None) of ``job``."""
-    from ..kitti import KittiFrames, read_split_file
-    from ..road_sources import MaskFolderRoad, road_source_from_spec
-    from .inputs import GroundTruthFile, MaskFolder, PredictionSource
-    from .kitti_eval import ModelPredictions, check_prediction_array
 
     entries = read_split_file(Path(job.split))
     frames = KittiFrames(entries, raw_root=job.kitti_root, object_root=job.object_root, gt_kind=job.gt_kind)
@@ -62,7 +64,6 @@ def build_inputs(job: EvalJob):
 
 def fill_cache(job: EvalJob, indices: list[int]) -> int:
     """Evaluate frames ``indices`` of ``job`` into its cache; how many."""
-    from .kitti_eval import evaluate_kitti
 
     frames, preds, road, gt = build_inputs(job)
     evaluate_kitti(frames, preds, road, job.config, cache_dir=job.cache_dir, gt_file=gt, only=indices)

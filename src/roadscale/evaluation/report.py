@@ -15,6 +15,8 @@ from . import paper
 from .results import EvalResult, RowSummary
 from .rows import ROAD
 
+# matplotlib imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = [
     "METRIC_LABELS",
     "format_number",

@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from ..calibration import CalibrationKind, FixedRoadPlane, GTMedianScale
+from ..calibration.dnet import DNetScale
 from . import paper
 
 __all__ = ["Row", "PAPER_ROWS", "DEMO_ROWS", "ROAD", "ORACLE"]
@@ -74,7 +75,6 @@ def _fixed_plane(config):
 
 
 def _dnet(config):
-    from ..calibration.dnet import DNetScale
 
     return DNetScale(camera_height=config.camera_height)
 

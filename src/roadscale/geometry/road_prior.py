@@ -27,6 +27,7 @@ from ..nominal import (
     ROAD_MAX_DISTANCE,
     ROAD_MAX_LATERAL,
 )
+from ..validation import check_number
 from .backproject import normalized_coordinates, pixel_rays
 from .intrinsics import as_intrinsics
 from .orientation import normal_from_pitch_roll
@@ -219,7 +220,6 @@ class RoadWindow:
     roll_deg: float = 0.0
 
     def __post_init__(self):
-        from ..validation import check_number
 
         object.__setattr__(
             self, "camera_height", check_number("camera_height", self.camera_height, *CAMERA_HEIGHT_RANGE)

@@ -13,14 +13,22 @@ from __future__ import annotations
 
 import functools
 import io
+import json
 import os
+import shutil
+import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, UnidentifiedImageError
+from PIL import Image as PILImage
 
 from ..errors import InputError, require_packages
+
+# OpenCV imported where used: the command line starts, and the numpy core runs, without loading it.
+# rosbags (optional extras) imported where used: a plain install runs without it.
 
 __all__ = [
     "BAG_SUFFIXES",
@@ -226,8 +234,6 @@ def _camera_info_fields(msg) -> dict:
 def decode_image(msg, msgtype: str, where: str) -> np.ndarray:
     """(H, W, 3) uint8 RGB of a ``sensor_msgs/Image`` or ``CompressedImage`` message."""
     if msgtype == _COMPRESSED:
-        from PIL import Image, UnidentifiedImageError
-
         try:
             with Image.open(io.BytesIO(bytes(msg.data))) as image:
                 return np.asarray(image.convert("RGB"))
@@ -394,8 +400,6 @@ def _header(store, ros1: bool, k: int, time_ns: int):
 
 def _image_message(Image, header, rgb: np.ndarray, encoding: str):
     if encoding in ("png", "jpeg"):
-        from PIL import Image as PILImage
-
         buffer = io.BytesIO()
         PILImage.fromarray(rgb).save(buffer, encoding.upper())
         return Image(header=header, format=encoding, data=np.frombuffer(buffer.getvalue(), np.uint8))
@@ -561,9 +565,6 @@ def write_depth_mcap(path: str | os.PathLike, frames) -> int:
     calibration's JSON on ``CALIBRATION_TOPIC``, and its cloud as a ``sensor_msgs/PointCloud2`` on
     ``POINTS_TOPIC`` (``_cloud_message``), all with the frame's stamp.
     """
-    import json
-    import shutil
-    import tempfile
 
     require_packages("--mcap-out", ("rosbags",), "ros")
     from rosbags.rosbag2 import StoragePlugin

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+# matplotlib, OpenCV imported where used: the command line starts, and the numpy core runs, without
+# loading them.
+
 __all__ = ["depth_panel", "PANEL_RANGE_M", "BAR_WIDTH"]
 
 #: The colour map's range in metres (fixed, so colours mean the same distance in every frame).

@@ -13,10 +13,13 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, UnidentifiedImageError
+from PIL import Image, ImageOps, UnidentifiedImageError
 
 from ..errors import InputError
 from .atomic import write_bytes
+
+# matplotlib, OpenCV imported where used: the command line starts, and the numpy core runs, without
+# loading them.
 
 __all__ = [
     "InputError",
@@ -137,8 +140,6 @@ def read_rgb(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     with _open_image(path, "image") as im:
         if _orientation(im) != 1:
-            from PIL import ImageOps
-
             im = ImageOps.exif_transpose(im)
         if im.mode in ("I;16", "I;16B", "I;16L", "I", "F"):
             array = _to_uint8(np.asarray(im))

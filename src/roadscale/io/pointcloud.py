@@ -10,6 +10,8 @@ from ..errors import InputError
 from ..geometry.backproject import normalized_coordinates
 from .atomic import atomic_open
 
+# plyfile imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["depth_to_points", "write_ply", "read_ply"]
 
 

@@ -25,10 +25,14 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from ..errors import require_packages
 from ..odometry.speed import EPOCH_AFTER
 from .atomic import _FILE_MODE, temp_tag_for
+from .pointcloud import depth_to_points
+
+# rerun-sdk (optional extras) imported where used: a plain install runs without it.
 
 __all__ = ["RerunRecording", "SPAWN", "POINT_STRIDE", "SCALAR_FIELDS"]
 
@@ -105,9 +109,6 @@ class RerunRecording:
         """One computed frame on the network's grid: ``image`` (h, w, 3) uint8, ``K`` (3, 3) pixels,
         ``metric_depth`` (h, w) metres (None without a scale), ``road_mask`` (h, w) bool, ``row``
         its calibration row (the plane's normal and offset in the depth's unit, the scale)."""
-        from PIL import Image
-
-        from .pointcloud import depth_to_points
 
         rr = self._rr
         self._at(ordinal, timestamp)

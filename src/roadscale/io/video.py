@@ -13,6 +13,7 @@ import os
 import tempfile
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from fractions import Fraction
 from pathlib import Path
 
@@ -21,6 +22,8 @@ import numpy as np
 from ..errors import InputError, OutputError
 from .atomic import _FILE_MODE, temp_tag_for, write_failure
 from .images import check_frame_size
+
+# PyAV imported where used: the command line starts, and the numpy core runs, without loading it.
 
 __all__ = [
     "VIDEO_EXTS", "VideoInfo", "is_video", "probe_video", "check_video_complete", "iter_video_frames",
@@ -106,7 +109,6 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
 def _creation_time(metadata) -> float | None:
     """A container's ``creation_time`` tag (ISO 8601, as MP4 and MKV muxers write it) as epoch
     seconds; None where absent, unreadable, or FFmpeg's zero date (1904 or 1970: none recorded)."""
-    from datetime import UTC, datetime
 
     text = (metadata or {}).get("creation_time")
     if not text:

@@ -11,7 +11,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..io import InputError
+from ..io import InputError, write_text
 from .calib import CAMERA_OF_SIDE
 
 __all__ = ["SplitEntry", "read_split_file", "write_split_file", "KittiRawLayout", "KittiObjectLayout"]
@@ -68,7 +68,6 @@ def read_split_file(path: str | os.PathLike) -> list[SplitEntry]:
 
 
 def write_split_file(path: str | os.PathLike, entries: list[SplitEntry]) -> None:
-    from ..io import write_text
 
     write_text(path, "".join(e.line() + "\n" for e in entries))
 

@@ -18,6 +18,8 @@ import hashlib
 import importlib.util
 import io
 import os
+import shutil
+import sys
 import tempfile
 import warnings
 from dataclasses import dataclass
@@ -28,7 +30,11 @@ import torch
 from torch import nn
 
 from ..errors import InputError, require_packages
+from ..io import write_bytes, write_text
+from ..io.paths import files_sha256
 from .weights import cache_dir
+
+# ONNX Runtime, OpenVINO (optional extras) imported where used: a plain install runs without them.
 
 __all__ = [
     "BACKENDS",
@@ -177,7 +183,6 @@ def export_onnx(module: nn.Module, example: torch.Tensor, path: str | os.PathLik
 
     ``pick(outputs)`` selects the tensor to export from the module's outputs (default: as is).
     """
-    from ..io import write_bytes
 
     if importlib.util.find_spec("onnx") is None:
         raise InputError("exporting ONNX needs the onnx package: pip install 'roadscale[onnx]'")
@@ -213,7 +218,6 @@ _DIGEST_SUFFIX = ".sha256"
 
 
 def _digest_of(files: list[Path]) -> str:
-    from ..io.paths import files_sha256
 
     return files_sha256(files)
 
@@ -228,7 +232,6 @@ def _entry_is_sound(files: list[Path], digest_file: Path) -> bool:
 
 
 def _discard(paths: list[Path], say) -> None:
-    import shutil
 
     for path in paths:
         if path.is_dir():
@@ -242,7 +245,6 @@ def _discard(paths: list[Path], say) -> None:
 
 
 def _cached_export(module: nn.Module, example: torch.Tensor, pick, tag: str, say) -> Path:
-    from ..io import write_text
 
     path = cache_dir() / "onnx" / f"{_cache_key(module, example, tag)}.onnx"
     digest = path.with_name(path.name + _DIGEST_SUFFIX)
@@ -281,8 +283,6 @@ def _cached_openvino(module: nn.Module, example: torch.Tensor, pick, tag: str, s
             os.replace(tmp, folder)
     finally:
         if tmp.exists():
-            import shutil
-
             shutil.rmtree(tmp)
     # Always compile the saved IR: the model fresh from the converter compiles to other kernels
     # (outputs 1 ulp apart), and a run must give the same files whether the cache was warm or not.
@@ -322,7 +322,6 @@ class BackendNetwork:
 
 
 def _to_stderr(text: str) -> None:
-    import sys
 
     sys.stderr.write(text + "\n")
 

@@ -18,6 +18,7 @@ import zipfile
 from pathlib import Path
 
 from ..errors import InputError
+from ..pretrained import shipped_model_folder
 from .weights import DEPTH_RELEASES, KnownWeights, cache_dir, fetch_weights
 
 __all__ = ["resolve_depth_model", "depth_model_identity", "CHECKPOINT_FILES", "SHIPPED"]
@@ -54,8 +55,6 @@ def resolve_depth_model(
     if path.is_dir():
         return path
     if spec == SHIPPED and known is None:
-        from ..pretrained import shipped_model_folder
-
         return shipped_model_folder()
     if known is None:
         known = DEPTH_RELEASES.get(spec)

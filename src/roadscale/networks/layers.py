@@ -6,11 +6,9 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-__all__ = ["Conv3x3", "ConvBlock", "upsample", "disp_to_depth", "MIN_DEPTH", "MAX_DEPTH"]
+from ..geometry.disparity import MAX_DEPTH, MIN_DEPTH, disp_to_depth
 
-#: Monodepth2's disparity range: depth in [0.1, 100] network units.
-MIN_DEPTH = 0.1
-MAX_DEPTH = 100.0
+__all__ = ["Conv3x3", "ConvBlock", "upsample", "disp_to_depth", "MIN_DEPTH", "MAX_DEPTH"]
 
 
 class Conv3x3(nn.Module):
@@ -40,14 +38,3 @@ class ConvBlock(nn.Module):
 def upsample(x: torch.Tensor) -> torch.Tensor:
     """Nearest-neighbour x2 upsampling (the decoders' only upsampling)."""
     return F.interpolate(x, scale_factor=2, mode="nearest")
-
-
-def disp_to_depth(disp, min_depth: float = MIN_DEPTH, max_depth: float = MAX_DEPTH):
-    """Sigmoid output -> (scaled disparity, depth): 1/max + (1/min - 1/max) * disp, and its inverse.
-
-    Works on tensors and numpy arrays alike.
-    """
-    min_disp = 1.0 / max_depth
-    max_disp = 1.0 / min_depth
-    scaled = min_disp + (max_disp - min_disp) * disp
-    return scaled, 1.0 / scaled

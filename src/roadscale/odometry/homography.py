@@ -24,6 +24,8 @@ from ..geometry import as_intrinsics
 from ..geometry.road_prior import road_axes
 from ..imaging import rgb_to_gray
 
+# OpenCV imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["PlaneMotion", "road_plane_motion", "plane_homography"]
 
 

@@ -18,6 +18,8 @@ from ..geometry import as_intrinsics
 from ..geometry.backproject import normalized_coordinates
 from ..imaging import rgb_to_gray
 
+# OpenCV imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["PairMotion", "depth_pnp_translation"]
 
 

@@ -15,6 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..io.bag import is_bag, read_speed_topic
+from . import gnss
+from .gnss import speeds_from_positions
 
 __all__ = [
     "SpeedTrack",
@@ -113,7 +116,6 @@ def read_speed(path: str | os.PathLike, topic: str | None = None) -> SpeedTrack:
     seconds since the epoch where they are that large. GNSS logs and bags are UTC; their clock
     is tied to the frames' by ``onto_frames_clock``.
     """
-    from ..io.bag import is_bag
 
     path = Path(path)
     if is_bag(path):
@@ -124,7 +126,6 @@ def read_speed(path: str | os.PathLike, topic: str | None = None) -> SpeedTrack:
         return _read_oxts(path)
     if not path.is_file():
         raise InputError(f"{path}: no such speed file, bag or OXTS folder")
-    from . import gnss
 
     if path.suffix.lower() == ".gpx":
         found = gnss.read_gpx(path)
@@ -142,8 +143,6 @@ def read_speed(path: str | os.PathLike, topic: str | None = None) -> SpeedTrack:
 
 def _read_bag_speed(path: Path, topic: str | None) -> SpeedTrack:
     """A bag's speed topic, in stamp order (a recorder writes by arrival; the same stamp once)."""
-    from ..io.bag import read_speed_topic
-    from .gnss import speeds_from_positions
 
     messages = read_speed_topic(path, topic)
     order = np.argsort(messages.times, kind="stable")

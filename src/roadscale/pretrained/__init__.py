@@ -12,6 +12,8 @@ import json
 from importlib import resources
 from pathlib import Path
 
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
+
 __all__ = ["SHIPPED_MODEL", "shipped_model_folder", "shipped_model_card", "load_shipped_depth_model"]
 
 SHIPPED_MODEL = "synth_rtmonodepth_s_64x192"

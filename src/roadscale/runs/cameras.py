@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from ..camera import Camera, read_camera_file
+from ..camera.files import camera_from_mapping
 from ..errors import InputError
-from ..io.bag import is_bag
+from ..io.bag import is_bag, probe_bag
 from ..io.video import is_video
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 
@@ -149,8 +150,6 @@ class CameraChooser:
 
     def _bag_camera(self, path: Path) -> tuple[Camera, tuple[str, ...], str]:
         """The camera of a bag's CameraInfo topic (``io.bag.probe_bag``), or an error saying there is none."""
-        from ..camera.files import camera_from_mapping
-        from ..io.bag import probe_bag
 
         info = probe_bag(path, *self.bag_topics)
         if info.camera_info is None:

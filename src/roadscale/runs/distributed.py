@@ -21,10 +21,13 @@ import contextlib
 from pathlib import Path
 
 from ..errors import InputError, RoadscaleError
+from ..evaluation.job import fill_cache
 from ..io.run_folder import RunFolder
 from .inputs import InputFile, input_names
 from .job import PredictJob, run_job
 from .predict import PREDICT_OUTPUTS, PredictOutputs, write_tables
+
+# Ray (optional extras) imported where used: a plain install runs without it.
 
 __all__ = ["run_on_ray", "evaluate_on_ray", "RAY_OUTPUTS"]
 
@@ -122,7 +125,6 @@ def run_on_ray(
 
 
 def _fill(job, indices):
-    from ..evaluation.job import fill_cache
 
     return fill_cache(job, indices)
 

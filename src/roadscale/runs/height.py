@@ -23,10 +23,22 @@ import numpy as np
 from ..calibration.height import HeightEstimate, camera_height_from_motion, with_method_error
 from ..camera import Camera
 from ..errors import InputError
+from ..geometry.disparity import disp_to_depth
 from ..geometry.road_prior import RoadWindow
-from ..networks.layers import disp_to_depth
-from ..odometry import FrameClock, SpeedTrack, depth_pnp_translation, onto_frames_clock, road_plane_motion
+from ..io.bag import probe_bag
+from ..io.video import probe_video
+from ..odometry import (
+    FrameClock,
+    SpeedTrack,
+    depth_pnp_translation,
+    onto_frames_clock,
+    read_speed,
+    road_plane_motion,
+)
+from ..odometry.speed import read_kitti_timestamps
 from .inputs import InputFile, VideoSelection, check_inputs, iter_frames
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 __all__ = [
     "PairRow", "estimate_camera_height", "pose_translation", "MOTIONS", "MotionMethod", "POSE_NETWORK",
@@ -282,7 +294,6 @@ class HeightPlan:
 
 def _frame_times(files) -> list[float] | None:
     """KITTI frames' own timestamps (image_0X/timestamps.txt beside data/), else None."""
-    from ..odometry.speed import read_kitti_timestamps
 
     stamps = files[0].path.parent.parent / "timestamps.txt"
     if files[0].path.parent.name != "data" or not stamps.is_file():
@@ -316,14 +327,11 @@ class _Drive:
 def _stream_drive(stream: InputFile, start: float, end: float | None, topics: tuple) -> _Drive:
     """A video's or bag's clock and span from ``start`` to ``end`` (seconds after its first frame)."""
     if stream.kind == "bag":
-        from ..io.bag import probe_bag
-
         info = probe_bag(stream.path, *topics)
         recorded = (info.count - 1) / info.rate if info.rate else 0.0
         last = recorded if end is None else min(end, recorded)
         stamps = (info.first_stamp + start, info.first_stamp + last)
         return _Drive(FrameClock(True, info.first_stamp), None, stamps, 1.0 / info.rate if info.rate else 0.0)
-    from ..io.video import probe_video
 
     video = probe_video(stream.path)
     duration = video.duration_s  # past --start: runs.inputs.check_inputs
@@ -368,7 +376,6 @@ def plan_height_run(
     several videos, images without times or ``fps``, a ``start``/``end`` on images, a speed that
     does not cover the frames.
     """
-    from ..odometry import read_speed
 
     streams = [f for f in files if f.kind in ("video", "bag")]
     if streams and len(files) > 1:

@@ -22,7 +22,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import InputError
 from ..io import read_rgb
-from ..io.bag import BAG_SUFFIXES, is_bag
+from ..io.bag import BAG_SUFFIXES, is_bag, iter_bag_frames, probe_bag
 from ..io.images import probe_image
 from ..io.paths import file_sha256, files_sha256
 from ..io.video import VIDEO_EXTS, check_video_complete, is_video, iter_video_frames, probe_video
@@ -166,8 +166,6 @@ def check_inputs(
     sizes: dict[Path, tuple] = {}
     for file in files:
         if file.kind == "bag":
-            from ..io.bag import probe_bag
-
             sizes[file.path] = probe_bag(file.path, topic, info_topic).size
         elif file.kind == "video":
             info = probe_video(file.path)
@@ -241,7 +239,6 @@ def iter_frames(
 
 def _bag_items(path: Path, name: str, base: str, camera: Camera, selection: VideoSelection):
     """The frames of one bag (its image topic's messages, stamped by their headers)."""
-    from ..io.bag import iter_bag_frames, probe_bag
 
     topic = probe_bag(path, selection.topic, selection.info_topic).topic
     frames = iter_bag_frames(path, topic, selection.every, selection.start, selection.end)
@@ -266,8 +263,6 @@ def estimate_frames(files: list[InputFile], selection: VideoSelection) -> int | 
             total += 1
             continue
         if file.kind == "bag":
-            from ..io.bag import probe_bag
-
             if selection.start > 0 or selection.end is not None:
                 return None  # the stamps decide: not counted before decoding
             total += -(-probe_bag(file.path, selection.topic, selection.info_topic).count // selection.every)

@@ -12,13 +12,17 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import numpy as np
+
 from ..calibration.result import CalibrationKind
 from ..calibration.shift import HORIZON_NOTE
+from ..io.bag import probe_bag
 from ..io.paths import file_sha256
 from ..io.rrd import RerunRecording
 from ..io.run_folder import RunFolder
+from ..io.video import probe_video
 from .cameras import CameraChooser, CameraOverrides
-from .inputs import InputFile, VideoSelection, check_inputs, estimate_frames, iter_frames
+from .inputs import InputFile, VideoSelection, check_inputs, estimate_frames, input_names, iter_frames
 from .predict import PREDICT_OUTPUTS, PredictOptions, PredictOutputs, run_predict, write_mcap, write_video
 from .stack import StackSpec, auto_framing_note, build_stack  # noqa: F401 (auto_framing_note: re-exported)
 
@@ -45,7 +49,6 @@ class PredictJob:
     selection: VideoSelection = VideoSelection()
 
     def chooser(self) -> CameraChooser:
-        import numpy as np
 
         K = None
         if self.intrinsics is not None:
@@ -178,7 +181,6 @@ class _RerunSink:
 def _cameras_used(files, chooser, stack, names, say) -> dict:
     """The manifest's record of each input's camera as used (``runs.cameras.CameraUse`` and how the
     network is shown it); every default taken and every far camera said once."""
-    from .inputs import input_names
 
     said: set[str] = set()
     used = {}
@@ -199,14 +201,11 @@ def _cameras_used(files, chooser, stack, names, say) -> dict:
 def _video_fps(files: list[InputFile], selection: VideoSelection) -> float:
     """The output video's frame rate: the first input video's or bag's, divided by --every (images: 10)."""
     every = selection.every
-    from ..io.video import probe_video
 
     for f in files:
         if f.kind == "video":
             return probe_video(f.path).fps / every
         if f.kind == "bag":
-            from ..io.bag import probe_bag
-
             rate = probe_bag(f.path, selection.topic, selection.info_topic).rate
             return (rate or 10.0) / every
     return 10.0

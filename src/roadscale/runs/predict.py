@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import queue
 import threading
 from collections.abc import Callable, Iterable, Iterator
@@ -27,15 +28,20 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+from PIL import Image
 
 from ..calibration.floors import DEFAULT_JITTER
 from ..camera import Camera
 from ..camera.bonnet import StaticBottomBand
 from ..errors import InputError
 from ..io import colorize, save_npy, write_bytes, write_depth_png16, write_json, write_png, write_text
+from ..io.bag import write_depth_mcap
+from ..io.depth_panel import depth_panel
+from ..io.pointcloud import depth_to_points, read_ply, write_ply
 from ..io.run_folder import RunFolder
-from ..pipeline import road_schedule
-from ..temporal import SEQUENCE_MODES
+from ..io.video import write_mp4
+from ..pipeline import StageTimer, road_schedule
+from ..temporal import SEQUENCE_MODES, fuse_groups
 from .inputs import FrameItem
 
 __all__ = [
@@ -186,15 +192,11 @@ def _write_frame(out: Path, item: FrameItem, ordinal: int, result, options: Pred
         and ordinal % options.pointcloud_every == 0
         and result.metric_depth is not None
     ):
-        from ..io.pointcloud import depth_to_points, write_ply
-
         points = depth_to_points(result.metric_depth, result.K, result.image, options.pointcloud_max_depth)
         write_ply(ply, *points)
     else:
         ply.unlink(missing_ok=True)
     if options.panels:
-        from ..io.depth_panel import depth_panel
-
         cal = result.calibration
         label = f"{item.timestamp:.2f} s" if item.timestamp is not None else name
         panel = depth_panel(
@@ -222,7 +224,6 @@ def _disparity_picture(result) -> np.ndarray:
 
 
 def _jpeg(rgb: np.ndarray) -> bytes:
-    from PIL import Image
 
     buffer = io.BytesIO()
     Image.fromarray(rgb).save(buffer, format="JPEG", quality=92)
@@ -237,7 +238,6 @@ def add_fused_scales(
     ``groups``: each row's sequence (a folder's images, a video's frames); ``mode`` "online"
     (causal, ``temporal.ScaleTracker``) or "offline" (``temporal.smooth_scales``).
     """
-    from ..temporal import fuse_groups
 
     out = [dict(r) for r in rows]
     for row, f in zip(out, fuse_groups(rows, groups, mode, jitter), strict=True):
@@ -315,7 +315,6 @@ def run_predict(
         timer: a ``pipeline.StageTimer`` to sum the reader's and the writer's seconds in.
         sinks: ``FrameSink``s told of every frame, in the writer thread.
     """
-    from ..pipeline import StageTimer
 
     stages = _Stages(run, pipeline_for, options, timer or StageTimer(), sinks)
     rows: list[dict] = []
@@ -506,10 +505,6 @@ def write_mcap(out: Path, rows: list[dict], mcap_path: Path, K_of: Callable[[dic
     calibration rows and point clouds (``pointcloud/NAME.ply``: the frames ``--pointcloud`` wrote), in
     row order, as one MCAP file (``io.bag.write_depth_mcap``). A frame's time is its ``timestamp``
     (a video's seconds, a bag's header stamp), else its place in the run at 10 a second."""
-    import math
-
-    from ..io.bag import write_depth_mcap
-    from ..io.pointcloud import read_ply
 
     def frames():
         for ordinal, row in enumerate(rows):
@@ -526,9 +521,6 @@ def write_mcap(out: Path, rows: list[dict], mcap_path: Path, K_of: Callable[[dic
 
 def write_video(out: Path, rows: list[dict], video_path: Path, fps: float) -> int:
     """``--video-out``: the frames' panels (``panels/NAME.jpg``), in row order, as one MP4."""
-    from PIL import Image
-
-    from ..io.video import write_mp4
 
     def frames():
         for row in rows:

@@ -18,12 +18,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..calibration.floors import DEFAULT_FLOOR, resolve_interval
 from ..calibration.result import CALIBRATION_KINDS, CalibrationKind, resolve_calibration
+from ..camera.domain import domain_gap
 from ..camera.framing import Framing
 from ..errors import InputError
+from ..io.paths import files_sha256, road_spec_fingerprint
 from ..nominal import NOMINAL_CAMERA_HEIGHT
-from ..road_sources import RoadSource
+from ..pipeline import MetricDepthPipeline
+from ..road_sources import RoadSource, road_source_from_spec
 from ..road_spec import RoadSpec, parse_road_spec
+
+# torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
 __all__ = ["StackSpec", "Stack", "build_stack", "choose_device", "DEFAULT_CALIBRATION"]
 
@@ -73,7 +79,6 @@ class StackSpec:
 
     def settings(self) -> dict:
         """The manifest's record of the stack (``--resume`` refuses other values)."""
-        from ..io.paths import files_sha256, road_spec_fingerprint
         from ..networks.downloads import depth_model_identity, resolve_depth_model
 
         identity = depth_model_identity(self.depth_model)  # a release's name and digest
@@ -123,7 +128,6 @@ class Stack:
         calibration: str = DEFAULT_CALIBRATION,
     ) -> Stack:
         """A stack of parts already loaded (a network object, a road source)."""
-        from ..calibration.floors import DEFAULT_FLOOR
 
         floor = DEFAULT_FLOOR if interval_floor is None else interval_floor
         grid = (model.height, model.width)
@@ -133,7 +137,6 @@ class Stack:
     def describe(self, camera) -> tuple[dict, str | None]:
         """How the network is shown ``camera``: the manifest's record (framing, window in the image,
         grid) and the warning line when it is far from the training camera (``camera.domain``)."""
-        from ..camera.domain import domain_gap
 
         view = self.pipeline_for(camera).view
         gap = domain_gap(camera.undistorted(), view)
@@ -147,8 +150,6 @@ class Stack:
     def pipeline_for(self, camera):
         """The ``MetricDepthPipeline`` of ``camera`` (one per camera, made on first use)."""
         if camera not in self._pipelines:
-            from ..pipeline import MetricDepthPipeline
-
             self._pipelines[camera] = MetricDepthPipeline(
                 self.model,
                 self.road,
@@ -163,12 +164,9 @@ class Stack:
 def build_stack(spec: StackSpec, say: Callable[[str], None] = lambda text: None) -> Stack:
     """Load ``spec``'s networks on their backend (a release downloads now; ``say`` is told its licence,
     and what was chosen: the backend, the interval floor, the framing)."""
-    from ..calibration.floors import resolve_interval
-    from ..camera import Framing
     from ..networks import load_depth_model
     from ..networks.backends import available_backends, check_backend, compile_depth_model
     from ..networks.downloads import resolve_depth_model
-    from ..road_sources import road_source_from_spec
 
     road_spec = spec.road
     device = choose_device(spec.device)

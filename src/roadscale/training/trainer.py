@@ -30,6 +30,7 @@ from torch.utils.data.distributed import DistributedSampler
 from tqdm import tqdm
 
 from ..camera import Framing
+from ..geometry.disparity import disp_to_depth
 from ..io import atomic_open, write_json
 from ..kitti import KittiFrames, read_split_file
 from ..metrics import evaluate_scaled, evaluation_mask, median_scale, resize_prediction
@@ -43,11 +44,13 @@ from ..networks import (
     save_pose_model,
 )
 from ..networks.checkpoint import check_state_dict, load_state_dict_file
-from ..networks.layers import disp_to_depth
+from ..networks.models import PoseModel
 from .config import TrainConfig
 from .data import MonoDataset, drive_camera
 from .geometry import transformation_from_parameters, warp
 from .losses import min_reprojection_with_automask, road_plane_loss, smoothness_loss
+
+# TensorBoard (optional extras) imported where used: a plain install runs without it.
 
 __all__ = ["MonoDepthSystem", "Trainer", "compute_losses"]
 
@@ -201,7 +204,6 @@ class Trainer:
     def save(self) -> Path:
         folder = self._folder(self.epoch)
         save_depth_model(folder, self.depth_model())
-        from ..networks.models import PoseModel
 
         save_pose_model(folder, PoseModel(self.system.pose_encoder, self.system.pose_decoder))
         with atomic_open(folder / "adam.pth", "wb") as f:

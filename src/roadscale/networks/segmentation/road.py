@@ -7,6 +7,7 @@ default). ``load_road_model("espnetv2:PATH")`` builds one from a spec string.
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import warnings
@@ -19,8 +20,13 @@ from PIL import Image
 from ...errors import InputError
 from ...imaging import resize_nearest
 from ...road_spec import ROAD_MODEL_KINDS, parse_road_spec
+from ..backends import BackendNetwork
 from ..checkpoint import check_state_dict, load_state_dict_file
+from ..weights import fetch_road_weights
+from .espnet import ESPNet
 from .espnetv2 import ESPNetv2Segmentation
+
+# OpenVINO, transformers (optional extras) imported where used: a plain install runs without them.
 
 __all__ = [
     "AdasRoad",
@@ -69,7 +75,6 @@ class ESPNetv2Road:
         device="cpu",
         backend: str = "torch",
     ):
-        from ..backends import BackendNetwork
 
         self.input_size = _check_size(input_size, 16, "ESPNetv2")
         state = load_state_dict_file(weights)
@@ -114,7 +119,6 @@ class ESPNetRoad:
     _STD = np.array([45.3192215, 46.15289307, 44.91483307], dtype=np.float32)
 
     def __init__(self, weights, input_size: tuple[int, int] = (624, 2048), device="cpu"):
-        from .espnet import ESPNet
 
         self.input_size = _check_size(input_size, 8, "ESPNet")
         state = load_state_dict_file(weights)
@@ -243,8 +247,6 @@ class SegFormerRoad:
         mean, std, size = _IMAGENET_MEAN, _IMAGENET_STD, (512, 512)
         pre = folder / "preprocessor_config.json"
         if pre.is_file():
-            import json
-
             cfg = json.loads(pre.read_text())
             mean = np.asarray(cfg.get("image_mean", mean), dtype=np.float32)
             std = np.asarray(cfg.get("image_std", std), dtype=np.float32)
@@ -271,7 +273,6 @@ def load_road_model(spec: str, device: str = "cpu", say=None, backend: str = "to
     """A road segmenter from ``KIND:PATH[@HxW]``, e.g. ``espnetv2:weights.pth@256x896``, or a bare
     ``espnetv2`` / ``espnet`` / ``adas`` (the pinned public weights, downloaded once; ``say`` is told
     their licence when they are)."""
-    from ..weights import fetch_road_weights
 
     parsed = parse_road_spec(spec, "road model", allow=())
     kwargs = {"input_size": parsed.input_size} if parsed.input_size else {}
