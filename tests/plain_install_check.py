@@ -69,6 +69,8 @@ CASES = [
     ("train-no-config", ["train", "--config", "@TMP/none.json"], 2, "none.json"),
     ("adapt-no-pose-network", ["adapt", "@IMG", "--depth-model", "shipped", "-o", "@TMP/a1"], 2,
      "--pose-warmup"),
+    ("live-stream-nothing-serves", ["predict", "tcp://127.0.0.1:9", "--intrinsics", "200,200,160,48",
+                                    "--depth-model", "shipped", "-o", "@TMP/o13"], 2, "connection refused"),
     ("adapt-bag-without-rosbags", ["adapt", "@TMP/drive.bag", "--depth-model", "shipped",
                                    "--pose-warmup", "1", "-o", "@TMP/a2"], 2, "roadscale[ros]"),
 ]  # fmt: skip

@@ -122,11 +122,13 @@ def road_schedule(sequences: list[str], every: int) -> list[bool]:
     return flags
 
 
-def _scheduled(flags: list[bool] | None, count: int, compute) -> list:
-    """``compute(i)`` for each scheduled frame i, the latest result before it for the others."""
+def _scheduled(flags: list[bool] | None, count: int, compute, held=None) -> list:
+    """``compute(i)`` for each scheduled frame i, the latest result before it for the others
+    (``held``: the one before the batch, where a schedule runs across batches; else computed)."""
     out: list = []
     for i in range(count):
-        out.append(compute(i) if flags is None or flags[i] or not out else out[-1])
+        previous = out[-1] if out else held
+        out.append(compute(i) if flags is None or flags[i] or previous is None else previous)
     return out
 
 
@@ -207,6 +209,10 @@ class MetricDepthPipeline:
         self.K = self.view.K
         self._valid = self.view.valid_grid()
         self.timer = StageTimer()
+        # The last road masks made, for a --road-every schedule that runs across batches: the image
+        # road source's (made where batches are prepared) and the depth-based one's (where they run).
+        self._held_image_mask: np.ndarray | None = None
+        self._held_depth_mask: np.ndarray | None = None
         self.calibrator = calibrator or RoadCalibrator(
             camera_height=camera.camera_height,
             expected_pitch_deg=camera.pitch_deg,
@@ -269,7 +275,8 @@ class MetricDepthPipeline:
                 return self.view.mask_to_grid(source.image_mask(windows[i], (r1 - r0, c1 - c0)))
 
             with self.timer("road"):
-                batch.road_masks = _scheduled(road_frames, len(windows), mask_of)
+                batch.road_masks = _scheduled(road_frames, len(windows), mask_of, self._held_image_mask)
+            self._held_image_mask = batch.road_masks[-1] if batch.road_masks else None
         return batch
 
     def run_prepared(self, batch: PreparedBatch) -> list[FrameResult]:
@@ -282,7 +289,9 @@ class MetricDepthPipeline:
         network_images = (tensor.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
         results = []
         masks = batch.road_masks or [None] * len(windows)
-        latest = None  # the depth-based road source's latest mask in this batch (--road-every)
+        # The depth-based road source's latest mask (--road-every): a batch whose first frame is not
+        # scheduled (a live run's schedule goes on across batches) starts from the last batch's.
+        latest = self._held_depth_mask
         for i, (window, disparity, small, ready) in enumerate(
             zip(windows, disparities, network_images, masks, strict=True)
         ):
@@ -305,4 +314,5 @@ class MetricDepthPipeline:
             if metric is not None and not self._valid.all():
                 metric = np.where(self._valid, metric, np.nan)
             results.append(FrameResult(disparity, depth, mask, self.K, cal, metric, self.view, small))
+        self._held_depth_mask = latest
         return results

@@ -177,7 +177,10 @@ VideoStart = Annotated[
 ]
 VideoEnd = Annotated[
     float,
-    typer.Option(help="Videos and bags: stop at this second (default: the end)."),
+    typer.Option(
+        help="Videos and bags: stop at this second (default: the end); a live stream: after this many "
+        "seconds of it."
+    ),
     in_range(0, None, low_open=True),
 ]
 BagTopic = Annotated[

@@ -10,6 +10,7 @@ import typer
 from tqdm import tqdm
 
 from ..errors import require_packages
+from ..io.live import OPEN_TIMEOUT_S
 from ..io.paths import check_output_file
 from ..io.rrd import SPAWN
 from ..road_spec import parse_road_spec
@@ -57,7 +58,8 @@ DEVICES = ("auto", "cpu", "cuda")
 Inputs = Annotated[
     list[str],
     typer.Argument(
-        help="Images, folders, glob patterns, KITTI drive folders or videos (.mp4, .mov, .mkv, ...)."
+        help="Images, folders, glob patterns, KITTI drive folders, videos (.mp4, .mov, .mkv, ...), ROS bags, "
+        "or a live stream: rtsp:// (or rtmp, http, udp, tcp, srt) URL, /dev/videoN, a named pipe."
     ),
 ]
 Out = Annotated[Path, typer.Option("--out", "-o", help="Output folder.")]
@@ -141,6 +143,11 @@ Ray = Annotated[
         "task per video or folder, each a resumable run in OUT/inputs/NAME, the merged table in OUT.",
     ),
 ]
+StreamTimeout = Annotated[
+    float,
+    typer.Option(help="A live stream: seconds to wait for it to open, and for each frame after."),
+    in_range(0, 3600, low_open=True),
+]
 Temporal = Annotated[
     str,
     typer.Option(
@@ -192,6 +199,7 @@ def predict(
     ray_workers: RayWorkers = None,
     interval_floor: IntervalFloor = None,
     temporal: Temporal = "none",
+    stream_timeout: StreamTimeout = OPEN_TIMEOUT_S,
 ):
     """Metric depth for your images and videos: depth network, road source, calibration, per frame."""
     frame_files = _frame_files(outputs)
@@ -203,7 +211,7 @@ def predict(
     from ..networks.downloads import resolve_depth_model
 
     resolve_depth_model(depth_model, "--depth-model", fetch=False)  # a path or a known release
-    files, drive_calib = discover_inputs(inputs, cam)
+    files, drive_calib = discover_inputs(inputs, cam, live=True, stream_timeout=stream_timeout)
     sizes = check_inputs(files, end, start, topic, camera_info_topic)
     frame_files = _check_run_files(files, ray, video_out, mcap_out, rerun, frame_files)
     stack = StackSpec(depth_model, road_source, arch, framing, device, backend, interval_floor, calibration)
@@ -250,6 +258,10 @@ def _run(job, files, sizes, out: Path, ray, ray_workers, resume: bool, overwrite
 
     if resume and overwrite:
         raise UserError("give --overwrite or --resume, not both")
+    if any(f.live is not None for f in files):
+        raise UserError(
+            "--ray spreads recorded inputs over workers; a live stream runs here (leave out --ray)"
+        )
     return run_on_ray(job, files, out, ray, resume=resume, overwrite=overwrite, workers=ray_workers, say=say)
 
 

@@ -30,7 +30,11 @@ _SUFFIXES = (".yaml", ".yml", ".xml")
 
 
 def camera_file_beside(path: Path) -> Path | None:
-    """The camera file that belongs to one input, if there is one (module docstring)."""
+    """The camera file that belongs to one input, if there is one (module docstring). A live
+    stream's input (``runs.inputs``: a name, not a file) has none: a camera.yaml in the working
+    folder is not its own."""
+    if not path.exists():
+        return None
     one_file = is_video(path) or is_bag(path)  # a video's or bag's own: drive.yaml beside drive.mp4
     candidates = [path.with_suffix(s) for s in _SUFFIXES] if one_file else []
     candidates += [path.parent / f"camera{s}" for s in (*_SUFFIXES, ".json")]

@@ -1,5 +1,6 @@
-"""The inputs of a run: image files, folders, globs, KITTI drive folders, videos and ROS bags, as
-one stream of frames (videos and bags decoded one frame at a time).
+"""The inputs of a run: image files, folders, globs, KITTI drive folders, videos, ROS bags and live
+streams, as one stream of frames (videos and bags decoded one frame at a time, a live stream's
+newest frame taken each time: ``io.live``).
 
 Each frame is a ``FrameItem`` with a stable ``name`` (its output files' stem), a ``key``
 (the input's absolute path, content SHA-256, frame index and camera: a resumed run
@@ -13,8 +14,9 @@ import glob
 import hashlib
 import json
 import os
+import re
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +26,7 @@ from ..errors import InputError
 from ..io import read_rgb
 from ..io.bag import BAG_SUFFIXES, is_bag, iter_bag_frames, probe_bag
 from ..io.images import probe_image
+from ..io.live import OPEN_TIMEOUT_S, LiveSource, is_live_source, live_label
 from ..io.paths import file_sha256, files_sha256
 from ..io.video import VIDEO_EXTS, check_video_complete, is_video, iter_video_frames, probe_video
 
@@ -45,11 +48,14 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
 @dataclass(frozen=True)
 class InputFile:
-    """One input: an image, a video or a ROS bag (``kind`` "image", "video" or "bag"; a ROS 2 bag is
-    its folder)."""
+    """One input: an image, a video, a ROS bag or a live stream (``kind`` "image", "video", "bag" or
+    "live"; a ROS 2 bag is its folder). A live stream's ``path`` is a name made from its address
+    (``live_input_name``: its frames' output names and the key of its camera), the stream itself
+    ``live``, open since ``discover_inputs``."""
 
     path: Path
     kind: str
+    live: LiveSource | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,10 @@ class FrameItem:
     index: int | None = None
     timestamp: float | None = None
     rgb: np.ndarray | None = None
+    #: A live stream's frame: when it was decoded (``time.monotonic()``) and how many frames the
+    #: stream dropped before it (``io.live``); None for files.
+    captured: float | None = None
+    dropped_before: int | None = None
 
     def load(self) -> np.ndarray:
         if self.rgb is None:
@@ -84,21 +94,44 @@ class FrameItem:
         return self.rgb
 
 
-def discover_inputs(inputs: list[str], cam: int = 2) -> tuple[list[InputFile], Path | None]:
+def discover_inputs(
+    inputs: list[str], cam: int = 2, live: bool = False, stream_timeout: float = OPEN_TIMEOUT_S
+) -> tuple[list[InputFile], Path | None]:
     """Images and videos of the inputs (files, folders, globs, KITTI drive folders), each once, in order.
 
+    ``live``: whether live streams (``io.live.is_live_source``: a URL, /dev/video*, a named pipe)
+    are taken; each is opened now, waiting at most ``stream_timeout`` seconds for it to open and for
+    each frame after. Without ``live`` a live stream is refused in one line.
     Returns them and a KITTI ``calib_cam_to_cam.txt`` found beside a drive folder (or None).
     """
-    files: list[Path] = []
+    found: list[InputFile] = []
     calib = None
+    seen: set[str] = set()
     for item in inputs:
-        found, drive_calib = _files_of(item, cam)
-        files += found
+        if is_live_source(item):
+            if not live:
+                raise InputError(
+                    f"{live_label(item)}: a live stream; `roadscale predict` reads one, this verb needs "
+                    "recorded frames (record the stream to a video file first)"
+                )
+            if item not in seen:
+                seen.add(item)
+                source = LiveSource(item, stream_timeout, stream_timeout)
+                found.append(InputFile(Path(live_input_name(item)), "live", source))
+            continue
+        files, drive_calib = _files_of(item, cam)
         calib = drive_calib or calib
-    unique: dict[str, Path] = {}
-    for file in files:
-        unique.setdefault(os.path.realpath(file), file)  # the same file given twice is one input
-    return [InputFile(p, _kind_of(p)) for p in unique.values()], calib
+        for file in files:
+            key = os.path.realpath(file)
+            if key not in seen:  # the same file given twice is one input
+                seen.add(key)
+                found.append(InputFile(file, _kind_of(file)))
+    return found, calib
+
+
+def live_input_name(source: str) -> str:
+    """A live stream's input name: its address (password left out) in letters, digits, - and _."""
+    return re.sub(r"[^A-Za-z0-9-]+", "_", live_label(source)).strip("_") or "live"
 
 
 def _kind_of(path: Path) -> str:
@@ -165,7 +198,9 @@ def check_inputs(
     """
     sizes: dict[Path, tuple] = {}
     for file in files:
-        if file.kind == "bag":
+        if file.live is not None:
+            sizes[file.path] = file.live.size
+        elif file.kind == "bag":
             sizes[file.path] = probe_bag(file.path, topic, info_topic).size
         elif file.kind == "video":
             info = probe_video(file.path)
@@ -216,6 +251,9 @@ def iter_frames(
     names = names or input_names([f.path for f in files])
     for file, name in zip(files, names, strict=True):
         camera = camera_for(file.path, sizes[file.path])
+        if file.live is not None:
+            yield from _live_items(file.live, file.path, name, camera, selection.end)
+            continue
         base = f"{os.path.abspath(file.path)}|{input_sha256(file.path)}|{camera_identity(camera)}"
         if file.kind == "image":
             yield FrameItem(name, file.path, base, str(file.path.parent), camera)
@@ -255,10 +293,32 @@ def _bag_items(path: Path, name: str, base: str, camera: Camera, selection: Vide
         )
 
 
+def _live_items(source: LiveSource, path: Path, name: str, camera: Camera, end: float | None):
+    """A live stream's frames, the newest each time, until it ends, is stopped, or ``end`` seconds
+    of stream after the first frame taken (then it is stopped). A frame's key is never an earlier
+    run's: a live run is not resumed."""
+    base = f"live|{source.label}|{source.opened_at}|{camera_identity(camera)}"
+    for frame in source.frames(until=end):
+        yield FrameItem(
+            f"{name}_{frame.index:06d}",
+            path,
+            f"{base}|{frame.index}",
+            str(path),
+            camera,
+            index=frame.index,
+            timestamp=frame.time_s,
+            rgb=frame.rgb,
+            captured=frame.captured,
+            dropped_before=frame.dropped_before,
+        )
+
+
 def estimate_frames(files: list[InputFile], selection: VideoSelection) -> int | None:
     """How many frames the stream will have (for a progress bar), or None if a video does not say."""
     total = 0
     for file in files:
+        if file.kind == "live":
+            return None  # as many as come
         if file.kind == "image":
             total += 1
             continue

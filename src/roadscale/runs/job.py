@@ -8,7 +8,10 @@ command line validates the options, builds a job and calls ``run_job`` (or ``run
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -16,7 +19,9 @@ import numpy as np
 
 from ..calibration.result import CalibrationKind
 from ..calibration.shift import HORIZON_NOTE
+from ..errors import InputError
 from ..io.bag import probe_bag
+from ..io.live import LiveSource
 from ..io.paths import file_sha256
 from ..io.rrd import RerunRecording
 from ..io.run_folder import RunFolder
@@ -112,6 +117,9 @@ def run_job(
     names the whole input list gives). ``sizes``: ``check_inputs(files)`` when the caller has it.
     ``rerun``: a ``.rrd`` path or "spawn" (``io.rrd.RerunRecording``), streamed as frames come.
     """
+    live = [f.live for f in files if f.live is not None]
+    if live:
+        job = _live_job(job, resume, say)
     sizes = sizes if sizes is not None else check_inputs(files, job.selection.end, job.selection.start)
     chooser = job.chooser()
     cameras = {f.path: chooser(f.path, sizes[f.path]) for f in files}  # every camera checked up front
@@ -134,7 +142,8 @@ def run_job(
         options = replace(job.options, fused_jitter=stack.fused_jitter)
         sinks = () if rerun is None else (_RerunSink(RerunRecording(rerun), options.pointcloud_max_depth),)
         try:
-            result = run_predict(items, run, stack.pipeline_for, options, progress, total, sinks=sinks)
+            with _live_streams(live, say):
+                result = run_predict(items, run, stack.pipeline_for, options, progress, total, sinks=sinks)
         except BaseException:
             for sink in sinks:
                 sink.recording.close(keep=False)  # no half a recording: a resumed run writes it whole
@@ -152,7 +161,85 @@ def run_job(
                 return stack.pipeline_for(camera).K
 
             write_mcap(run.path, result.rows, mcap_out, K_of)
+        if live:
+            run.annotate("live", [_live_record(source) for source in live])
+    if live:
+        _live_summary(live, result.rows, say)
     return result
+
+
+def _live_job(job: PredictJob, resume: bool, say: Callable[[str], None]) -> PredictJob:
+    """A live stream's run: one frame a batch, the newest frame each time (``PredictOptions.latest_frame``);
+    refused where a recorded input's options make no sense."""
+    if resume:
+        raise InputError(
+            "a live stream cannot be resumed (its frames are gone): give a new -o, or --overwrite"
+        )
+    if job.selection.every != 1 or job.selection.start:
+        raise InputError(
+            "--every and --start are for recorded files; a live stream gives its newest frame each time "
+            "(--end S stops it after S seconds)"
+        )
+    if job.options.batch_size != 1:
+        say("live stream: one frame a network call (the newest; frames that come meanwhile are dropped)")
+    return replace(job, options=replace(job.options, batch_size=1, latest_frame=True))
+
+
+@contextmanager
+def _live_streams(sources: list[LiveSource], say: Callable[[str], None]) -> Iterator[None]:
+    """While the frames run: Ctrl-C or SIGTERM ends the live streams at their next frame, so the run
+    finishes as if they had ended (every frame taken is written, the tables and the manifest are
+    whole); a second signal does what it did before (Ctrl-C: interrupt). After: the streams closed."""
+    wanted = (signal.SIGINT, signal.SIGTERM)
+    before = {}
+    # Signals reach the main thread only (a library caller's thread keeps its own handling).
+    if sources and threading.current_thread() is threading.main_thread():
+        before = {number: signal.getsignal(number) for number in wanted}
+
+    def end(number, frame) -> None:
+        for other, handler in before.items():
+            signal.signal(other, handler)
+        name = signal.Signals(number).name
+        say(f"{name}: ending the live stream after the frames taken so far")
+        for source in sources:
+            source.stop(f"stopped by {name}")
+
+    for number in before:
+        signal.signal(number, end)
+    try:
+        yield
+    finally:
+        for number, handler in before.items():
+            signal.signal(number, handler)
+        for source in sources:
+            source.close()
+
+
+def _live_record(source: LiveSource) -> dict:
+    """The manifest's record of a live stream: what it gave and why it ended."""
+    return {
+        "source": source.label,
+        "fps": source.fps,
+        "frames_decoded": source.decoded,
+        "frames_taken": source.taken,
+        "frames_dropped": source.dropped,
+        "ended": source.ended,
+    }
+
+
+def _live_summary(sources: list[LiveSource], rows: list[dict], say: Callable[[str], None]) -> None:
+    """What each live stream gave (frames, drops, why it ended) and the latency; a stream whose frame
+    size changed ends the run with an error after its frames are written."""
+    latencies = np.array([row["latency_ms"] for row in rows if row.get("latency_ms") is not None])
+    if latencies.size:
+        p50, p95 = np.percentile(latencies, [50, 95])
+        say(f"live latency (decode to files written): median {p50:.0f} ms, 95th percentile {p95:.0f} ms")
+    for source in sources:
+        record = _live_record(source)
+        taken, decoded, why = record["frames_taken"], record["frames_decoded"], record["ended"] or "stopped"
+        say(f"{source.label}: {taken} of {decoded} frames taken, {source.dropped} dropped; {why}")
+        if source.size_changed:
+            raise InputError(f"{source.label}: {why}; the run ended there, its {len(rows)} frames written")
 
 
 @dataclass
@@ -203,6 +290,8 @@ def _video_fps(files: list[InputFile], selection: VideoSelection) -> float:
     every = selection.every
 
     for f in files:
+        if f.live is not None:  # the rate of the frames taken, not of the camera
+            return max(1.0, f.live.fps * f.live.taken / max(1, f.live.decoded))
         if f.kind == "video":
             return probe_video(f.path).fps / every
         if f.kind == "bag":

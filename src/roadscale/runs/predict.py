@@ -22,6 +22,7 @@ import io
 import math
 import queue
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,6 +53,7 @@ __all__ = [
     "add_fused_scales",
     "ROW_FIELDS",
     "FUSED_FIELDS",
+    "LIVE_FIELDS",
     "PREDICT_OUTPUTS",
 ]
 
@@ -80,6 +82,9 @@ ROW_FIELDS = (
 )
 #: The columns ``--temporal`` adds (the sequence-level scale, ``roadscale.temporal``).
 FUSED_FIELDS = ("fused_scale", "fused_scale_low", "fused_scale_high", "fused_flag")
+#: The columns a live stream's frames add (``io.live``): frames the stream dropped before this one
+#: (latest frame wins), and milliseconds from its decode to its files written and logged.
+LIVE_FIELDS = ("dropped_before", "latency_ms")
 #: What a predict run writes in its folder (``--overwrite`` removes these first).
 PREDICT_OUTPUTS = ("depth", "vis", "road", "pointcloud", "panels", "calibration.csv", "calibration.json")
 OUTPUT_GRIDS = ("input", "network")
@@ -111,6 +116,9 @@ class PredictOptions:
         road_every: the road source runs on every Nth frame of a sequence within a batch
             (``pipeline.road_schedule``); the frames between take its mask, their scale still
             calibrated on their own depth. 1: every frame.
+        latest_frame: a live stream's run: one frame a batch, no frame waiting in a queue for the
+            networks (the source drops frames instead, ``io.live``), ``road_every`` counted across
+            batches, and each row's ``LIVE_FIELDS``.
     """
 
     output_grid: str = "input"
@@ -122,6 +130,7 @@ class PredictOptions:
     pointcloud_max_depth: float = POINTCLOUD_MAX_DEPTH
     files: tuple[str, ...] = FRAME_FILES
     road_every: int = 1
+    latest_frame: bool = False
 
     def settings(self) -> dict:
         """The options that change a frame's files (a resumed run must match them)."""
@@ -159,6 +168,8 @@ def _frame_row(item: FrameItem, result) -> dict:
     where = {"frame": item.name, "image": str(item.path), "frame_index": item.index}
     row = {**where, "timestamp": item.timestamp, "camera": item.camera.name, **result.calibration.as_row()}
     row.pop("method")
+    if item.captured is not None:
+        row["dropped_before"] = item.dropped_before  # latency_ms: the writer's, once the files are out
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in row.items()}
 
 
@@ -249,6 +260,7 @@ def add_fused_scales(
 def write_tables(out: Path, rows: list[dict]) -> None:
     """``calibration.csv`` (quoted where needed) and ``calibration.json``."""
     fields = ROW_FIELDS + (FUSED_FIELDS if rows and "fused_flag" in rows[0] else ())
+    fields += LIVE_FIELDS if rows and "dropped_before" in rows[0] else ()
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=fields, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
@@ -365,7 +377,9 @@ class _Stages:
         # Per sequence, its camera and its first frames' static-band finder (a reused batch adds none).
         self.bands: dict[str, tuple[Camera, StaticBottomBand]] = {}
         self.stop = threading.Event()
-        self.work: queue.Queue = queue.Queue(maxsize=2)
+        # A live frame waits for the networks behind one frame at most; files' batches queue two.
+        self.work: queue.Queue = queue.Queue(maxsize=1 if options.latest_frame else 2)
+        self._since: dict[str, int] = {}  # live runs: frames of each sequence since its road ran
         self.writes: queue.Queue = queue.Queue(maxsize=8)
         self.failures: list[BaseException] = []
 
@@ -395,10 +409,23 @@ class _Stages:
             for camera, members in by_camera.items():
                 schedule = None
                 if self.options.road_every > 1:
-                    schedule = road_schedule([batch[i].group for i in members], self.options.road_every)
+                    schedule = self._road_schedule([batch[i].group for i in members])
                 frames = [batch[i].load() for i in members]
                 prepared[camera] = members, self.pipeline(camera).prepare_batch(frames, schedule)
         return prepared
+
+    def _road_schedule(self, groups: list[str]) -> list[bool]:
+        """``pipeline.road_schedule`` of a batch; a live run's counts on from the batch before (its
+        batches are one frame each, and it is never resumed)."""
+        every = self.options.road_every
+        if not self.options.latest_frame:
+            return road_schedule(groups, every)
+        flags = []
+        for group in groups:
+            since = self._since.get(group, -1) + 1
+            flags.append(since % every == 0)
+            self._since[group] = since
+        return flags
 
     def _look_for_bonnets(self, batch: list[FrameItem]) -> None:
         for item in batch:
@@ -445,6 +472,8 @@ class _Stages:
                     _write_frame(self.run.path, item, ordinal, result, self.options)
                     for sink in self.sinks:
                         sink.computed(item, ordinal, result, row)
+                if item.captured is not None:
+                    row["latency_ms"] = round(1000.0 * (time.monotonic() - item.captured), 1)
                 self.run.record(item.key, {"name": item.name, "input": str(item.path), "row": row})
             except BaseException as exc:
                 self.failures.append(exc)
