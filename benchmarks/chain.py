@@ -72,7 +72,7 @@ def bare_network_ms(images: list[np.ndarray]) -> float:
 
 def chain(
     paths: list[Path], road_spec: str, backend: str, output_grid: str = "input", road_every: int = 1,
-    files: tuple[str, ...] | None = None, scales: list | None = None,
+    files: tuple[str, ...] | None = None, scales: list | None = None, refind: bool = False,
 ) -> tuple[float, dict]:  # fmt: skip
     """ms a frame of the whole chain and of each stage; ``scales`` (a list) gets each frame's scale."""
     from roadscale.camera import read_camera_file
@@ -104,7 +104,9 @@ def chain(
             timer.seconds.clear()
         start = time.perf_counter()
         with run:
-            options = PredictOptions(output_grid=output_grid, batch_size=batch, road_every=road_every)
+            options = PredictOptions(
+                output_grid=output_grid, batch_size=batch, road_every=road_every, refind=refind
+            )
             if files is not None:
                 options = replace(options, files=files)
             result = run_predict(items, run, lambda cam: pipeline, options, timer=timer)
@@ -172,21 +174,36 @@ def main() -> None:
 
 
 def road_every_rows(paths: list[Path], bare: float) -> None:
-    """``--road-every N``: adas on OpenVINO, the depth files only (no per-frame pictures); the scale
-    against every-frame segmentation's (N = 1) on the same frames."""
-    print("| --road-every | chain ms / frame | frames/s | / bare torch network | road ms / frame | scale vs "
-          "every frame: median, worst |")  # fmt: skip
-    print("| --- | --- | --- | --- | --- | --- |")
-    reference: list[float] = []
-    for every in (1, 2, 4, 8):
-        scales: list[float] = []
-        per_frame, stages = chain(paths, f"adas:{ADAS}", "openvino", road_every=every, files=("depth",),
-                                  scales=scales)  # fmt: skip
-        reference = reference or scales
-        change = np.abs(np.array(scales) / np.array(reference) - 1) * 100
-        cells = f"{stages.get('road', 0.0):.1f} | {np.median(change):.2f}%, {change.max():.2f}%"
-        print(f"| {every} | {per_frame:.1f} | {1e3 / per_frame:.1f} | {per_frame / bare:.2f}x | {cells} |",
-              flush=True)  # fmt: skip
+    """``--road-every N`` and ``auto`` (adas: 4, and a stale held road found again): adas on OpenVINO,
+    the depth files only (no per-frame pictures); the scale against every-frame segmentation's
+    (N = 1) on the same frames. Then the same on a cut: drive 0060's first 18 frames followed by
+    drive 0023's 7 in one sequence (the cut falls inside a batch of 4)."""
+    cut = sorted((DRIVE / "image_02" / "data").glob("*.png"))[:18]
+    cut += sorted((DRIVE.parent / "2011_09_26_drive_0023_sync" / "image_02" / "data").glob("*.png"))
+    with tempfile.TemporaryDirectory() as tmp:
+        sequence = []
+        for k, path in enumerate(cut):  # one folder: one sequence
+            sequence.append(Path(tmp) / f"{k:03d}.png")
+            sequence[-1].symlink_to(path)
+        for title, frames in (
+            (f"drive 0060, {len(paths)} frames", paths),
+            ("a cut: 0060 then 0023", sequence),
+        ):
+            print(f"\n{title}\n")
+            header = "| --road-every | chain ms / frame | frames/s | / bare torch network | road ms / frame |"
+            print(header + " scale vs every frame: median, worst |")
+            print("| --- | --- | --- | --- | --- | --- |")
+            reference: list[float] = []
+            for every, refind in ((1, False), (2, False), (4, False), (8, False), (4, True)):
+                scales: list[float] = []
+                per_frame, stages = chain(frames, f"adas:{ADAS}", "openvino", road_every=every,
+                                          files=("depth",), scales=scales, refind=refind)  # fmt: skip
+                reference = reference or scales
+                change = np.abs(np.array(scales) / np.array(reference) - 1) * 100
+                cells = f"{stages.get('road', 0.0):.1f} | {np.median(change):.2f}%, {change.max():.2f}%"
+                name = "auto (4, found again)" if refind else str(every)
+                speed = f"{per_frame:.1f} | {1e3 / per_frame:.1f} | {per_frame / bare:.2f}x"
+                print(f"| {name} | {speed} | {cells} |", flush=True)
 
 
 if __name__ == "__main__":

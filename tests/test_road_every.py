@@ -39,3 +39,73 @@ def test_road_every_four_reuses_the_mask_and_keeps_the_scale(tmp_path):
     # median 0.04%, worst 0.5%).
     change = np.abs(scales[4] / scales[1] - 1)
     assert np.median(change) < 0.005 and change.max() < 0.02 and change.max() > 0
+
+
+def test_road_every_auto_takes_n_by_the_road_source_and_bad_values_are_one_line(tmp_path, capfd):
+    from helpers import assert_one_line_refusal
+
+    from roadscale.cli import main
+    from roadscale.road_spec import RoadEvery, RoadSpec, parse_road_every
+
+    assert parse_road_every("auto", RoadSpec("adas", tmp_path)) == RoadEvery(4, auto=True)
+    assert parse_road_every("auto", RoadSpec("ground")) == RoadEvery(1, auto=True)
+    assert parse_road_every("8", RoadSpec("ground")) == RoadEvery(8)
+    for bad in ("fast", "0", "1001", "2.5"):
+        image = tmp_path / "none.png"
+        assert (
+            main(
+                [
+                    "predict",
+                    str(image),
+                    "--depth-model",
+                    "shipped",
+                    "--road-every",
+                    bad,
+                    "-o",
+                    str(tmp_path / "o"),
+                ]
+            )
+            == 2
+        )
+        assert_one_line_refusal(
+            capfd.readouterr(), "--road-every must be a whole number of frames from 1 to 1000, or auto"
+        )
+    assert not (tmp_path / "o").exists()
+
+
+@requires_shared
+def test_road_every_auto_finds_the_road_again_after_a_cut():
+    from roadscale.camera import read_camera_file
+    from roadscale.io import read_rgb
+    from roadscale.networks import load_depth_model
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.road_sources import road_source_from_spec
+
+    drives = KITTI_RAW / "2011_09_26"
+    adas = MODELS / "road-segmentation-adas-0001" / "road-segmentation-adas-0001.xml"
+    model = load_depth_model(MODELS / "rtmonodepth-s" / "mono_640x192")
+    pipeline = MetricDepthPipeline(
+        model, road_source_from_spec(f"adas:{adas}"), read_camera_file(drives / "calib_cam_to_cam.txt")
+    )
+    # Two frames of drive 0060, then a cut to drive 0023: one batch, the road run on its first frame.
+    paths = [
+        drives / f"2011_09_26_drive_00{d}_sync" / "image_02" / "data" / f"{i:010d}.png"
+        for d, i in ((60, 0), (60, 1), (23, 0), (23, 1))
+    ]
+    images = [read_rgb(p) for p in paths]
+    every = pipeline.run(images)
+    schedule = road_schedule(["drive"] * 4, 4)
+    held = pipeline.run_prepared(pipeline.prepare_batch(images, schedule))
+    auto = pipeline.run_prepared(pipeline.prepare_batch(images, schedule, refind=True))
+    # After the cut the held mask moves the scale; auto finds each frame's own road there, as
+    # every-frame segmentation does, and keeps the held one where the scene is the same.
+    scale = {
+        name: np.array([r.calibration.scale for r in results])
+        for name, results in (("every", every), ("held", held), ("auto", auto))
+    }
+    assert np.abs(scale["held"][2:] / scale["every"][2:] - 1).max() > 0.005
+    assert pipeline.roads_found_again == 1  # on frame 2; frame 3 holds the road frame 2 found
+    assert np.array_equal(auto[2].road_mask, every[2].road_mask) and scale["auto"][2] == scale["every"][2]
+    assert np.array_equal(auto[3].road_mask, auto[2].road_mask)
+    assert abs(scale["auto"][3] / scale["every"][3] - 1) < 0.005  # held: 3.9% off
+    assert np.array_equal(auto[1].road_mask, held[1].road_mask) and scale["auto"][1] == scale["held"][1]

@@ -10,6 +10,7 @@ and, through the disparity, at the input image's own resolution.
 
 from __future__ import annotations
 
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -108,6 +109,34 @@ class PreparedBatch:
     tensor: torch.Tensor
     road_masks: list | None = None
     road_frames: list[bool] | None = None
+    #: Which frames the image road source ran on (the others hold the mask before them).
+    road_ran: list[bool] | None = None
+    #: ``--road-every auto``: a frame on a held mask that calibrates badly finds its road again.
+    refind: bool = False
+
+
+@dataclass
+class _HeldRoad:
+    """What a batch's frames hold between road runs (--road-every): the depth-based source's latest
+    mask, a road the image source found again, and the inlier ratio a held road is judged by."""
+
+    depth_mask: np.ndarray | None = None
+    found_image_mask: np.ndarray | None = None
+    reference: float | None = None
+    #: The grey network image (h, w) of the frame where the road last ran, in [0, 1].
+    reference_grey: np.ndarray | None = None
+
+
+#: ``--road-every auto``: a frame on a held road mask has its own road found (a lane change, a car
+#: cutting in, a cut in the video: the held mask no longer lies on this frame's road) when its
+#: calibration fails, keeps under STALE_INLIER_SHARE of the inlier ratio of the frame where the road
+#: last ran, or its grey image under the held mask differs from that frame's by more than
+#: STALE_IMAGE_CHANGE on average (0-1 grey levels). Measured on real KITTI frames: 0.03-0.07 three
+#: frames apart on drive 0060 (the car creeping in traffic), 0.20-0.28 on drive 0023 (driving at
+#: speed: the road found again there too), 0.29-0.30 across a cut from 0060 to 0023, where the held
+#: mask moved the scale by 1.1% and 4.3% and kept its inlier ratio (0.82 against 0.75).
+STALE_INLIER_SHARE = 0.85
+STALE_IMAGE_CHANGE = 0.15
 
 
 def road_schedule(sequences: list[str], every: int) -> list[bool]:
@@ -122,14 +151,17 @@ def road_schedule(sequences: list[str], every: int) -> list[bool]:
     return flags
 
 
-def _scheduled(flags: list[bool] | None, count: int, compute, held=None) -> list:
+def _scheduled(flags: list[bool] | None, count: int, compute, held=None) -> tuple[list, list[bool]]:
     """``compute(i)`` for each scheduled frame i, the latest result before it for the others
-    (``held``: the one before the batch, where a schedule runs across batches; else computed)."""
+    (``held``: the one before the batch, where a schedule runs across batches; else computed);
+    and which frames were computed."""
     out: list = []
+    ran: list[bool] = []
     for i in range(count):
         previous = out[-1] if out else held
-        out.append(compute(i) if flags is None or flags[i] or previous is None else previous)
-    return out
+        ran.append(flags is None or flags[i] or previous is None)
+        out.append(compute(i) if ran[-1] else previous)
+    return out, ran
 
 
 @dataclass
@@ -213,6 +245,11 @@ class MetricDepthPipeline:
         # road source's (made where batches are prepared) and the depth-based one's (where they run).
         self._held_image_mask: np.ndarray | None = None
         self._held_depth_mask: np.ndarray | None = None
+        # The inlier ratio and grey image a held road is judged by (--road-every auto).
+        self._reference: tuple[float | None, np.ndarray | None] = (None, None)
+        self._road_lock = threading.Lock()
+        #: Frames whose held road calibrated badly and had their road found again (--road-every auto).
+        self.roads_found_again = 0
         self.calibrator = calibrator or RoadCalibrator(
             camera_height=camera.camera_height,
             expected_pitch_deg=camera.pitch_deg,
@@ -242,10 +279,15 @@ class MetricDepthPipeline:
         """Process a batch of (H, W, 3) uint8 images of the camera's size (one network call)."""
         return self.run_prepared(self.prepare_batch(images))
 
-    def prepare_batch(self, images: list[np.ndarray], road_frames: list[bool] | None = None) -> PreparedBatch:
+    def prepare_batch(
+        self, images: list[np.ndarray], road_frames: list[bool] | None = None, refind: bool = False
+    ) -> PreparedBatch:
         """The CPU work before the network (undistort, frame, resize once): a reader thread may do it.
-        ``road_frames``: which frames run the road source (``road_schedule``; None: all)."""
-        return self.prepare_windows([self.prepare(image) for image in images], road_frames)
+        ``road_frames``: which frames run the road source (``road_schedule``; None: all); ``refind``:
+        a frame on a held mask that calibrates badly finds its road again (``--road-every auto``)."""
+        batch = self.prepare_windows([self.prepare(image) for image in images], road_frames)
+        batch.refind = refind
+        return batch
 
     def prepare_windows(
         self, windows: list[np.ndarray], road_frames: list[bool] | None = None, road_masks: list | None = None
@@ -266,53 +308,112 @@ class MetricDepthPipeline:
             batch.road_masks = list(road_masks)
         elif isinstance(self.road_source, ImageRoadSource):
             # A road source that looks at the image alone runs here, beside the depth network of
-            # the previous batch when a reader thread prepares batches (runs.predict). It sees the
-            # image part only: padding would take its input pixels from the road.
-            r0, r1, c0, c1 = self.view.grid_part
-            source = self.road_source
-
-            def mask_of(i: int) -> np.ndarray:
-                return self.view.mask_to_grid(source.image_mask(windows[i], (r1 - r0, c1 - c0)))
-
+            # the previous batch when a reader thread prepares batches (runs.predict).
             with self.timer("road"):
-                batch.road_masks = _scheduled(road_frames, len(windows), mask_of, self._held_image_mask)
+                batch.road_masks, batch.road_ran = _scheduled(
+                    road_frames, len(windows), lambda i: self._image_mask(windows[i]), self._held_image_mask
+                )
             self._held_image_mask = batch.road_masks[-1] if batch.road_masks else None
         return batch
+
+    def _image_mask(self, window: np.ndarray) -> np.ndarray:
+        """The image road source's (h, w) grid mask of a framed window. It sees the image part only
+        (padding would take its input pixels from the road); one call at a time, as the reader's
+        batches and a road found again where batches run may overlap."""
+        r0, r1, c0, c1 = self.view.grid_part
+        source = self.road_source
+        assert isinstance(source, ImageRoadSource)
+        with self._road_lock:
+            mask = source.image_mask(window, (r1 - r0, c1 - c0))
+        return self.view.mask_to_grid(mask)
+
+    def _depth_mask(self, depth: np.ndarray, window: np.ndarray) -> np.ndarray:
+        """The road source's (h, w) grid mask from the network's depth (all zeros where it finds none)."""
+        frame = RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
+        mask = self.road_source.road_mask(frame)
+        return np.zeros(self.view.grid, dtype=bool) if mask is None else mask
+
+    def _calibrate(self, small: np.ndarray, depth: np.ndarray, mask: np.ndarray) -> Calibration:
+        with self.timer("calibrate"):
+            if is_blank(small, self._valid):
+                return Calibration.failed(getattr(self.calibrator, "name", "road"), Reason.BLANK_IMAGE)
+            return self.calibrator.calibrate(depth, mask, self.K)
+
+    @staticmethod
+    def _is_stale(cal: Calibration, hold: _HeldRoad, grey: np.ndarray, mask: np.ndarray) -> bool:
+        """A held road that no longer fits this frame (STALE_INLIER_SHARE, STALE_IMAGE_CHANGE)."""
+        if not cal.ok or (
+            hold.reference is not None and cal.inlier_ratio < STALE_INLIER_SHARE * hold.reference
+        ):
+            return True
+        if hold.reference_grey is None or not mask.any():
+            return False
+        return float(np.abs(grey[mask] - hold.reference_grey[mask]).mean()) > STALE_IMAGE_CHANGE
 
     def run_prepared(self, batch: PreparedBatch) -> list[FrameResult]:
         """The network, the road source and the calibration of a prepared batch."""
         windows, tensor = batch.windows, batch.tensor
-        grid = self.view.grid
-        timer = self.timer
-        with timer("network"):
+        with self.timer("network"):
             disparities = self.depth_model.predict_disparity(tensor)
         network_images = (tensor.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
         results = []
-        masks = batch.road_masks or [None] * len(windows)
-        # The depth-based road source's latest mask (--road-every): a batch whose first frame is not
-        # scheduled (a live run's schedule goes on across batches) starts from the last batch's.
-        latest = self._held_depth_mask
-        for i, (window, disparity, small, ready) in enumerate(
-            zip(windows, disparities, network_images, masks, strict=True)
+        hold = self._hold_for(batch)
+        for i, (window, disparity, small) in enumerate(
+            zip(windows, disparities, network_images, strict=True)
         ):
             depth = disp_to_depth(disparity.astype(np.float64))[1]
-            mask = ready
-            if batch.road_masks is None:
-                if batch.road_frames is None or batch.road_frames[i] or latest is None:
-                    with timer("road"):
-                        frame = RoadFrame(depth=depth, K=self.K, image=window, camera=self.view.camera)
-                        latest = self.road_source.road_mask(frame)
-                        latest = np.zeros(grid, dtype=bool) if latest is None else latest
-                mask = latest
-            mask = (np.zeros(grid, dtype=bool) if mask is None else mask) & self._valid
-            with timer("calibrate"):
-                if is_blank(small, self._valid):
-                    cal = Calibration.failed(getattr(self.calibrator, "name", "road"), Reason.BLANK_IMAGE)
-                else:
-                    cal = self.calibrator.calibrate(depth, mask, self.K)
+            mask, ran = self._road_of(batch, i, window, depth, hold)
+            cal = self._calibrate(small, depth, mask)
+            grey = small.mean(axis=2) / 255.0 if batch.refind else None
+            if grey is not None and not ran and self._is_stale(cal, hold, grey, mask):
+                mask, cal = self._find_again(batch, window, depth, small, hold)
+                ran = True
+            if ran:
+                hold.reference = cal.inlier_ratio if cal.ok else None
+                hold.reference_grey = grey
             metric = cal.metric_depth(depth) if cal.ok else None
             if metric is not None and not self._valid.all():
                 metric = np.where(self._valid, metric, np.nan)
             results.append(FrameResult(disparity, depth, mask, self.K, cal, metric, self.view, small))
-        self._held_depth_mask = latest
+        self._held_depth_mask, self._reference = hold.depth_mask, (hold.reference, hold.reference_grey)
         return results
+
+    def _hold_for(self, batch: PreparedBatch) -> _HeldRoad:
+        """What the batch starts holding: the last batch's depth-based mask (a batch whose first
+        frame is not scheduled: a live run's schedule goes on across batches) and, unless its first
+        frame runs the road, the inlier ratio a held road is judged by (else a batch depends on
+        itself alone, as a resumed run needs)."""
+        if batch.road_masks is None:
+            first_runs = batch.road_frames is None or batch.road_frames[0]
+        else:
+            first_runs = bool(batch.road_ran and batch.road_ran[0])
+        if first_runs:
+            return _HeldRoad(self._held_depth_mask)
+        return _HeldRoad(self._held_depth_mask, None, *self._reference)
+
+    def _road_of(
+        self, batch: PreparedBatch, i: int, window, depth, hold: _HeldRoad
+    ) -> tuple[np.ndarray, bool]:
+        """Frame i's road mask on the valid grid pixels, and whether the road source ran for it."""
+        if batch.road_masks is None:
+            ran = batch.road_frames is None or batch.road_frames[i] or hold.depth_mask is None
+            if ran:
+                with self.timer("road"):
+                    hold.depth_mask = self._depth_mask(depth, window)
+            mask = hold.depth_mask
+        else:
+            ran = bool(batch.road_ran and batch.road_ran[i])
+            hold.found_image_mask = None if ran else hold.found_image_mask
+            mask = batch.road_masks[i] if hold.found_image_mask is None else hold.found_image_mask
+        return (np.zeros(self.view.grid, dtype=bool) if mask is None else mask) & self._valid, ran
+
+    def _find_again(self, batch: PreparedBatch, window, depth, small, hold: _HeldRoad):
+        """A frame's own road where its held one went stale (--road-every auto): (mask, calibration)."""
+        with self.timer("road"):
+            if batch.road_masks is None:
+                found = hold.depth_mask = self._depth_mask(depth, window)
+            else:  # also what the batches prepared from now on hold (a live run's)
+                found = hold.found_image_mask = self._held_image_mask = self._image_mask(window)
+        self.roads_found_again += 1
+        mask = found & self._valid
+        return mask, self._calibrate(small, depth, mask)

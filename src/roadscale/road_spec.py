@@ -17,6 +17,9 @@ __all__ = [
     "ROAD_MODEL_KINDS",
     "BUILTIN_ROAD_SOURCES",
     "DOWNLOADABLE_ROAD_MODELS",
+    "AUTO_ROAD_EVERY",
+    "RoadEvery",
+    "parse_road_every",
 ]
 
 #: Road segmentation networks (``KIND:PATH``).
@@ -25,6 +28,38 @@ ROAD_MODEL_KINDS = ("espnetv2", "espnet", "adas", "segformer")
 BUILTIN_ROAD_SOURCES = ("ground", "lidar")
 #: Road models whose public weights are pinned (``networks.weights``): the bare KIND downloads them.
 DOWNLOADABLE_ROAD_MODELS = ("espnetv2", "espnet", "adas")
+
+
+#: ``--road-every auto`` by road source: the smallest N that brings the road's cost a frame to about
+#: a quarter of the depth network's or less, from the costs benchmarks/chain.py measured on a 2-core
+#: CPU (RT-MonoDepth-S 37-39 ms on OpenVINO; adas 28-33 ms: 4; ESPNetv2 about 200 ms: 8, the most
+#: measured, where the scale stayed within 2% of every frame's). The ground detector costs a few ms
+#: and its mask follows the depth (every 4th frame moved the scale 0.6% on the median frame): 1.
+#: SegFormer, not measured here, is taken as ESPNetv2.
+AUTO_ROAD_EVERY = {"ground": 1, "lidar": 1, "adas": 4, "espnetv2": 8, "espnet": 8, "segformer": 8}
+
+
+@dataclass(frozen=True)
+class RoadEvery:
+    """How often a sequence's road source runs (``--road-every``): every ``n``th frame; ``auto``:
+    ``n`` from ``AUTO_ROAD_EVERY``, and a frame whose held road calibrates badly has its road found
+    again (``pipeline.STALE_INLIER_SHARE``)."""
+
+    n: int = 1
+    auto: bool = False
+
+
+def parse_road_every(text: str | int, road: RoadSpec, option: str = "--road-every") -> RoadEvery:
+    """``N`` (1-1000) or ``auto`` for the road source ``road``."""
+    if str(text).strip().lower() == "auto":
+        return RoadEvery(AUTO_ROAD_EVERY[road.kind], auto=True)
+    try:
+        n = int(str(text))
+    except ValueError:
+        n = 0
+    if not 1 <= n <= 1000:
+        raise InputError(f"{option} must be a whole number of frames from 1 to 1000, or auto; got {text!r}")
+    return RoadEvery(n)
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from ..errors import require_packages
 from ..io.live import OPEN_TIMEOUT_S
 from ..io.paths import check_output_file
 from ..io.rrd import SPAWN
-from ..road_spec import parse_road_spec
+from ..road_spec import parse_road_every, parse_road_spec
 from ..runs.cameras import CameraOverrides
 from ..runs.distributed import run_on_ray
 from ..runs.inputs import VideoSelection, check_inputs, discover_inputs
@@ -115,13 +115,13 @@ BatchSize = Annotated[
     int, typer.Option(help="Frames per network call (at least --road-every)."), in_range(1, 1024)
 ]
 RoadEvery = Annotated[
-    int,
+    str,
     typer.Option(
         help="Run the road source on every Nth frame of a sequence (a video, a bag, a folder's images); "
         "the frames between reuse its mask, each calibrated on its own depth. The batch grows to N "
-        "frames where it is smaller (docs/networks.md: speed and the scale's cost).",
+        "frames where it is smaller. 'auto': N by the road source's cost (adas 4, ESPNetv2 8, ground 1), "
+        "and a frame whose held road calibrates badly finds its own (docs/networks.md).",
     ),
-    in_range(1, 1000),
 ]
 Device = Annotated[str, typer.Option(help="auto, cpu or cuda."), one_of(DEVICES)]
 Backend = Annotated[
@@ -190,7 +190,7 @@ def predict(
     outputs: Outputs = ",".join(FRAME_FILES),
     pointcloud_max_depth: PointcloudMaxDepth = POINTCLOUD_MAX_DEPTH,
     batch_size: BatchSize = 4,
-    road_every: RoadEvery = 1,
+    road_every: RoadEvery = "1",
     device: Device = "auto",
     backend: Backend = "auto",
     overwrite: Overwrite = False,
@@ -206,7 +206,7 @@ def predict(
     check_video_span(start, end)
     check_framing_backend(framing, backend)
     check_calibration(calibration)
-    parse_road_spec(road_source, "--road-source", allow=("ground",))
+    schedule = parse_road_every(road_every, parse_road_spec(road_source, "--road-source", allow=("ground",)))
     _check_camera_options(camera, calib, intrinsics)
     from ..networks.downloads import resolve_depth_model
 
@@ -223,11 +223,12 @@ def predict(
             output_grid,
             pointcloud_every if pointcloud else 0,
             video_out is not None,
-            max(batch_size, road_every),
+            max(batch_size, schedule.n),
             temporal,
             pointcloud_max_depth=pointcloud_max_depth,
             files=frame_files,
-            road_every=road_every,
+            road_every=schedule.n,
+            refind=schedule.auto,
         ),
         selection=VideoSelection(every, start, end, topic, camera_info_topic),
     )

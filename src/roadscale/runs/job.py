@@ -134,6 +134,11 @@ def run_job(
     )
     run.check()  # before any model loads
     stack = build_stack(job.stack, say=say)
+    if job.options.refind:
+        say(
+            f"--road-every auto: the road source ({job.stack.road.kind}) on every {job.options.road_every} "
+            "frames of a sequence, by its cost; a frame whose held road calibrates badly finds its own"
+        )
     used = _cameras_used(files, chooser, stack, names, say)
     items = iter_frames(files, lambda path, size: cameras[path], sizes, job.selection, names=names)
     with run:
@@ -163,6 +168,11 @@ def run_job(
             write_mcap(run.path, result.rows, mcap_out, K_of)
         if live:
             run.annotate("live", [_live_record(source) for source in live])
+    if job.options.refind:
+        say(
+            f"--road-every auto: {stack.roads_found_again()} of {result.computed} frames found their road "
+            "again"
+        )
     if live:
         _live_summary(live, result.rows, say)
     return result

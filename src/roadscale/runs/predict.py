@@ -116,6 +116,8 @@ class PredictOptions:
         road_every: the road source runs on every Nth frame of a sequence within a batch
             (``pipeline.road_schedule``); the frames between take its mask, their scale still
             calibrated on their own depth. 1: every frame.
+        refind: ``--road-every auto``: a frame on a held road mask that calibrates badly finds its own
+            road (``pipeline.STALE_INLIER_SHARE``).
         latest_frame: a live stream's run: one frame a batch, no frame waiting in a queue for the
             networks (the source drops frames instead, ``io.live``), ``road_every`` counted across
             batches, and each row's ``LIVE_FIELDS``.
@@ -130,6 +132,7 @@ class PredictOptions:
     pointcloud_max_depth: float = POINTCLOUD_MAX_DEPTH
     files: tuple[str, ...] = FRAME_FILES
     road_every: int = 1
+    refind: bool = False
     latest_frame: bool = False
 
     def settings(self) -> dict:
@@ -146,6 +149,8 @@ class PredictOptions:
             settings["files"] = list(self.files)
         if self.road_every != 1:
             settings["road_every"] = self.road_every
+        if self.refind:
+            settings["road_refind"] = True
         return settings
 
 
@@ -411,7 +416,8 @@ class _Stages:
                 if self.options.road_every > 1:
                     schedule = self._road_schedule([batch[i].group for i in members])
                 frames = [batch[i].load() for i in members]
-                prepared[camera] = members, self.pipeline(camera).prepare_batch(frames, schedule)
+                batch = self.pipeline(camera).prepare_batch(frames, schedule, refind=self.options.refind)
+                prepared[camera] = members, batch
         return prepared
 
     def _road_schedule(self, groups: list[str]) -> list[bool]:

@@ -147,6 +147,10 @@ class Stack:
         }  # fmt: skip
         return record, (gap.warning(camera.name) if gap.far else None)
 
+    def roads_found_again(self) -> int:
+        """Frames whose held road calibrated badly and found their own (``--road-every auto``)."""
+        return sum(pipeline.roads_found_again for pipeline in self._pipelines.values())
+
     def pipeline_for(self, camera):
         """The ``MetricDepthPipeline`` of ``camera`` (one per camera, made on first use)."""
         if camera not in self._pipelines:
