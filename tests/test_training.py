@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 import torch
+from conftest import ROOT
 
 from roadscale.networks import load_depth_model
 from roadscale.synth import write_sequence
@@ -347,3 +348,32 @@ def test_a_drive_camera_with_lens_distortion_is_refused(tiny_synth, tmp_path):
     write_camera_file(path, distorted)
     with pytest.raises(InputError, match="the lens has distortion; training takes rectified frames"):
         drive_camera(KittiFrames(entries, raw_root=copy), 0)
+
+
+def test_the_many_camera_gpu_script_at_tiny_scale_writes_a_checkpoint_predict_loads(tmp_path):
+    """scripts/train_many_cameras.py (issue 29 item 4), at the scale a CPU test allows: 2 cameras, one
+    training and one held-out drive each, 10 steps; its checkpoint loads as predict loads it."""
+    script = ROOT / "scripts" / "train_many_cameras.py"
+    command = [sys.executable, str(script), "--out", str(tmp_path), "--cameras", "2", "--drives", "1",
+               "--frames", "6", "--eval-frames", "6", "--size", "64x192", "--image-scale", "0.25",
+               "--steps", "10", "--minutes", "0", "--batch-size", "2", "--workers", "1",
+               "--device", "cpu"]  # fmt: skip
+    proc = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["steps"] == 10 and set(summary["cameras"]) == {"kitti", "camera1"}
+    for row in summary["cameras"].values():
+        assert row["frames"] == 6 and math.isfinite(row["gt_median_abs_rel"])
+    model = load_depth_model(summary["checkpoint"])
+    disparity = model.predict_disparity(torch.rand(1, 3, 64, 192))
+    assert (model.height, model.width) == (64, 192) and np.isfinite(disparity).all()
+    assert "| kitti | 310x94 |" in proc.stdout
+
+
+def test_the_progress_bar_shows_the_road_scale_spread():
+    from roadscale.training.trainer import _bar_fields
+
+    assert _bar_fields({"loss": 0.25})["loss"] == "0.2500" and "road scale spread" not in _bar_fields(
+        {"loss": 0.25}
+    )
+    assert _bar_fields({"loss": 0.25, "road": math.log(1.05) ** 2})["road scale spread"] == "5.0%"

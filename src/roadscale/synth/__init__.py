@@ -5,7 +5,7 @@ from .plane_scene import PlaneScene, plane_scene
 from .reader import read_dense_depth, read_drive_truth, read_labels, read_road_mask
 from .surfaces import LABELS, Surface
 from .world import CameraState, SynthFrame, SynthWorld
-from .writer import SYNTH_DATE, drive_folder, write_sequence
+from .writer import SYNTH_DATE, claim_camera_folder, drive_folder, write_sequence
 
 __all__ = [
     "LABELS",
@@ -19,6 +19,7 @@ __all__ = [
     "noisy_plane_points",
     "plane_scene",
     "write_sequence",
+    "claim_camera_folder",
     "read_dense_depth",
     "read_drive_truth",
     "read_labels",

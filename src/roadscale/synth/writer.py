@@ -36,7 +36,7 @@ from ..kitti.split import SplitEntry, write_split_file
 from ..nominal import NOMINAL_CAMERA_HEIGHT
 from .world import SynthWorld
 
-__all__ = ["write_sequence", "SYNTH_DATE", "drive_folder"]
+__all__ = ["write_sequence", "claim_camera_folder", "SYNTH_DATE", "drive_folder"]
 
 SYNTH_DATE = "2030_01_01"
 
@@ -49,10 +49,10 @@ def drive_folder(seed: int, date: str = SYNTH_DATE) -> str:
 _DATES = tuple(f"2030_{m:02d}_{d:02d}" for m in range(1, 13) for d in range(1, 29))
 
 
-def _date_for(root: Path, seed: int, calibration: str) -> str:
+def _date_for(root: Path, seed: int | None, calibration: str) -> str:
     """The date folder of this camera under ``root``: the first whose calibration is this camera's,
     else the first without one. A seed already rendered there by another camera is refused (its
-    split file would be replaced)."""
+    split file would be replaced; None: no seed to check)."""
     mine = free = None
     for date in _DATES:
         path = root / date / "calib_cam_to_cam.txt"
@@ -60,7 +60,7 @@ def _date_for(root: Path, seed: int, calibration: str) -> str:
             free = free or date
         elif path.read_text() == calibration:
             mine = mine or date
-        elif (root / drive_folder(seed, date)).is_dir():
+        elif seed is not None and (root / drive_folder(seed, date)).is_dir():
             raise InputError(
                 f"{root / drive_folder(seed, date)}: seed {seed} is rendered here with "
                 "another camera; give another seed or another --out"
@@ -115,6 +115,16 @@ def _render_and_write(args):
         "window_plane_offset": float(offset),
     }
     return k, cam.pose[:3].ravel().tolist(), truth, frame.K
+
+
+def claim_camera_folder(root: str | os.PathLike, camera: Camera) -> str:
+    """The date folder ``write_sequence`` gives ``camera``'s drives under ``root``, with its
+    calibration written now, so that drives of several cameras may render at once, each process
+    finding its camera's folder (claim them one after another first)."""
+    calibration = raw_calibration_text(camera.K, tuple(camera.size), "synthetic")
+    date = _date_for(Path(root), None, calibration)
+    write_raw_calibration(Path(root) / date, calibration)
+    return date
 
 
 def write_sequence(

@@ -126,6 +126,15 @@ def _distributed() -> tuple[int, int, int]:
     return int(os.environ.get("RANK", "0")), world, int(os.environ.get("LOCAL_RANK", "0"))
 
 
+def _bar_fields(losses: dict) -> dict:
+    """The progress bar's losses; with the road term, the batch's road scale spread about the drive's
+    median as a percentage (exp of the term's root mean square, the log ratio's)."""
+    fields = {k: f"{v:.4f}" for k, v in losses.items()}
+    if "road" in losses:
+        fields["road scale spread"] = f"{100 * math.expm1(math.sqrt(max(0.0, losses['road']))):.1f}%"
+    return fields
+
+
 class Trainer:
     """Train a depth network (from scratch) with the recipe; checkpoints in Monodepth2's folder layout.
 
@@ -360,7 +369,7 @@ class Trainer:
             bar = tqdm(loader, desc=f"epoch {self.epoch}", unit="batch", disable=not main, leave=False)
             for inputs in bar:
                 losses = self._step(inputs, self._freeze_depth())
-                bar.set_postfix({k: f"{v:.4f}" for k, v in losses.items()})
+                bar.set_postfix(_bar_fields(losses))
                 last = {
                     "step": self.step,
                     "epoch": self.epoch,
