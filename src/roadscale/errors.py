@@ -62,7 +62,6 @@ class DegenerateFitError(RoadscaleError, ValueError):
 def require_packages(what: str, packages: tuple[str, ...], extra: str) -> None:
     """InputError naming the extra to install when one of ``packages`` is not installed (an optional
     dependency: OpenVINO, ONNX Runtime, Ray, rosbags)."""
-
     missing = [p for p in packages if importlib.util.find_spec(p) is None]
     if missing:
         raise InputError(f"{what} needs {' and '.join(missing)}: pip install 'roadscale[{extra}]'")

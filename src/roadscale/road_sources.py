@@ -226,7 +226,6 @@ class LabelRoad:
 def as_road_source(source) -> RoadSource:
     """``source`` itself if it follows the protocol, else the adapter for a ``GroundDetector`` or a
     segmenter (``road_mask(image)``)."""
-
     if isinstance(source, RoadSource):
         return source
     if isinstance(source, GroundDetector):
@@ -245,7 +244,6 @@ def road_source_from_spec(
 ) -> RoadSource:
     """The road source an option names: ``ground``, ``lidar``, a network ``KIND:PATH[@HxW]``, or a bare
     downloadable ``KIND`` (``say`` is told the weights' licence when they are downloaded)."""
-
     parsed = parse_road_spec(spec)
     if parsed.kind == "ground":
         return GroundRoad(GroundDetector(camera_height=camera_height))

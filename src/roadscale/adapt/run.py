@@ -252,7 +252,6 @@ def _train_config(spec: AdaptSpec, source: Path, model, frames: TrainingFrames, 
 
 def _spread(model, frames: TrainingFrames, stack, most: int = 200) -> float:
     """The road scale's spread (IQR / median) of up to ``most`` targets under ``model``."""
-
     assert frames.camera is not None  # set by prepare_frames, and by a resumed run's record
     pipeline = MetricDepthPipeline(model.eval(), stack.road, frames.camera, "squash", calibration="scale")
     entries = read_split_file(frames.split)

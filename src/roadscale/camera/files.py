@@ -290,7 +290,6 @@ def _nuscenes_mount(path: Path, translation, rotation) -> dict:
     (nuScenes devkit issues #161, #691), so the translation's z is the camera's height above the
     road the car stands on, and the ego frame's down axis seen from the camera is the road normal.
     """
-
     t = _numbers(path, "translation", translation)
     q = _numbers(path, "rotation", rotation)
     if len(t) != 3 or len(q) != 4:

@@ -149,7 +149,6 @@ class FramedView:
     def to_grid(self, window: np.ndarray) -> np.ndarray:
         """(h, w, 3) uint8: the network's input from ``window``'s image part (Lanczos, as PIL and
         Monodepth2 resize), black where the window is padding."""
-
         h, w = self.grid
         r0, r1, c0, c1 = self.grid_part
         resized = np.array(Image.fromarray(window).resize((c1 - c0, r1 - r0), Image.Resampling.LANCZOS))
@@ -161,7 +160,6 @@ class FramedView:
 
     def mask_to_grid(self, mask: np.ndarray) -> np.ndarray:
         """(h, w) bool: a mask of the image part, on the grid (False on padding)."""
-
         r0, r1, c0, c1 = self.grid_part
         out = np.zeros(self.grid, dtype=bool)
         out[r0:r1, c0:c1] = resize_mask(mask, (r1 - r0, c1 - c0))

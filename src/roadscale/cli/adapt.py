@@ -121,7 +121,6 @@ def adapt(
 ):
     """Teach the depth network your camera: self-supervised fine-tuning on your own drives, in the
     framing predict shows it, with the road as a metre stick; OUT is a checkpoint folder."""
-
     check_video_span(start, end)
     if not steps and not minutes:
         raise UserError("give a budget: --steps N or --minutes M")
@@ -167,7 +166,6 @@ def adapt(
 
 def _every_for(files) -> int:
     """The --every of the fastest video among the inputs (``adapt.frames.frame_step``), said once."""
-
     rates = [probe_video(f.path).fps for f in files if f.kind == "video"]
     every = frame_step(max(rates)) if rates else 1
     if rates:

@@ -106,7 +106,6 @@ def calibrate_height(
 ):
     """Measure the camera's height: speed x time over the camera's translation in units of its
     height (the road's homography between frames), the median over the drive with a 90% interval."""
-
     if motion not in MOTIONS:
         raise UserError(f"--motion must be one of {', '.join(MOTIONS)}, got {motion!r}")
     if motion != "homography" and pose_model is not None:
@@ -157,7 +156,6 @@ def calibrate_height(
 
 def _measure(plan, spec, pose_model: Path | None, motion: str, say):
     """The plan's frames through the stack (and the pose network where given): the height estimate."""
-
     stack = build_stack(spec, say=say)
     pose = None
     if pose_model is not None:
@@ -172,7 +170,6 @@ def _measure(plan, spec, pose_model: Path | None, motion: str, say):
 
 def _chooser(camera: Path | None, kitti: Path | None, intrinsics: str | None, bag_topics: tuple):
     """The drive's camera: a camera file, intrinsics, a KITTI calibration, or a bag's CameraInfo."""
-
     use_kitti = kitti is not None and camera is None and intrinsics is None
     K = parse_intrinsics(intrinsics) if intrinsics else None
     return CameraChooser(camera, K, (kitti, 2) if use_kitti else None, bag_topics=bag_topics)

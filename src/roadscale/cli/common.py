@@ -77,7 +77,6 @@ def error_line(message: str) -> None:
 
 def describe_expected(exc: BaseException) -> str | None:
     """The one-line message of an expected error, or None for anything else (a bug)."""
-
     if isinstance(exc, RoadscaleError):
         return str(exc)
     if isinstance(exc, Image.DecompressionBombError):
@@ -184,7 +183,6 @@ def check_range(option: str, value, low=None, high=None, *, low_open=False, allo
 
 def calibration_option(default: str):
     """The ``--calibration`` option of the verbs that calibrate a road (``calibration.CALIBRATION_KINDS``)."""
-
     kinds = "; ".join(f"'{kind}': {what}" for kind, what in CALIBRATION_KINDS.items())
     auto = f"; 'auto': scale+shift for networks {SHIFT_MIN_NETWORK_WIDTH} or more pixels wide, else scale"
     return typer.Option(
@@ -194,7 +192,6 @@ def calibration_option(default: str):
 
 def check_calibration(value: str) -> str:
     """``value`` if it names a ``CalibrationKind``, else a one-line error listing them."""
-
     return check_choice("--calibration", value, CALIBRATION_CHOICES)
 
 
@@ -209,7 +206,6 @@ def check_video_span(start: float, end: float | None) -> None:
 def print_metrics_table(rows: dict, title: str, bold: str | None = None, with_paper: bool = True) -> None:
     """Table 1 on the console: row key -> ``evaluation.RowSummary`` (with ``with_paper``, the paper's
     value in brackets where a row has one)."""
-
     table = Table(title=title, show_edge=False)
     table.add_column("row")
     table.add_column("frames", justify="right")

@@ -40,7 +40,6 @@ WorldSeed = Annotated[
 
 def _render(out: Path, seed: int, n: int, shape: tuple[int, int], camera_height: float, workers: int):
     """The synthetic drive the demo runs on, rendered into ``out/data``."""
-
     console.print(f"rendering synthetic drive {seed}: {n} frames of {shape[0]}x{shape[1]} -> {out / 'data'}")
     progress = lambda it, total: _progress(it, "render", total)  # noqa: E731
     return synthetic_data(out / "data", seed, n, shape, camera_height, workers or None, progress=progress)
@@ -70,7 +69,6 @@ def demo(
     workers: Workers = 0,
 ):
     """Render a held-out synthetic drive, predict, calibrate on the road, evaluate; write a report."""
-
     if kitti_root is None and (split is not None or road_model is not None):
         raise UserError("--split and --road-model need --kitti-root (the synthetic demo uses neither)")
     if kitti_root is not None and seed is not None:

@@ -326,7 +326,6 @@ def _summary_line(result, out: Path, video_out: Path | None) -> str:
 def _check_run_files(files, ray, video_out, mcap_out, rerun, frame_files) -> tuple[str, ...]:
     """The one-file outputs of a run (--video-out, --mcap-out, --rerun) checked before any model
     loads; the per-frame files they need added to ``frame_files``."""
-
     inputs = [f.path for f in files]
     for option, value, suffix in (
         ("--video-out", video_out, ".mp4"),

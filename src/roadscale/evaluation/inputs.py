@@ -164,7 +164,6 @@ class GroundTruthFile:
 
 def export_ground_truth(path: str | os.PathLike, entries: list[SplitEntry], depth_of, progress=None) -> None:
     """Write every frame's ground truth (``depth_of(i) -> (H, W)``) to one sparse .npz, atomically."""
-
     shapes, offsets, index, values = [], [0], [], []
     iterator = range(len(entries)) if progress is None else progress(range(len(entries)))
     for i in iterator:

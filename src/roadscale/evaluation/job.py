@@ -42,7 +42,6 @@ class EvalJob:
 
 def build_inputs(job: EvalJob):
     """(frames, predictions, road source or None, ground-truth file or None) of ``job``."""
-
     entries = read_split_file(Path(job.split))
     frames = KittiFrames(entries, raw_root=job.kitti_root, object_root=job.object_root, gt_kind=job.gt_kind)
     if job.predictions is not None:
@@ -64,7 +63,6 @@ def build_inputs(job: EvalJob):
 
 def fill_cache(job: EvalJob, indices: list[int]) -> int:
     """Evaluate frames ``indices`` of ``job`` into its cache; how many."""
-
     frames, preds, road, gt = build_inputs(job)
     evaluate_kitti(frames, preds, road, job.config, cache_dir=job.cache_dir, gt_file=gt, only=indices)
     return len(indices)

@@ -565,7 +565,6 @@ def write_depth_mcap(path: str | os.PathLike, frames) -> int:
     calibration's JSON on ``CALIBRATION_TOPIC``, and its cloud as a ``sensor_msgs/PointCloud2`` on
     ``POINTS_TOPIC`` (``_cloud_message``), all with the frame's stamp.
     """
-
     require_packages("--mcap-out", ("rosbags",), "ros")
     from rosbags.rosbag2 import StoragePlugin
     from rosbags.rosbag2 import Writer as Writer2

@@ -119,7 +119,11 @@ class LiveSource:
             raise InputError(f"{self.label}: no frame within {open_timeout:g} s of opening the stream")
         self.size = first.rgb.shape[:2]
         height, width = self.size
-        check_frame_size(self.label, height, width, "stream's frame")
+        try:
+            check_frame_size(self.label, height, width, "stream's frame")
+        except InputError:
+            self._container.close()
+            raise
         self.decoded, self.dropped, self.taken = 1, 0, 0
         self.ended: str | None = None
         self.size_changed = False
@@ -135,7 +139,7 @@ class LiveSource:
     def _decode(self) -> Iterator:
         first_time = None
         for frame in self._container.decode(self._stream):
-            pts = frame.pts if frame.pts is not None else None
+            pts = frame.pts
             seconds = float(pts * frame.time_base) if pts is not None and frame.time_base else None
             if seconds is not None:
                 first_time = seconds if first_time is None else first_time

@@ -109,7 +109,6 @@ class RerunRecording:
         """One computed frame on the network's grid: ``image`` (h, w, 3) uint8, ``K`` (3, 3) pixels,
         ``metric_depth`` (h, w) metres (None without a scale), ``road_mask`` (h, w) bool, ``row``
         its calibration row (the plane's normal and offset in the depth's unit, the scale)."""
-
         rr = self._rr
         self._at(ordinal, timestamp)
         height, width = image.shape[:2]

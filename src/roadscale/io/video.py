@@ -109,7 +109,6 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
 def _creation_time(metadata) -> float | None:
     """A container's ``creation_time`` tag (ISO 8601, as MP4 and MKV muxers write it) as epoch
     seconds; None where absent, unreadable, or FFmpeg's zero date (1904 or 1970: none recorded)."""
-
     text = (metadata or {}).get("creation_time")
     if not text:
         return None

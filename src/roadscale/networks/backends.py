@@ -183,7 +183,6 @@ def export_onnx(module: nn.Module, example: torch.Tensor, path: str | os.PathLik
 
     ``pick(outputs)`` selects the tensor to export from the module's outputs (default: as is).
     """
-
     if importlib.util.find_spec("onnx") is None:
         raise InputError("exporting ONNX needs the onnx package: pip install 'roadscale[onnx]'")
     wrapped = _FirstOutput(module, pick or (lambda out: out)).eval().cpu()

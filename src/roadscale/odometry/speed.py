@@ -116,7 +116,6 @@ def read_speed(path: str | os.PathLike, topic: str | None = None) -> SpeedTrack:
     seconds since the epoch where they are that large. GNSS logs and bags are UTC; their clock
     is tied to the frames' by ``onto_frames_clock``.
     """
-
     path = Path(path)
     if is_bag(path):
         return _read_bag_speed(path, topic)
@@ -143,7 +142,6 @@ def read_speed(path: str | os.PathLike, topic: str | None = None) -> SpeedTrack:
 
 def _read_bag_speed(path: Path, topic: str | None) -> SpeedTrack:
     """A bag's speed topic, in stamp order (a recorder writes by arrival; the same stamp once)."""
-
     messages = read_speed_topic(path, topic)
     order = np.argsort(messages.times, kind="stable")
     times = messages.times[order]

@@ -154,7 +154,6 @@ class CameraChooser:
 
     def _bag_camera(self, path: Path) -> tuple[Camera, tuple[str, ...], str]:
         """The camera of a bag's CameraInfo topic (``io.bag.probe_bag``), or an error saying there is none."""
-
         info = probe_bag(path, *self.bag_topics)
         if info.camera_info is None:
             raise InputError(

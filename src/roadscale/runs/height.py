@@ -204,7 +204,6 @@ def estimate_camera_height(
             to measure the motion (``motion``).
         motion: "homography" or "pnp" (module docstring).
     """
-
     if motion not in MOTIONS:
         raise ValueError(f"motion must be one of {tuple(MOTIONS)}, got {motion!r}")
     view = pipeline.view
@@ -294,7 +293,6 @@ class HeightPlan:
 
 def _frame_times(files) -> list[float] | None:
     """KITTI frames' own timestamps (image_0X/timestamps.txt beside data/), else None."""
-
     stamps = files[0].path.parent.parent / "timestamps.txt"
     if files[0].path.parent.name != "data" or not stamps.is_file():
         return None
@@ -376,7 +374,6 @@ def plan_height_run(
     several videos, images without times or ``fps``, a ``start``/``end`` on images, a speed that
     does not cover the frames.
     """
-
     streams = [f for f in files if f.kind in ("video", "bag")]
     if streams and len(files) > 1:
         raise InputError(

@@ -277,7 +277,6 @@ def iter_frames(
 
 def _bag_items(path: Path, name: str, base: str, camera: Camera, selection: VideoSelection):
     """The frames of one bag (its image topic's messages, stamped by their headers)."""
-
     topic = probe_bag(path, selection.topic, selection.info_topic).topic
     frames = iter_bag_frames(path, topic, selection.every, selection.start, selection.end)
     for index, stamp, rgb in frames:

@@ -278,7 +278,6 @@ class _RerunSink:
 def _cameras_used(files, chooser, stack, names, say) -> dict:
     """The manifest's record of each input's camera as used (``runs.cameras.CameraUse`` and how the
     network is shown it); every default taken and every far camera said once."""
-
     said: set[str] = set()
     used = {}
     for file, name in zip(files, names or input_names([f.path for f in files]), strict=True):

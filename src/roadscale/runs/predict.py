@@ -254,7 +254,6 @@ def add_fused_scales(
     ``groups``: each row's sequence (a folder's images, a video's frames); ``mode`` "online"
     (causal, ``temporal.ScaleTracker``) or "offline" (``temporal.smooth_scales``).
     """
-
     out = [dict(r) for r in rows]
     for row, f in zip(out, fuse_groups(rows, groups, mode, jitter), strict=True):
         values = zip(FUSED_FIELDS[:3], (f.scale, f.scale_low, f.scale_high), strict=True)
@@ -332,7 +331,6 @@ def run_predict(
         timer: a ``pipeline.StageTimer`` to sum the reader's and the writer's seconds in.
         sinks: ``FrameSink``s told of every frame, in the writer thread.
     """
-
     stages = _Stages(run, pipeline_for, options, timer or StageTimer(), sinks)
     rows: list[dict] = []
     groups: list[str] = []

@@ -128,7 +128,6 @@ class Stack:
         calibration: str = DEFAULT_CALIBRATION,
     ) -> Stack:
         """A stack of parts already loaded (a network object, a road source)."""
-
         floor = DEFAULT_FLOOR if interval_floor is None else interval_floor
         grid = (model.height, model.width)
         framing = framing if isinstance(framing, Framing) else Framing(grid, framing)
@@ -137,7 +136,6 @@ class Stack:
     def describe(self, camera) -> tuple[dict, str | None]:
         """How the network is shown ``camera``: the manifest's record (framing, window in the image,
         grid) and the warning line when it is far from the training camera (``camera.domain``)."""
-
         view = self.pipeline_for(camera).view
         gap = domain_gap(camera.undistorted(), view)
         record = {

@@ -54,7 +54,6 @@ def shade(
         extra: (N,) per-hit payload (building or car index).
         d: (N, 3) ray directions (for the sky's gradient).
     """
-
     n = len(surface)
     albedo = np.zeros((n, 3), dtype=np.float32)
     x, y, z = point[:, 0], point[:, 1], point[:, 2]

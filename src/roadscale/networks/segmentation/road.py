@@ -273,7 +273,6 @@ def load_road_model(spec: str, device: str = "cpu", say=None, backend: str = "to
     """A road segmenter from ``KIND:PATH[@HxW]``, e.g. ``espnetv2:weights.pth@256x896``, or a bare
     ``espnetv2`` / ``espnet`` / ``adas`` (the pinned public weights, downloaded once; ``say`` is told
     their licence when they are)."""
-
     parsed = parse_road_spec(spec, "road model", allow=())
     kwargs = {"input_size": parsed.input_size} if parsed.input_size else {}
     path = parsed.path if parsed.path is not None else fetch_road_weights(parsed.kind, say=say)
