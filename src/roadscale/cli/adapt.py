@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from tqdm import tqdm
 
 from ..adapt import run_adapt
 from ..adapt.frames import frame_step
@@ -35,6 +34,7 @@ from .options import (
     in_range,
     one_of,
 )
+from .progress import progress_bar
 
 # torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
@@ -174,7 +174,7 @@ def _every_for(files) -> int:
 
 
 def _progress(total, desc: str):
-    return tqdm(total=total, desc=desc, unit="frame", disable=None)
+    return progress_bar(total, desc)
 
 
 def _check_out(out: Path, files, resume: bool) -> None:

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from tqdm import tqdm
 
 from ..camera import write_camera_file
 from ..io.paths import check_output_file
@@ -28,6 +27,7 @@ from .options import (
     RoadSource,
     in_range,
 )
+from .progress import progress_bar
 
 # torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
@@ -163,7 +163,7 @@ def _measure(plan, spec, pose_model: Path | None, motion: str, say):
 
         pose = load_pose_model(pose_model)
     total = estimate_frames(plan.files, plan.selection)
-    with tqdm(total=total, desc="calibrate-height", unit="frame", disable=None) as bar:
+    with progress_bar(total, "calibrate-height") as bar:
         estimate, _ = run_height_plan(plan, stack.pipeline_for(plan.camera), bar.update, pose, motion)
     return estimate
 

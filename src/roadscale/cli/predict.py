@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from tqdm import tqdm
 
 from ..errors import require_packages
 from ..io.live import OPEN_TIMEOUT_S
@@ -49,6 +48,7 @@ from .options import (
     in_range,
     one_of,
 )
+from .progress import progress_bar
 
 # torch imported where used: the command line starts, and the numpy core runs, without loading it.
 
@@ -267,7 +267,7 @@ def _run(job, files, sizes, out: Path, ray, ray_workers, resume: bool, overwrite
 
 
 def _progress(total: int):
-    return tqdm(total=total, desc="predict", unit="frame", disable=None)
+    return progress_bar(total, "predict")
 
 
 def _bonnet_warning(group: str, row: int) -> str:
