@@ -539,3 +539,24 @@ def test_squash_takes_a_4_to_3_or_a_portrait_image():
     # A camera file's fx and fy stay within 2x of each other: further apart, one is not in pixels.
     with pytest.raises(InputError, match="differ by more than 2x"):
         Camera(1100.0, 3300.0, 719.5, 539.5, 1440, 1080)
+
+
+def test_the_interval_floor_widens_with_the_share_of_the_grid_the_image_fills():
+    from roadscale.calibration.floors import DEFAULT_FLOOR
+    from roadscale.camera.domain import domain_gap
+    from roadscale.ground import GroundDetector
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.pretrained import load_shipped_depth_model
+
+    model = load_shipped_depth_model()  # 64x192
+    kitti = Camera(721.5, 721.5, 609.6, 172.9, 1242, 375, camera_height=1.65)
+    narrow = Camera(721.5, 721.5, 249.5, 172.9, 500, 375, camera_height=1.65)  # KITTI cut to a 4:3 lens
+    grid = (model.height, model.width)
+    whole = domain_gap(kitti, Framing(grid, "focal").view(kitti))
+    cut = domain_gap(narrow, Framing(grid, "focal").view(narrow))
+    assert whole.grid_fill == 1.0 and whole.interval_widening == 1.0
+    assert cut.grid_fill == pytest.approx(500 / 1242, rel=0.02)
+    assert cut.interval_widening == pytest.approx(1 / np.sqrt(cut.grid_fill))
+    for camera, gap in ((kitti, whole), (narrow, cut)):
+        pipeline = MetricDepthPipeline(model, GroundDetector(), camera, "focal")
+        assert pipeline.calibrator.interval_floor == pytest.approx(DEFAULT_FLOOR * gap.interval_widening)

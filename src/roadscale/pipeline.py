@@ -22,6 +22,7 @@ from .calibration import Calibration, CalibrationKind, Reason, RoadCalibrator
 from .calibration.floors import DEFAULT_FLOOR
 from .calibration.result import resolve_calibration
 from .camera import Camera, FramedView, Framing, Undistorter
+from .camera.domain import domain_gap
 from .errors import InputError
 from .geometry.disparity import disp_to_depth
 from .road_sources import ImageRoadSource, RoadFrame, as_road_source
@@ -210,8 +211,9 @@ class MetricDepthPipeline:
         framing: "auto" (default: "focal" for a network 320 or more pixels wide, else "crop"),
             "crop", "squash", "pad" or "focal", or a ``Framing``.
         calibrator: defaults to ``RoadCalibrator`` with the camera's height and mounting.
-        interval_floor: the default calibrator's interval floor (``calibration.floors``: the depth
-            network's measured one, ``interval_floor_for``).
+        interval_floor: the default calibrator's interval floor on the training camera's field of
+            view (``calibration.floors``: the depth network's measured one, ``interval_floor_for``),
+            widened for a camera that fills less of the grid (``DomainGap.interval_widening``).
         calibration: the default calibrator's ``CalibrationKind`` (scale, or scale + shift with the
             camera's mounting as the horizon), or "auto" (the default, as ``predict``'s:
             ``calibration.resolve_calibration``).
@@ -238,6 +240,9 @@ class MetricDepthPipeline:
         if self.framing.grid != grid:
             raise InputError(f"the framing is for a {self.framing.grid} network, the model's is {grid}")
         self.view = self.framing.view(camera.undistorted())
+        # An image that fills less of the grid than the training camera's did is a field of view
+        # the network knows less well: its interval floor widens (``DomainGap.interval_widening``).
+        self.interval_widening = domain_gap(camera.undistorted(), self.view).interval_widening
         self.K = self.view.K
         self._valid = self.view.valid_grid()
         self.timer = StageTimer()
@@ -254,7 +259,7 @@ class MetricDepthPipeline:
             camera_height=camera.camera_height,
             expected_pitch_deg=camera.pitch_deg,
             expected_roll_deg=camera.roll_deg,
-            interval_floor=interval_floor,
+            interval_floor=interval_floor * self.interval_widening,
             kind=resolve_calibration(calibration, depth_model.width),
         )
 

@@ -37,6 +37,16 @@ class DomainGap:
     was measured there (empty: it is close enough)."""
 
     differences: tuple[str, ...]
+    #: How much of the network's grid the image fills (the smaller of its rows' and columns' share).
+    grid_fill: float = 1.0
+
+    @property
+    def interval_widening(self) -> float:
+        """The factor on the interval floor for this camera: 1 / sqrt(grid_fill). The floor is
+        measured on the training camera's full field of view; on KITTI frames cut to narrower
+        lenses the 90% interval held the LiDAR's scale on 100% of frames down to 54% of the grid's
+        columns and on 74% at 40% (benchmarks/real_framing.py, docs/cameras.md)."""
+        return 1.0 / max(self.grid_fill, 1e-3) ** 0.5
 
     @property
     def far(self) -> bool:
@@ -80,4 +90,4 @@ def domain_gap(camera: Camera, view: FramedView) -> DomainGap:
             f"the image fills only {c1 - c0} of the network's {w} columns and {r1 - r0} of its {h} rows "
             "(the rest is black, which it never saw)"
         )
-    return DomainGap(tuple(found))
+    return DomainGap(tuple(found), min(1.0, fill))
