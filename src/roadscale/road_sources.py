@@ -180,7 +180,6 @@ class LidarRoad:
         self.identity = "lidar" if ground_tolerance == 0.10 else f"lidar:{ground_tolerance}"
 
     def road_mask(self, frame: RoadFrame) -> np.ndarray | None:
-
         if frame.frames is None or frame.index is None:
             return None  # a failed frame of its own: Reason.NO_LIDAR
         frames, i = frame.in_data_set()
@@ -218,7 +217,6 @@ class LabelRoad:
         self.identity = "labels"
 
     def road_mask(self, frame: RoadFrame) -> np.ndarray:
-
         frames, index = frame.in_data_set()
         return resize_mask(read_road_mask(self.root, frames.entries[index]), frame.depth.shape)
 

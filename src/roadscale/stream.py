@@ -99,7 +99,6 @@ class MetricDepthStream:
         calibration: str = "auto",
         interval_floor: float | None = None,
     ):
-
         if not isinstance(camera, Camera):
             raise InputError(f"camera must be a roadscale.Camera, got {type(camera).__name__}")
         self.road_every = int(check_number("road_every", road_every, 1, 10_000, integer=True))

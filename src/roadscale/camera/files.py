@@ -184,7 +184,6 @@ def _looks_like_kitti(text: str) -> bool:
 
 
 def _read_kitti(path: Path, cam: int, image_size, defaults) -> Camera:
-
     K, size = read_camera_intrinsics(path, cam)
     size = size or image_size
     if size is None:

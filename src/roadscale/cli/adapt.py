@@ -178,7 +178,6 @@ def _progress(total, desc: str):
 
 
 def _check_out(out: Path, files, resume: bool) -> None:
-
     check_output_folder(out, "--out", inputs=[f.path for f in files])
     if out.is_dir() and any(out.iterdir()) and not resume:
         raise UserError(
@@ -187,7 +186,6 @@ def _check_out(out: Path, files, resume: bool) -> None:
 
 
 def _chooser(camera, kitti, intrinsics, overrides: CameraOverrides, bag_topics: tuple):
-
     K = parse_intrinsics(intrinsics) if intrinsics else None
     use_kitti = kitti is not None and camera is None and K is None
     return CameraChooser(camera, K, (kitti, 2) if use_kitti else None, overrides, bag_topics=bag_topics)

@@ -79,7 +79,6 @@ def one_of(choices: tuple[str, ...]) -> Check:
 
 
 def _check_height(option: str, value) -> None:
-
     check_height(value)
 
 

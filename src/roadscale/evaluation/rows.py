@@ -75,7 +75,6 @@ def _fixed_plane(config):
 
 
 def _dnet(config):
-
     return DNetScale(camera_height=config.camera_height)
 
 

@@ -220,7 +220,6 @@ class RoadWindow:
     roll_deg: float = 0.0
 
     def __post_init__(self):
-
         object.__setattr__(
             self, "camera_height", check_number("camera_height", self.camera_height, *CAMERA_HEIGHT_RANGE)
         )

@@ -68,7 +68,6 @@ def read_split_file(path: str | os.PathLike) -> list[SplitEntry]:
 
 
 def write_split_file(path: str | os.PathLike, entries: list[SplitEntry]) -> None:
-
     write_text(path, "".join(e.line() + "\n" for e in entries))
 
 

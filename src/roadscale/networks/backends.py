@@ -217,7 +217,6 @@ _DIGEST_SUFFIX = ".sha256"
 
 
 def _digest_of(files: list[Path]) -> str:
-
     return files_sha256(files)
 
 
@@ -231,7 +230,6 @@ def _entry_is_sound(files: list[Path], digest_file: Path) -> bool:
 
 
 def _discard(paths: list[Path], say) -> None:
-
     for path in paths:
         if path.is_dir():
             shutil.rmtree(path, ignore_errors=True)
@@ -244,7 +242,6 @@ def _discard(paths: list[Path], say) -> None:
 
 
 def _cached_export(module: nn.Module, example: torch.Tensor, pick, tag: str, say) -> Path:
-
     path = cache_dir() / "onnx" / f"{_cache_key(module, example, tag)}.onnx"
     digest = path.with_name(path.name + _DIGEST_SUFFIX)
     if path.exists() and not _entry_is_sound([path], digest):
@@ -321,7 +318,6 @@ class BackendNetwork:
 
 
 def _to_stderr(text: str) -> None:
-
     sys.stderr.write(text + "\n")
 
 

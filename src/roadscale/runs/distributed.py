@@ -125,7 +125,6 @@ def run_on_ray(
 
 
 def _fill(job, indices):
-
     return fill_cache(job, indices)
 
 

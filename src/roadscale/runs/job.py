@@ -54,7 +54,6 @@ class PredictJob:
     selection: VideoSelection = VideoSelection()
 
     def chooser(self) -> CameraChooser:
-
         K = None
         if self.intrinsics is not None:
             fx, fy, cx, cy = self.intrinsics

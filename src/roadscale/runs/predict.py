@@ -240,7 +240,6 @@ def _disparity_picture(result) -> np.ndarray:
 
 
 def _jpeg(rgb: np.ndarray) -> bytes:
-
     buffer = io.BytesIO()
     Image.fromarray(rgb).save(buffer, format="JPEG", quality=92)
     return buffer.getvalue()

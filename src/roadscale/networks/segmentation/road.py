@@ -75,7 +75,6 @@ class ESPNetv2Road:
         device="cpu",
         backend: str = "torch",
     ):
-
         self.input_size = _check_size(input_size, 16, "ESPNetv2")
         state = load_state_dict_file(weights)
         self.model = ESPNetv2Segmentation(s=2.0, classes=20)
@@ -119,7 +118,6 @@ class ESPNetRoad:
     _STD = np.array([45.3192215, 46.15289307, 44.91483307], dtype=np.float32)
 
     def __init__(self, weights, input_size: tuple[int, int] = (624, 2048), device="cpu"):
-
         self.input_size = _check_size(input_size, 8, "ESPNet")
         state = load_state_dict_file(weights)
         self.model = ESPNet(classes=20, p=2, q=8)
