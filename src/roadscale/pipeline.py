@@ -239,10 +239,12 @@ class MetricDepthPipeline:
         self.framing = framing if isinstance(framing, Framing) else Framing(grid, framing)
         if self.framing.grid != grid:
             raise InputError(f"the framing is for a {self.framing.grid} network, the model's is {grid}")
-        self.view = self.framing.view(camera.undistorted())
-        # An image that fills less of the grid than the training camera's did is a field of view
-        # the network knows less well: its interval floor widens (``DomainGap.interval_widening``).
-        self.interval_widening = domain_gap(camera.undistorted(), self.view).interval_widening
+        undistorted = camera.undistorted()
+        self.view = self.framing.view(undistorted)
+        # How far the camera, as shown, is from the training camera: an image that fills less of
+        # the grid is a field of view the network knows less well, so its interval floor widens
+        # (``DomainGap.interval_widening``); the run's manifest and warning read it too.
+        self.domain_gap = domain_gap(undistorted, self.view)
         self.K = self.view.K
         self._valid = self.view.valid_grid()
         self.timer = StageTimer()
@@ -259,7 +261,7 @@ class MetricDepthPipeline:
             camera_height=camera.camera_height,
             expected_pitch_deg=camera.pitch_deg,
             expected_roll_deg=camera.roll_deg,
-            interval_floor=interval_floor * self.interval_widening,
+            interval_floor=interval_floor * self.domain_gap.interval_widening,
             kind=resolve_calibration(calibration, depth_model.width),
         )
 

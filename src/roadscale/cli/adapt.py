@@ -23,6 +23,7 @@ from .options import (
     CameraHeightOverride,
     CameraInfoTopic,
     DepthModel,
+    Device,
     Framing,
     Intrinsics,
     KittiCalib,
@@ -32,7 +33,6 @@ from .options import (
     VideoEnd,
     VideoStart,
     in_range,
-    one_of,
 )
 from .progress import progress_bar
 
@@ -86,7 +86,6 @@ Every = Annotated[
 Seed = Annotated[
     int, typer.Option(help="Seed of the sampling order and augmentation."), in_range(0, 2**32 - 1)
 ]
-Device = Annotated[str, typer.Option(help="auto, cpu or cuda."), one_of(("auto", "cpu", "cuda"))]
 Resume = Annotated[bool, typer.Option(help="Continue an interrupted adapt run in OUT (the same inputs).")]
 
 

@@ -30,6 +30,8 @@ __all__ = [
     "one_of",
     "declared_checks",
     "DepthModel",
+    "DEVICES",
+    "Device",
     "RoadSource",
     "CameraFile",
     "KittiCalib",
@@ -121,6 +123,9 @@ RoadSource = Annotated[
         "espnetv2 / espnet / adas alone: their public weights, downloaded once, hash-checked, cached.",
     ),
 ]
+#: ``--device``: where the networks run (``runs.stack.choose_device``).
+DEVICES = ("auto", "cpu", "cuda")
+Device = Annotated[str, typer.Option(help="auto, cpu or cuda."), one_of(DEVICES)]
 CameraFile = Annotated[
     Path,
     typer.Option(

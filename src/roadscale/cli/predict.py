@@ -35,6 +35,7 @@ from .options import (
     CameraHeightOverride,
     CameraInfoTopic,
     DepthModel,
+    Device,
     Framing,
     IntervalFloor,
     Intrinsics,
@@ -51,8 +52,6 @@ from .options import (
 from .progress import progress_bar
 
 # torch imported where used: the command line starts, and the numpy core runs, without loading it.
-
-DEVICES = ("auto", "cpu", "cuda")
 
 
 Inputs = Annotated[
@@ -123,7 +122,6 @@ RoadEvery = Annotated[
         "and a frame whose held road calibrates badly finds its own (docs/networks.md).",
     ),
 ]
-Device = Annotated[str, typer.Option(help="auto, cpu or cuda."), one_of(DEVICES)]
 Backend = Annotated[
     str,
     typer.Option(

@@ -113,7 +113,7 @@ class LiveSource:
         rate = self._stream.average_rate or self._stream.codec_context.framerate or self._stream.guessed_rate
         self.fps = float(rate) if rate else 30.0
         self._frames = self._decode()
-        first = self._next_frame()
+        first = self._next_frame(0)
         if first is None:
             self._container.close()
             raise InputError(f"{self.label}: no frame within {open_timeout:g} s of opening the stream")
@@ -146,7 +146,7 @@ class LiveSource:
                 seconds -= first_time
             yield seconds, frame.to_ndarray(format="rgb24")
 
-    def _next_frame(self) -> LiveFrame | None:
+    def _next_frame(self, index: int) -> LiveFrame | None:
         import av
 
         try:
@@ -155,7 +155,6 @@ class LiveSource:
             return None
         except av.error.FFmpegError:
             return None
-        index = getattr(self, "decoded", 0)
         seconds = index / self.fps if seconds is None else seconds
         return LiveFrame(index, round(seconds, 6), time.monotonic(), rgb, 0)
 
@@ -163,7 +162,7 @@ class LiveSource:
         reason = None
         try:
             while not self._stop.is_set():
-                frame = self._next_frame()
+                frame = self._next_frame(self.decoded)
                 if frame is None:
                     reason = f"the stream ended after {self.decoded} frames"
                     break

@@ -20,7 +20,6 @@ from typing import Any
 
 from ..calibration.floors import DEFAULT_FLOOR, resolve_interval
 from ..calibration.result import CALIBRATION_KINDS, CalibrationKind, resolve_calibration
-from ..camera.domain import domain_gap
 from ..camera.framing import Framing
 from ..errors import InputError
 from ..io.paths import files_sha256, road_spec_fingerprint
@@ -136,8 +135,8 @@ class Stack:
     def describe(self, camera) -> tuple[dict, str | None]:
         """How the network is shown ``camera``: the manifest's record (framing, window in the image,
         grid) and the warning line when it is far from the training camera (``camera.domain``)."""
-        view = self.pipeline_for(camera).view
-        gap = domain_gap(camera.undistorted(), view)
+        pipeline = self.pipeline_for(camera)
+        view, gap = pipeline.view, pipeline.domain_gap
         record = {
             "framing": self.framing.mode, "window": [view.top, view.left, view.height, view.width],
             "grid": list(view.grid), "far_from_training": list(gap.differences),
