@@ -25,7 +25,8 @@ def test_espnetv2_finds_the_lidar_road(drive):
     frames, grounds = drive
     model = ESPNetv2Road(ESPNETV2)
     recall, false_road = [], []
-    for i, ground in enumerate(grounds):
+    # Every 4th of drive 0060's 40 frames (10 at 0.3 s each): recall 0.912 there, 0.909 over all 40.
+    for i, ground in list(enumerate(grounds))[::4]:
         mask = model.road_mask(frames.image(i))
         assert mask.shape == (375, 1242)
         recall.append(mask[ground.window_mask].mean())

@@ -55,6 +55,8 @@ def is_blank(image: np.ndarray, valid: np.ndarray | None = None) -> bool:
     """Whether an (h, w, 3) uint8 image (its ``valid`` pixels) has no content to predict depth from:
     nearly uniform (``BLANK_IMAGE_IQR``) or noise with no spatial structure (``NOISE_CORRELATION``)."""
     luminance = image.astype(np.float32) @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
+    if valid is not None and valid.all():
+        valid = None  # every pixel: no masked copies (this runs on every frame of a run)
     values = luminance[valid] if valid is not None else luminance.ravel()
     if values.size == 0:
         return True
@@ -66,18 +68,21 @@ def is_blank(image: np.ndarray, valid: np.ndarray | None = None) -> bool:
 
 def _neighbour_correlation(luminance: np.ndarray, valid: np.ndarray | None) -> float:
     """The smaller of the correlations of horizontally and of vertically adjacent pixels (both valid)."""
-    ok = np.ones(luminance.shape, dtype=bool) if valid is None else valid
     correlations = []
     for a, b, both in (
-        (luminance[:, :-1], luminance[:, 1:], ok[:, :-1] & ok[:, 1:]),
-        (luminance[:-1], luminance[1:], ok[:-1] & ok[1:]),
+        (luminance[:, :-1], luminance[:, 1:], None if valid is None else valid[:, :-1] & valid[:, 1:]),
+        (luminance[:-1], luminance[1:], None if valid is None else valid[:-1] & valid[1:]),
     ):
-        x, y = a[both].astype(np.float64), b[both].astype(np.float64)
+        if both is None:
+            x, y = a.astype(np.float64).ravel(), b.astype(np.float64).ravel()
+        else:
+            x, y = a[both].astype(np.float64), b[both].astype(np.float64)
         if x.size < 2:
             continue
-        x, y = x - x.mean(), y - y.mean()
-        norm = float(np.sqrt((x * x).sum() * (y * y).sum()))
-        correlations.append(float((x * y).sum()) / norm if norm > 0 else 1.0)
+        x -= x.mean()
+        y -= y.mean()
+        norm = float(np.sqrt((x @ x) * (y @ y)))
+        correlations.append(float(x @ y) / norm if norm > 0 else 1.0)
     return min(correlations, default=1.0)
 
 
@@ -109,6 +114,9 @@ class PreparedBatch:
     windows: list
     tensor: torch.Tensor
     road_masks: list | None = None
+    #: (B, h, w, 3) uint8: the tensor's images as they were before the float conversion (None: taken
+    #: back from the tensor, which gives the same bytes).
+    grid_images: np.ndarray | None = None
     road_frames: list[bool] | None = None
     #: Which frames the image road source ran on (the others hold the mask before them).
     road_ran: list[bool] | None = None
@@ -306,10 +314,9 @@ class MetricDepthPipeline:
         grid = self.view.grid  # the network's own, or a grid of the camera's (``fit``)
         # Only the image part is resized (a narrow lens's focal window is mostly padding: resizing
         # its black too cost 300 ms a 2464x2056 frame).
+        grid_images = np.stack([self.view.to_grid(w) for w in windows])
         batch = PreparedBatch(
-            windows,
-            images_to_tensor(np.stack([self.view.to_grid(w) for w in windows]), grid),
-            road_frames=road_frames,
+            windows, images_to_tensor(grid_images, grid), road_frames=road_frames, grid_images=grid_images
         )
         if road_masks is not None:
             batch.road_masks = list(road_masks)
@@ -362,7 +369,9 @@ class MetricDepthPipeline:
         windows, tensor = batch.windows, batch.tensor
         with self.timer("network"):
             disparities = self.depth_model.predict_disparity(tensor)
-        network_images = (tensor.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
+        network_images = batch.grid_images
+        if network_images is None:
+            network_images = (tensor.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
         results = []
         hold = self._hold_for(batch)
         for i, (window, disparity, small) in enumerate(

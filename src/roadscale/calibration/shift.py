@@ -135,22 +135,27 @@ def _biweight_line(design: np.ndarray, initial_scale: float, iterations: int):
     """(a, b, weights, sigma) of the Tukey-biweight fit ``design @ (a, b) ~ 1`` started at
     (``initial_scale``, 0), or None where too few points keep a weight or the system is singular."""
     a, b = initial_scale, 0.0
+    # The two columns apart and contiguous: every sum of a step is a BLAS dot product (the (N, 2)
+    # array's column sums took 0.27 ms a step, most of a 30-step fit of 14k road pixels).
+    x, one = np.ascontiguousarray(design[:, 0]), np.ascontiguousarray(design[:, 1])
     weights = np.ones(len(design))
     sigma = math.nan
     for _ in range(iterations):
-        residual = 1.0 - design @ np.array([a, b])
-        sigma = _MAD_TO_SIGMA * float(np.median(np.abs(residual)))
+        residual = 1.0 - (a * x + b * one)
+        sigma = _MAD_TO_SIGMA * _median(np.abs(residual))
         if not sigma > 0:
             break
         u = residual / (_BIWEIGHT_C * sigma)
-        weights = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+        weights = 1.0 - u * u  # (1 - u^2)^2 inside |u| < 1, 0 outside
+        np.maximum(weights, 0.0, out=weights)
+        weights *= weights
         if weights.sum() < 10:
             return None
-        weighted = design * weights[:, None]
-        normal_matrix = design.T @ weighted
+        wx, wone = weights * x, weights * one
+        normal_matrix = np.array([[wx @ x, wx @ one], [wx @ one, wone @ one]])
         if np.linalg.cond(normal_matrix) > 1e12:
             return None
-        a_new, b_new = np.linalg.solve(normal_matrix, weighted.sum(axis=0))
+        a_new, b_new = np.linalg.solve(normal_matrix, np.array([wx.sum(), wone.sum()]))
         converged = abs(a_new - a) <= 1e-10 * abs(a) and abs(b_new - b) <= 1e-10 * max(abs(a), 1e-300)
         a, b = float(a_new), float(b_new)
         if converged:
@@ -158,3 +163,12 @@ def _biweight_line(design: np.ndarray, initial_scale: float, iterations: int):
     if not (a > 0 and math.isfinite(b)):
         return None
     return a, b, weights, sigma
+
+
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of a 1-D array (the same value), by one partition: a third of its time."""
+    k = len(values) // 2
+    if len(values) % 2:
+        return float(np.partition(values, k)[k])
+    low, high = np.partition(values, (k - 1, k))[k - 1 : k + 1]
+    return float(0.5 * (low + high))
