@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -560,3 +561,50 @@ def test_the_interval_floor_widens_with_the_share_of_the_grid_the_image_fills():
     for camera, gap in ((kitti, whole), (narrow, cut)):
         pipeline = MetricDepthPipeline(model, GroundDetector(), camera, "focal")
         assert pipeline.calibrator.interval_floor == pytest.approx(DEFAULT_FLOOR * gap.interval_widening)
+
+
+def test_the_interval_widens_with_each_distance_from_the_training_camera_and_the_run_says_why():
+    from dataclasses import replace
+
+    from roadscale.camera.domain import domain_gap
+
+    grid = (64, 192)  # the shipped network's, framed by crop (its auto): the horizon at half height
+    level = Camera(0.58 * 1242, 1.92 * 375, 621.0, 187.5, 1242, 375, camera_height=1.65)  # Monodepth2's K
+
+    def gap(camera):
+        framing = Framing(grid, "crop")
+        return domain_gap(camera, framing.view(camera), framing.training_horizon)
+
+    assert gap(level).interval_widening == pytest.approx(1.0) and not gap(level).far
+    low, high = gap(replace(level, camera_height=1.30)), gap(replace(level, camera_height=2.0))
+    assert 1.5 < low.interval_widening and 1.2 < high.interval_widening < low.interval_widening
+    assert low.height_log_ratio == pytest.approx(math.log(1.30 / 1.65))
+    # Pitched down 3 deg, a frame with no rows to spare: the crop cannot move the horizon, which
+    # sits 3 deg above the training images' (benchmarks/interval_domain.py: metres 34% off there).
+    pitched = gap(replace(level, pitch_deg=3.0))
+    assert pitched.horizon_offset_deg == pytest.approx(3.0, abs=0.3)
+    assert pitched.interval_widening > 4.0
+    assert any(re.search(r"horizon sits 3\.\d deg above", d) for d in pitched.differences)
+    # The same pitch on a 16:9 frame: crop places the horizon where training had it; the roll
+    # and the mounting's warning stay.
+    tall = Camera(700.0, 700.0, 639.5, 359.5, 1280, 720, camera_height=1.65, pitch_deg=3.0)
+    assert abs(gap(tall).horizon_offset_deg) < 0.5 and gap(tall).interval_widening < 1.2
+    rolled = gap(replace(level, roll_deg=3.0))
+    assert (
+        rolled.horizon_offset_deg == pytest.approx(gap(level).horizon_offset_deg)
+        and rolled.interval_widening > 1.5
+    )
+    # A longer lens: only beyond the 1.25x that no warning names.
+    assert gap(replace(level, fx=1.2 * level.fx, fy=1.2 * level.fy)).interval_widening < 1.1
+    assert gap(replace(level, fx=1.7 * level.fx, fy=1.7 * level.fy)).interval_widening > 1.3
+
+
+def test_each_sequence_fuses_with_its_own_jitter():
+    from roadscale.temporal import fuse_groups
+
+    rows = [{"ok": True, "scale": 10.0, "scale_low": 9.5, "scale_high": 10.5} for _ in range(20)]
+    groups = ["near"] * 10 + ["far"] * 10
+    fused = fuse_groups(rows, groups, "offline", {"near": 0.047, "far": 0.047 * 3})
+    width = [f.scale_high - f.scale_low for f in fused]
+    assert min(width[10:]) > 1.5 * max(width[:10])
+    assert fuse_groups(rows, groups, "offline", 0.047)[12].scale_high == pytest.approx(fused[2].scale_high)

@@ -38,7 +38,7 @@ def test_the_manifest_and_the_log_say_which_camera_and_which_defaults(tmp_path):
     camera = used["camera"]
     assert (camera["width"], camera["fx"], camera["camera_height"]) == (480, 300.0, 1.65)
     assert used["grid"] == [64, 192] and used["framing"] == "crop" and len(used["window"]) == 4
-    assert used["far_from_training"] == []
+    assert used["far_from_training"] == [] and used["interval_widening"] == 1.0
     # Given its height, nothing is said of it; a camera 1.2 m up and pitched 4 deg is far: one warning.
     again = run_predict(
         tmp_path / "frames", *common, "-o", tmp_path / "low", "--camera-height", "1.2", "--pitch", "4"
@@ -48,8 +48,8 @@ def test_the_manifest_and_the_log_say_which_camera_and_which_defaults(tmp_path):
     assert "gives no camera height" not in said
     assert said.count("warning:") == 1 and "is far from the camera the depth network was trained on" in said
     assert "1.2 m above the road" in said and "4 deg off level" in said
-    far = json.loads((tmp_path / "low" / "manifest.json").read_text())["cameras"]["a"]["far_from_training"]
-    assert len(far) == 2
+    far = json.loads((tmp_path / "low" / "manifest.json").read_text())["cameras"]["a"]
+    assert len(far["far_from_training"]) == 2 and far["interval_widening"] > 2.0  # 1.2 m: 2.6 floors
 
 
 def test_the_domain_gap_names_each_difference_from_the_training_camera():

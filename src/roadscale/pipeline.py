@@ -221,7 +221,8 @@ class MetricDepthPipeline:
         calibrator: defaults to ``RoadCalibrator`` with the camera's height and mounting.
         interval_floor: the default calibrator's interval floor on the training camera's field of
             view (``calibration.floors``: the depth network's measured one, ``interval_floor_for``),
-            widened for a camera that fills less of the grid (``DomainGap.interval_widening``).
+            widened for a camera far from the training camera or filling less of the grid
+            (``DomainGap.interval_widening``).
         calibration: the default calibrator's ``CalibrationKind`` (scale, or scale + shift with the
             camera's mounting as the horizon), or "auto" (the default, as ``predict``'s:
             ``calibration.resolve_calibration``).
@@ -249,10 +250,11 @@ class MetricDepthPipeline:
             raise InputError(f"the framing is for a {self.framing.grid} network, the model's is {grid}")
         undistorted = camera.undistorted()
         self.view = self.framing.view(undistorted)
-        # How far the camera, as shown, is from the training camera: an image that fills less of
-        # the grid is a field of view the network knows less well, so its interval floor widens
-        # (``DomainGap.interval_widening``); the run's manifest and warning read it too.
-        self.domain_gap = domain_gap(undistorted, self.view)
+        # How far the camera, as shown, is from the training camera (height, horizon, roll, focal,
+        # the share of the grid it fills): the network's road scale there is off by a bias the road
+        # cannot show, so its interval floor widens (``DomainGap.interval_widening``); the run's
+        # manifest and warning read it too.
+        self.domain_gap = domain_gap(undistorted, self.view, self.framing.training_horizon)
         self.K = self.view.K
         self._valid = self.view.valid_grid()
         self.timer = StageTimer()

@@ -27,6 +27,7 @@ sequence (files: every frame sees the frames after it too).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from statistics import NormalDist
 
@@ -236,14 +237,17 @@ def smooth_scales(scales, lows=None, highs=None, **tracker_options) -> list[Fuse
 
 
 def fuse_groups(
-    calibrations: list[dict], groups: list[str], mode: str = "offline", jitter: float = DEFAULT_JITTER
+    calibrations: list[dict],
+    groups: list[str],
+    mode: str = "offline",
+    jitter: float | Mapping[str, float] = DEFAULT_JITTER,
 ) -> list[FusedScale]:
     """Fuse per-frame calibrations (dicts with ok, scale, scale_low, scale_high) group by group.
 
     Frames of one group (a drive, a folder) are fused in the order given; ``mode`` "offline"
     (``smooth_scales``) or "online" (a fresh ``ScaleTracker`` per group). Frames that are not
     ok count as having no scale. ``jitter``: as ``ScaleTracker``'s (the depth network's,
-    ``calibration.floors``).
+    ``calibration.floors``), or each group's (a camera far from the training camera widens it).
     """
     if mode not in SEQUENCE_MODES:
         raise ValueError(f"mode must be one of {SEQUENCE_MODES}, got {mode!r}")
@@ -256,10 +260,11 @@ def fuse_groups(
     for group in dict.fromkeys(groups):
         index = [i for i, g in enumerate(groups) if g == group]
         columns = [[value(calibrations[i], k) for i in index] for k in ("scale", "scale_low", "scale_high")]
+        group_jitter = jitter if isinstance(jitter, (int, float)) else jitter[group]
         if mode == "offline":
-            fused = smooth_scales(*columns, jitter=jitter)
+            fused = smooth_scales(*columns, jitter=group_jitter)
         else:
-            tracker = ScaleTracker(jitter=jitter)
+            tracker = ScaleTracker(jitter=group_jitter)
             fused = [tracker.update(*values) for values in zip(*columns, strict=True)]
         for i, f in zip(index, fused, strict=True):
             out[i] = f

@@ -238,6 +238,13 @@ class Framing:
         fx, fy = (check_number("training_focal", v, 0.0, 100.0, low_open=True) for v in self.training_focal)
         object.__setattr__(self, "training_focal", (float(fx), float(fy)))
 
+    @property
+    def training_horizon(self) -> float:
+        """Where this framing takes the training images' horizon to be, as a fraction of the grid's
+        height from the top: crop places it at ``horizon_fraction``, the others at
+        ``training_centre``'s row."""
+        return self.horizon_fraction if self.mode == "crop" else self.training_centre[1]
+
     def view(self, camera: Camera) -> FramedView:
         """The window of ``camera``'s (undistorted) images and the network grid's camera."""
         if camera.is_distorted:

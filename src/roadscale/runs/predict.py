@@ -23,7 +23,7 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -246,12 +246,13 @@ def _jpeg(rgb: np.ndarray) -> bytes:
 
 
 def add_fused_scales(
-    rows: list[dict], groups: list[str], mode: str, jitter: float = DEFAULT_JITTER
+    rows: list[dict], groups: list[str], mode: str, jitter: float | Mapping[str, float] = DEFAULT_JITTER
 ) -> list[dict]:
     """The rows with the sequence-level scale of each frame (``FUSED_FIELDS``).
 
     ``groups``: each row's sequence (a folder's images, a video's frames); ``mode`` "online"
-    (causal, ``temporal.ScaleTracker``) or "offline" (``temporal.smooth_scales``).
+    (causal, ``temporal.ScaleTracker``) or "offline" (``temporal.smooth_scales``); ``jitter``: the
+    network's, or each sequence's.
     """
     out = [dict(r) for r in rows]
     for row, f in zip(out, fuse_groups(rows, groups, mode, jitter), strict=True):
@@ -361,7 +362,13 @@ def run_predict(
         threads[0].join()
     if stages.failures:
         raise stages.failures[0]
-    return _finish(run, rows, groups, keys, options, stages.bands, computed)
+    # A camera far from the training camera puts the same bias on every frame of its sequence: the
+    # sequence's jitter widens as its frames' floor does (``DomainGap.interval_widening``).
+    jitters = {
+        group: options.fused_jitter * stages.pipeline(camera).domain_gap.interval_widening
+        for group, camera in stages.cameras.items()
+    }
+    return _finish(run, rows, groups, keys, options, stages.bands, computed, jitters)
 
 
 class _Stages:
@@ -378,6 +385,7 @@ class _Stages:
         self.owner = {entry["name"]: key for key, entry in run.finished().items()}
         # Per sequence, its camera and its first frames' static-band finder (a reused batch adds none).
         self.bands: dict[str, tuple[Camera, StaticBottomBand]] = {}
+        self.cameras: dict[str, Camera] = {}  # each sequence's camera
         self.stop = threading.Event()
         # A live frame waits for the networks behind one frame at most; files' batches queue two.
         self.work: queue.Queue = queue.Queue(maxsize=1 if options.latest_frame else 2)
@@ -449,6 +457,7 @@ class _Stages:
                     if item.name in names:
                         raise InputError(f"{item.path}: two frames would both be written as {item.name!r}")
                     names.add(item.name)
+                    self.cameras.setdefault(item.group, item.camera)
                 prepared = self._prepare(batch)
                 self._look_for_bonnets(batch)
                 if not self._put(self.work, (batch, prepared)):
@@ -514,15 +523,22 @@ class _Stages:
 
 
 def _finish(
-    run: RunFolder, rows, groups, keys, options: PredictOptions, bands, computed: int
+    run: RunFolder,
+    rows,
+    groups,
+    keys,
+    options: PredictOptions,
+    bands,
+    computed: int,
+    jitters: dict[str, float],
 ) -> PredictOutputs:
-    """A run's tables (with the sequence-level scales asked for), its compacted log, and the static
-    bottom bands found (``camera.bonnet``)."""
+    """A run's tables (with the sequence-level scales asked for, ``jitters`` each sequence's), its
+    compacted log, and the static bottom bands found (``camera.bonnet``)."""
     if not rows:
         raise InputError("no frames to process")
     run.compact(keys)  # the log of a finished run is the same whatever interrupted it
     if options.temporal != "none":
-        rows = add_fused_scales(rows, groups, options.temporal, options.fused_jitter)
+        rows = add_fused_scales(rows, groups, options.temporal, jitters)
     write_tables(run.path, rows)
     static: dict[str, int] = {}
     for group, (camera, finder) in bands.items():

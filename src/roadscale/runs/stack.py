@@ -140,6 +140,7 @@ class Stack:
         record = {
             "framing": self.framing.mode, "window": [view.top, view.left, view.height, view.width],
             "grid": list(view.grid), "far_from_training": list(gap.differences),
+            "interval_widening": round(gap.interval_widening, 4),
             "calibration": str(self.calibration),
         }  # fmt: skip
         return record, (gap.warning(camera.name) if gap.far else None)
