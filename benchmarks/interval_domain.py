@@ -74,6 +74,7 @@ def main() -> None:
     parser.add_argument("--drives", type=int, default=2, help="held-out drives per variant")
     parser.add_argument("--root", type=Path, default=None, help="keep the rendered drives here")
     parser.add_argument("--check", action="store_true", help="the other distances (CHECK_VARIANTS)")
+    parser.add_argument("--framing", default="crop", help="the framing (crop: the shipped network's auto)")
     args = parser.parse_args()
     variants = CHECK_VARIANTS if args.check else VARIANTS
     root = args.root or Path(tempfile.mkdtemp(prefix="roadscale-interval-domain-"))
@@ -85,9 +86,8 @@ def main() -> None:
           "| floor for 90% | frames with a scale |")  # fmt: skip
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, camera in variants.items():
-        pipeline = MetricDepthPipeline(
-            model, GroundRoad(GroundDetector()), camera, "crop", interval_floor=floor
-        )
+        road = GroundRoad(GroundDetector())
+        pipeline = MetricDepthPipeline(model, road, camera, args.framing, interval_floor=floor)
         window = crop_window((model.height, model.width), camera)
         rows = []
         for d in range(args.drives):
