@@ -6,14 +6,17 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from helpers import run_predict
 from PIL import Image
 
+from roadscale.calibration.floors import DEFAULT_JITTER
 from roadscale.camera import Camera, write_camera_file
 from roadscale.camera.domain import domain_gap
 from roadscale.camera.framing import Framing
 from roadscale.pretrained import shipped_model_folder
 from roadscale.synth import SynthWorld
+from roadscale.temporal import fuse_groups
 
 
 def test_the_manifest_and_the_log_say_which_camera_and_which_defaults(tmp_path):
@@ -41,8 +44,9 @@ def test_the_manifest_and_the_log_say_which_camera_and_which_defaults(tmp_path):
     assert used["far_from_training"] == [] and used["interval_widening"] == 1.0
     # Given its height, nothing is said of it; a camera 1.2 m up and pitched 4 deg is far: one warning.
     again = run_predict(
-        tmp_path / "frames", *common, "-o", tmp_path / "low", "--camera-height", "1.2", "--pitch", "4"
-    )
+        tmp_path / "frames", *common, "-o", tmp_path / "low", "--camera-height", "1.2", "--pitch", "4",
+        "--temporal", "offline",
+    )  # fmt: skip
     assert again.returncode == 0, again.stderr
     said = " ".join(again.stdout.split())
     assert "gives no camera height" not in said
@@ -50,6 +54,12 @@ def test_the_manifest_and_the_log_say_which_camera_and_which_defaults(tmp_path):
     assert "1.2 m above the road" in said and "4 deg off level" in said
     far = json.loads((tmp_path / "low" / "manifest.json").read_text())["cameras"]["a"]
     assert len(far["far_from_training"]) == 2 and far["interval_widening"] > 2.0  # 1.2 m: 2.6 floors
+    # The sequence's fused interval takes the same widening: the camera's bias is on every frame.
+    rows = json.loads((tmp_path / "low" / "calibration.json").read_text())
+    widened = fuse_groups(rows, ["a"], "offline", DEFAULT_JITTER * far["interval_widening"])[0]
+    plain = fuse_groups(rows, ["a"], "offline", DEFAULT_JITTER)[0]
+    assert rows[0]["fused_scale_high"] == pytest.approx(widened.scale_high, rel=1e-5)  # 4 places
+    assert widened.scale_high > plain.scale_high * 1.01
 
 
 def test_the_domain_gap_names_each_difference_from_the_training_camera():
