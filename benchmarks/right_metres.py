@@ -46,9 +46,10 @@ FRAMINGS = ("crop", "focal", "pad")
 CALIBRATIONS = ("scale", "scale+shift")
 
 
-def defaults(model) -> tuple[str, str]:
-    """``predict``'s framing and calibration for this network (``auto`` resolved)."""
-    return Framing((model.height, model.width), "auto").mode, str(resolve_calibration("auto", model.width))
+def defaults(model, camera: Camera) -> tuple[str, str]:
+    """``predict``'s framing and calibration for this network and camera (``auto`` resolved)."""
+    framing = Framing((model.height, model.width), "auto").view(camera).mode
+    return framing, str(resolve_calibration("auto", model.width))
 
 
 def numbers(rows: list[dict]) -> dict:
@@ -96,9 +97,9 @@ def target_row(label: str, road: str, results: dict, default: tuple[str, str]) -
 def synthetic(root: Path, drives: int, frames: int) -> tuple[list[str], list[str]]:
     checkpoint = shipped_model_folder()
     model = load_depth_model(checkpoint)
-    default = defaults(model)
     lines, targets = [], []
     for k, (name, camera) in enumerate(SYNTHETIC.items()):
+        default = defaults(model, camera)
         window = crop_window((model.height, model.width), camera)
         results: dict = {(f, c): [] for f in FRAMINGS for c in CALIBRATIONS}
         for d in range(drives):
@@ -123,7 +124,6 @@ def real(shared: Path) -> tuple[list[str], list[str]]:
     frames = frames_of(shared)
     checkpoint = shared / "models" / "rtmonodepth-s" / "mono_640x192"
     model = load_depth_model(checkpoint)
-    default = defaults(model)
     adas = shared / "models" / "road-segmentation-adas-0001" / "road-segmentation-adas-0001.xml"
     roads = {"ground": road_source_from_spec("ground"), "adas": road_source_from_spec(f"adas:{adas}")}
     lines, targets = [], []
@@ -141,6 +141,7 @@ def real(shared: Path) -> tuple[list[str], list[str]]:
                         )  # fmt: skip
                         window = crop_window((model.height, model.width), camera)
                     results[framing, calibration].append(score_frame(pipeline, image, gt, window))
+            default = defaults(model, cuts[0][1])
             label = f"KITTI {name}"
             lines += table_rows(label, road_name, results, default)
             targets.append(target_row(label, road_name, results, default))

@@ -573,7 +573,7 @@ def test_the_interval_widens_with_each_distance_from_the_training_camera_and_the
 
     def gap(camera):
         framing = Framing(grid, "crop")
-        return domain_gap(camera, framing.view(camera), framing.training_horizon)
+        return domain_gap(camera, framing.view(camera))
 
     assert gap(level).interval_widening == pytest.approx(1.0) and not gap(level).far
     low, high = gap(replace(level, camera_height=1.30)), gap(replace(level, camera_height=2.0))
@@ -608,3 +608,19 @@ def test_each_sequence_fuses_with_its_own_jitter():
     width = [f.scale_high - f.scale_low for f in fused]
     assert min(width[10:]) > 1.5 * max(width[:10])
     assert fuse_groups(rows, groups, "offline", 0.047)[12].scale_high == pytest.approx(fused[2].scale_high)
+
+
+def test_auto_gives_way_from_crop_to_pad_for_a_lens_crop_would_magnify_over_twice():
+    from roadscale.camera.framing import CROP_MAX_FOCAL_RATIO
+
+    grid = (64, 192)  # a network narrower than 320 pixels: auto is crop
+    kitti = Camera(721.5, 721.5, 609.6, 172.9, 1242, 375, camera_height=1.65)
+    narrow = Camera(3894.0, 3894.0, 1231.5, 1027.5, 2464, 2056, camera_height=1.55)  # the lens
+    auto, crop = Framing(grid, "auto"), Framing(grid, "crop")
+    assert auto.mode == "crop" and auto.auto and not crop.auto
+    assert auto.view(kitti).mode == "crop" and auto.view(kitti) == crop.view(kitti)
+    assert crop.focal_ratio(crop.view(narrow)) > CROP_MAX_FOCAL_RATIO
+    shown = auto.view(narrow)
+    assert shown.mode == "pad" and shown == Framing(grid, "pad").view(narrow)
+    assert crop.view(narrow).mode == "crop"  # asked for by name, crop stays crop
+    assert Framing((192, 640), "auto").view(narrow).mode == "focal"

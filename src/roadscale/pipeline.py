@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .calibration import Calibration, CalibrationKind, Reason, RoadCalibrator
-from .calibration.floors import DEFAULT_FLOOR
+from .calibration.floors import DEFAULT_FLOOR, MAX_FLOOR
 from .calibration.result import resolve_calibration
 from .camera import Camera, FramedView, Framing, Undistorter
 from .camera.domain import domain_gap
@@ -254,7 +254,7 @@ class MetricDepthPipeline:
         # the share of the grid it fills): the network's road scale there is off by a bias the road
         # cannot show, so its interval floor widens (``DomainGap.interval_widening``); the run's
         # manifest and warning read it too.
-        self.domain_gap = domain_gap(undistorted, self.view, self.framing.training_horizon)
+        self.domain_gap = domain_gap(undistorted, self.view)
         self.K = self.view.K
         self._valid = self.view.valid_grid()
         self.timer = StageTimer()
@@ -271,7 +271,7 @@ class MetricDepthPipeline:
             camera_height=camera.camera_height,
             expected_pitch_deg=camera.pitch_deg,
             expected_roll_deg=camera.roll_deg,
-            interval_floor=interval_floor * self.domain_gap.interval_widening,
+            interval_floor=min(interval_floor * self.domain_gap.interval_widening, MAX_FLOOR),
             kind=resolve_calibration(calibration, depth_model.width),
         )
 

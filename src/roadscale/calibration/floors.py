@@ -25,13 +25,16 @@ from pathlib import Path
 # loading it.
 
 __all__ = [
-    "MeasuredFloor", "DEFAULT_FLOOR", "DEFAULT_JITTER", "MEASURED_FLOORS", "interval_floor_for",
+    "MeasuredFloor", "DEFAULT_FLOOR", "DEFAULT_JITTER", "MAX_FLOOR", "MEASURED_FLOORS", "interval_floor_for",
     "resolve_interval",
 ]  # fmt: skip
 
 #: The floor and the sequence jitter of a network not measured (the shipped network's).
 DEFAULT_FLOOR = 0.056
 DEFAULT_JITTER = 0.047
+#: The largest floor a calibrator takes: a 90% interval of 0.19x-5.2x the scale, which says the
+#: road cannot tell the metres (a camera far from anything the network saw widens up to it).
+MAX_FLOOR = 1.0
 
 
 @dataclass(frozen=True)

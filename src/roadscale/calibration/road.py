@@ -22,7 +22,7 @@ from ..nominal import (
 from ..plane import DegenerateFitError, fit_plane
 from ..validation import check_choice, check_fields
 from .confidence import block_ids, scale_interval
-from .floors import DEFAULT_FLOOR
+from .floors import DEFAULT_FLOOR, MAX_FLOOR
 from .frame import Frame
 from .result import Calibration, CalibrationKind, Reason
 from .shift import fit_scale_and_shift
@@ -46,7 +46,7 @@ _FIELD_RANGES = (
     ("seed", 0, None, False, True),
     ("max_fit_points", 3, None, False, True),
     ("interval_level", 0.0, 1.0, False, False),
-    ("interval_floor", 0.0, 1.0, False, False),
+    ("interval_floor", 0.0, MAX_FLOOR, False, False),
     ("max_shift_deg", 0.0, 90.0, True, False),
 )
 

@@ -135,8 +135,9 @@ def _biweight_line(design: np.ndarray, initial_scale: float, iterations: int):
     """(a, b, weights, sigma) of the Tukey-biweight fit ``design @ (a, b) ~ 1`` started at
     (``initial_scale``, 0), or None where too few points keep a weight or the system is singular."""
     a, b = initial_scale, 0.0
-    # The two columns apart and contiguous: every sum of a step is a BLAS dot product (the (N, 2)
-    # array's column sums took 0.27 ms a step, most of a 30-step fit of 14k road pixels).
+    # The two columns apart and contiguous (the (N, 2) array's column sums took 0.27 ms a step, most
+    # of a 30-step fit of 14k road pixels). Sums, not BLAS dot products: those round by the thread
+    # count, and a Ray worker's or a resumed run's scale must equal a single process's to the bit.
     x, one = np.ascontiguousarray(design[:, 0]), np.ascontiguousarray(design[:, 1])
     weights = np.ones(len(design))
     sigma = math.nan
@@ -152,7 +153,8 @@ def _biweight_line(design: np.ndarray, initial_scale: float, iterations: int):
         if weights.sum() < 10:
             return None
         wx, wone = weights * x, weights * one
-        normal_matrix = np.array([[wx @ x, wx @ one], [wx @ one, wone @ one]])
+        cross = float((wx * one).sum())
+        normal_matrix = np.array([[float((wx * x).sum()), cross], [cross, float((wone * one).sum())]])
         if np.linalg.cond(normal_matrix) > 1e12:
             return None
         a_new, b_new = np.linalg.solve(normal_matrix, np.array([wx.sum(), wone.sum()]))

@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass
 
 from ..nominal import NOMINAL_CAMERA_HEIGHT
-from .framing import KITTI_CENTRE, MONODEPTH2_FOCAL, FramedView
+from .framing import MONODEPTH2_FOCAL, FramedView
 from .model import Camera
 
 __all__ = ["DomainGap", "domain_gap", "TRAINING_HEIGHT"]
@@ -101,12 +101,9 @@ class DomainGap:
         )
 
 
-def domain_gap(camera: Camera, view: FramedView, training_horizon: float | None = None) -> DomainGap:
-    """How ``camera`` (the input's, undistorted), framed as ``view``, differs from the training camera.
-
-    ``training_horizon``: where the training images had the horizon, as a fraction of the grid's
-    height (``Framing.training_horizon``; default KITTI's, ``framing.KITTI_CENTRE``).
-    """
+def domain_gap(camera: Camera, view: FramedView) -> DomainGap:
+    """How ``camera`` (the input's, undistorted), framed as ``view``, differs from the training camera
+    (its horizon measured from ``view.training_horizon``)."""
     found = []
     ratio = camera.camera_height / TRAINING_HEIGHT
     if abs(ratio - 1.0) > _HEIGHT_TOLERANCE:
@@ -122,7 +119,7 @@ def domain_gap(camera: Camera, view: FramedView, training_horizon: float | None 
         )
     h, w = view.grid
     grid_camera = view.camera
-    reference = (KITTI_CENTRE[1] if training_horizon is None else training_horizon) * h
+    reference = view.training_horizon * h
     horizon = math.degrees(math.atan((reference - grid_camera.horizon_row()) / grid_camera.fy))
     if abs(horizon) > _HORIZON_TOLERANCE_DEG:
         where = "above" if horizon > 0 else "below"

@@ -38,7 +38,7 @@ onto the grid pixels it covers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from PIL import Image
@@ -63,6 +63,12 @@ MONODEPTH2_FOCAL = (0.58, 1.92)
 FIT_MULTIPLE = 32
 FIT_MIN_SIDE = 64
 FIT_MAX_AREA = 4.0
+#: ``auto``'s crop (a network narrower than ``FOCAL_MIN_GRID_WIDTH``) gives way to pad where crop
+#: would show a lens at over this many times the training focal length. The shipped 64x192 network
+#: on the synthetic cameras (benchmarks/right_metres.py, ours Abs Rel crop / pad): 1.11x 0.186 /
+#: 0.192, 1.36x 0.219 / 0.241, 1.93x 0.287 / 0.291, and a 2464x2056 lens at f 3894 (2.72x) 0.679
+#: with a scale on 9 of 20 frames / 0.248 on all 20.
+CROP_MAX_FOCAL_RATIO = 2.0
 # KITTI's rectified colour images: principal point (cx / w, cy / h) = (609.6 / 1242, 172.9 / 375),
 # cameras level, so the horizon is at cy.
 KITTI_CENTRE = (0.491, 0.461)
@@ -89,6 +95,9 @@ class FramedView:
             or None. The network still sees those rows (measured: a network shown the bonnet
             predicts the scene above it better than one shown the rows above alone,
             benchmarks/bonnet.py); they are never road and have no depth.
+        mode: the framing that made the window ("crop", "focal", ...: ``auto`` resolved).
+        training_horizon: where that framing takes the training images' horizon to be, as a
+            fraction of the grid's height from the top (``camera.domain`` measures from it).
     """
 
     top: int
@@ -101,10 +110,20 @@ class FramedView:
     part: tuple[int, int, int, int]
     grid_part: tuple[int, int, int, int]
     bonnet_row: int | None = None
+    mode: str = ""
+    training_horizon: float = KITTI_CENTRE[1]
 
     @classmethod
     def of_window(
-        cls, camera: Camera, top: int, left: int, height: int, width: int, grid: tuple[int, int]
+        cls,
+        camera: Camera,
+        top: int,
+        left: int,
+        height: int,
+        width: int,
+        grid: tuple[int, int],
+        mode: str = "",
+        training_horizon: float = KITTI_CENTRE[1],
     ) -> FramedView:
         """The view of the window [top, top + height) x [left, left + width) of ``camera``'s images."""
         H, W = camera.size
@@ -126,7 +145,10 @@ class FramedView:
         shown = camera.cropped(part[0], part[2], part[1] - part[0], part[3] - part[2])
         on_grid = shown.resized((grid_part[1] - grid_part[0], grid_part[3] - grid_part[2]))
         grid_camera = on_grid.cropped(-grid_part[0], -grid_part[2], h, w)
-        return cls(top, left, height, width, (H, W), (h, w), grid_camera, part, grid_part, camera.bonnet_row)
+        return cls(
+            top, left, height, width, (H, W), (h, w), grid_camera, part, grid_part, camera.bonnet_row, mode,
+            training_horizon,
+        )  # fmt: skip
 
     @property
     def K(self) -> np.ndarray:
@@ -224,6 +246,8 @@ class Framing:
     near_road_m: float = 10.0
     training_focal: tuple[float, float] = MONODEPTH2_FOCAL
     training_centre: tuple[float, float] = KITTI_CENTRE
+    #: Whether ``mode`` was "auto" (resolved in ``__post_init__``; ``view`` may still choose per camera).
+    auto: bool = field(default=False, init=False)
 
     def __post_init__(self):
         check_choice("framing", self.mode, FRAMINGS)
@@ -234,23 +258,33 @@ class Framing:
         h, w = (check_number("grid", v, 1, None, integer=True) for v in self.grid)
         object.__setattr__(self, "grid", (int(h), int(w)))
         if self.mode == "auto":
+            object.__setattr__(self, "auto", True)
             object.__setattr__(self, "mode", "focal" if w >= FOCAL_MIN_GRID_WIDTH else "crop")
         fx, fy = (check_number("training_focal", v, 0.0, 100.0, low_open=True) for v in self.training_focal)
         object.__setattr__(self, "training_focal", (float(fx), float(fy)))
 
-    @property
-    def training_horizon(self) -> float:
-        """Where this framing takes the training images' horizon to be, as a fraction of the grid's
-        height from the top: crop places it at ``horizon_fraction``, the others at
-        ``training_centre``'s row."""
-        return self.horizon_fraction if self.mode == "crop" else self.training_centre[1]
-
     def view(self, camera: Camera) -> FramedView:
-        """The window of ``camera``'s (undistorted) images and the network grid's camera."""
+        """The window of ``camera``'s (undistorted) images and the network grid's camera.
+
+        ``auto``'s crop gives way to pad for a lens that crop would show the network at over
+        ``CROP_MAX_FOCAL_RATIO`` times its training focal length.
+        """
         if camera.is_distorted:
             raise InputError(f"{camera.name}: frame undistorted images (camera.undistorted())")
-        top, left, height, width, grid = _WINDOWS[self.mode](self, camera)
-        return FramedView.of_window(camera, top, left, height, width, grid)
+        view = self._view(camera, self.mode)
+        if self.auto and self.mode == "crop" and self.focal_ratio(view) > CROP_MAX_FOCAL_RATIO:
+            view = self._view(camera, "pad")
+        return view
+
+    def _view(self, camera: Camera, mode: str) -> FramedView:
+        top, left, height, width, grid = _WINDOWS[mode](self, camera)
+        # crop places the horizon at horizon_fraction; the others where the training images had it.
+        horizon = self.horizon_fraction if mode == "crop" else self.training_centre[1]
+        return FramedView.of_window(camera, top, left, height, width, grid, mode, horizon)
+
+    def focal_ratio(self, view: FramedView) -> float:
+        """The focal length ``view`` shows the network, over the training images' (both per grid width)."""
+        return view.camera.fx / view.grid[1] / self.training_focal[0]
 
 
 # Each framing is a function of the framing's settings and the camera that gives the window

@@ -20,7 +20,7 @@ from typing import Any
 
 from ..calibration.floors import DEFAULT_FLOOR, resolve_interval
 from ..calibration.result import CALIBRATION_KINDS, CalibrationKind, resolve_calibration
-from ..camera.framing import Framing
+from ..camera.framing import CROP_MAX_FOCAL_RATIO, Framing
 from ..errors import InputError
 from ..io.paths import files_sha256, road_spec_fingerprint
 from ..nominal import NOMINAL_CAMERA_HEIGHT
@@ -138,7 +138,7 @@ class Stack:
         pipeline = self.pipeline_for(camera)
         view, gap = pipeline.view, pipeline.domain_gap
         record = {
-            "framing": self.framing.mode, "window": [view.top, view.left, view.height, view.width],
+            "framing": view.mode, "window": [view.top, view.left, view.height, view.width],
             "grid": list(view.grid), "far_from_training": list(gap.differences),
             "interval_widening": round(gap.interval_widening, 4),
             "calibration": str(self.calibration),
@@ -215,4 +215,10 @@ def check_framing_backend(framing: str, backend: str) -> None:
 
 def auto_framing_note(framing) -> str:
     """What ``--framing auto`` chose, for the log."""
-    return f"framing: {framing.mode} (auto, for a {framing.grid[1]}-pixel-wide network; --framing to choose)"
+    wider = (
+        f"; pad for a lens crop would show at over {CROP_MAX_FOCAL_RATIO:g}x the training focal length"
+        if framing.mode == "crop"
+        else ""
+    )
+    network = f"a {framing.grid[1]}-pixel-wide network"
+    return f"framing: {framing.mode} (auto, for {network}{wider}; --framing to choose)"
