@@ -619,7 +619,7 @@ def test_auto_gives_way_from_crop_to_pad_for_a_lens_crop_would_magnify_over_twic
     auto, crop = Framing(grid, "auto"), Framing(grid, "crop")
     assert auto.mode == "crop" and auto.auto and not crop.auto
     assert auto.view(kitti).mode == "crop" and auto.view(kitti) == crop.view(kitti)
-    assert crop.focal_ratio(crop.view(narrow)) > CROP_MAX_FOCAL_RATIO
+    assert crop.view(narrow).focal_ratio > CROP_MAX_FOCAL_RATIO
     shown = auto.view(narrow)
     assert shown.mode == "pad" and shown == Framing(grid, "pad").view(narrow)
     assert crop.view(narrow).mode == "crop"  # asked for by name, crop stays crop

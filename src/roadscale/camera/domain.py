@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass
 
 from ..nominal import NOMINAL_CAMERA_HEIGHT
-from .framing import MONODEPTH2_FOCAL, FramedView
+from .framing import FramedView
 from .model import Camera
 
 __all__ = ["DomainGap", "domain_gap", "TRAINING_HEIGHT"]
@@ -128,7 +128,7 @@ def domain_gap(camera: Camera, view: FramedView) -> DomainGap:
             "(2.7 deg above on a KITTI-like frame pitched 1.5 deg down, where the framing cannot move it: "
             "our metres 21% off)"
         )
-    focal = grid_camera.fx / w / MONODEPTH2_FOCAL[0]
+    focal = view.focal_ratio
     low, high = _FOCAL_RANGE
     if not low <= focal <= high:
         found.append(

@@ -98,6 +98,7 @@ class FramedView:
         mode: the framing that made the window ("crop", "focal", ...: ``auto`` resolved).
         training_horizon: where that framing takes the training images' horizon to be, as a
             fraction of the grid's height from the top (``camera.domain`` measures from it).
+        training_focal: the training images' fx / w (``focal_ratio`` is measured against it).
     """
 
     top: int
@@ -112,6 +113,7 @@ class FramedView:
     bonnet_row: int | None = None
     mode: str = ""
     training_horizon: float = KITTI_CENTRE[1]
+    training_focal: float = MONODEPTH2_FOCAL[0]
 
     @classmethod
     def of_window(
@@ -124,6 +126,7 @@ class FramedView:
         grid: tuple[int, int],
         mode: str = "",
         training_horizon: float = KITTI_CENTRE[1],
+        training_focal: float = MONODEPTH2_FOCAL[0],
     ) -> FramedView:
         """The view of the window [top, top + height) x [left, left + width) of ``camera``'s images."""
         H, W = camera.size
@@ -147,13 +150,18 @@ class FramedView:
         grid_camera = on_grid.cropped(-grid_part[0], -grid_part[2], h, w)
         return cls(
             top, left, height, width, (H, W), (h, w), grid_camera, part, grid_part, camera.bonnet_row, mode,
-            training_horizon,
+            training_horizon, training_focal,
         )  # fmt: skip
 
     @property
     def K(self) -> np.ndarray:
         """(3, 3) intrinsics of the network's grid."""
         return self.camera.K
+
+    @property
+    def focal_ratio(self) -> float:
+        """The focal length the grid shows the network, over the training images' (per grid width)."""
+        return self.camera.fx / self.grid[1] / self.training_focal
 
     @property
     def padded(self) -> bool:
@@ -272,7 +280,7 @@ class Framing:
         if camera.is_distorted:
             raise InputError(f"{camera.name}: frame undistorted images (camera.undistorted())")
         view = self._view(camera, self.mode)
-        if self.auto and self.mode == "crop" and self.focal_ratio(view) > CROP_MAX_FOCAL_RATIO:
+        if self.auto and self.mode == "crop" and view.focal_ratio > CROP_MAX_FOCAL_RATIO:
             view = self._view(camera, "pad")
         return view
 
@@ -280,11 +288,9 @@ class Framing:
         top, left, height, width, grid = _WINDOWS[mode](self, camera)
         # crop places the horizon at horizon_fraction; the others where the training images had it.
         horizon = self.horizon_fraction if mode == "crop" else self.training_centre[1]
-        return FramedView.of_window(camera, top, left, height, width, grid, mode, horizon)
-
-    def focal_ratio(self, view: FramedView) -> float:
-        """The focal length ``view`` shows the network, over the training images' (both per grid width)."""
-        return view.camera.fx / view.grid[1] / self.training_focal[0]
+        return FramedView.of_window(
+            camera, top, left, height, width, grid, mode, horizon, self.training_focal[0]
+        )
 
 
 # Each framing is a function of the framing's settings and the camera that gives the window
