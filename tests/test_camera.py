@@ -624,3 +624,18 @@ def test_auto_gives_way_from_crop_to_pad_for_a_lens_crop_would_magnify_over_twic
     assert shown.mode == "pad" and shown == Framing(grid, "pad").view(narrow)
     assert crop.view(narrow).mode == "crop"  # asked for by name, crop stays crop
     assert Framing((192, 640), "auto").view(narrow).mode == "focal"
+
+
+def test_a_camera_far_beyond_anything_the_network_saw_gets_the_widest_interval_not_an_error():
+    from roadscale.calibration.floors import DEFAULT_JITTER, MAX_FLOOR, widened
+    from roadscale.ground import GroundDetector
+    from roadscale.pipeline import MetricDepthPipeline
+    from roadscale.pretrained import load_shipped_depth_model
+
+    # K of a 360x120 camera given with 640x192 frames: the horizon 10 deg above where it belongs.
+    mismatched = Camera(200.0, 200.0, 180.0, 60.0, 640, 192)
+    pipeline = MetricDepthPipeline(load_shipped_depth_model(), GroundDetector(), mismatched)
+    assert pipeline.domain_gap.interval_widening > 20
+    assert pipeline.calibrator.interval_floor == MAX_FLOOR
+    assert widened(DEFAULT_JITTER, 30.0) == MAX_FLOOR
+    assert widened(DEFAULT_JITTER, 2.0) == pytest.approx(2 * DEFAULT_JITTER)

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .calibration import Calibration, CalibrationKind, Reason, RoadCalibrator
-from .calibration.floors import DEFAULT_FLOOR, MAX_FLOOR
+from .calibration.floors import DEFAULT_FLOOR, widened
 from .calibration.result import resolve_calibration
 from .camera import Camera, FramedView, Framing, Undistorter
 from .camera.domain import domain_gap
@@ -271,7 +271,7 @@ class MetricDepthPipeline:
             camera_height=camera.camera_height,
             expected_pitch_deg=camera.pitch_deg,
             expected_roll_deg=camera.roll_deg,
-            interval_floor=min(interval_floor * self.domain_gap.interval_widening, MAX_FLOOR),
+            interval_floor=widened(interval_floor, self.domain_gap.interval_widening),
             kind=resolve_calibration(calibration, depth_model.width),
         )
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 __all__ = [
     "MeasuredFloor", "DEFAULT_FLOOR", "DEFAULT_JITTER", "MAX_FLOOR", "MEASURED_FLOORS", "interval_floor_for",
-    "resolve_interval",
+    "resolve_interval", "widened",
 ]  # fmt: skip
 
 #: The floor and the sequence jitter of a network not measured (the shipped network's).
@@ -72,6 +72,12 @@ MEASURED_FLOORS = {
         shift_floor=0.092,
     ),
 }
+
+
+def widened(floor: float, factor: float) -> float:
+    """A floor or jitter widened by ``factor`` (a camera far from the training camera:
+    ``camera.domain.DomainGap.interval_widening``), at most ``MAX_FLOOR``."""
+    return min(floor * factor, MAX_FLOOR)
 
 
 def interval_floor_for(checkpoint: str | os.PathLike | None) -> MeasuredFloor:

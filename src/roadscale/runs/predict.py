@@ -31,7 +31,7 @@ from typing import Protocol
 import numpy as np
 from PIL import Image
 
-from ..calibration.floors import DEFAULT_JITTER
+from ..calibration.floors import DEFAULT_JITTER, widened
 from ..camera import Camera
 from ..camera.bonnet import StaticBottomBand
 from ..errors import InputError
@@ -365,7 +365,7 @@ def run_predict(
     # A camera far from the training camera puts the same bias on every frame of its sequence: the
     # sequence's jitter widens as its frames' floor does (``DomainGap.interval_widening``).
     jitters = {
-        group: options.fused_jitter * stages.pipeline(camera).domain_gap.interval_widening
+        group: widened(options.fused_jitter, stages.pipeline(camera).domain_gap.interval_widening)
         for group, camera in stages.cameras.items()
     }
     return _finish(run, rows, groups, keys, options, stages.bands, computed, jitters)
