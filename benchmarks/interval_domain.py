@@ -43,9 +43,6 @@ VARIANTS = {
     "pitched 3 deg up": replace(BASE, pitch_deg=-3.0),
     "rolled 3 deg": replace(BASE, roll_deg=3.0),
     "f 1082 (1.5x)": replace(BASE, fx=1082.25, fy=1082.25),
-}
-#: Other distances, to check what the first set measured (``--check``).
-CHECK_VARIANTS = {
     "1.45 m": replace(BASE, camera_height=1.45),
     "1.85 m": replace(BASE, camera_height=1.85),
     "pitched 1.5 deg down": replace(BASE, pitch_deg=1.5),
@@ -73,10 +70,8 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=15, help="frames per drive")
     parser.add_argument("--drives", type=int, default=2, help="held-out drives per variant")
     parser.add_argument("--root", type=Path, default=None, help="keep the rendered drives here")
-    parser.add_argument("--check", action="store_true", help="the other distances (CHECK_VARIANTS)")
     parser.add_argument("--framing", default="crop", help="the framing (crop: the shipped network's auto)")
     args = parser.parse_args()
-    variants = CHECK_VARIANTS if args.check else VARIANTS
     root = args.root or Path(tempfile.mkdtemp(prefix="roadscale-interval-domain-"))
     checkpoint = shipped_model_folder()
     model = load_depth_model(checkpoint)
@@ -85,7 +80,7 @@ def main() -> None:
     print("| camera | domain gap (predict's warning) | widening | coverage (median width) | median abs log c "
           "| floor for 90% | frames with a scale |")  # fmt: skip
     print("| --- | --- | --- | --- | --- | --- | --- |")
-    for name, camera in variants.items():
+    for name, camera in VARIANTS.items():
         road = GroundRoad(GroundDetector())
         pipeline = MetricDepthPipeline(model, road, camera, args.framing, interval_floor=floor)
         window = crop_window((model.height, model.width), camera)
@@ -96,7 +91,7 @@ def main() -> None:
                      for i in range(len(frames))]  # fmt: skip
         ok = [r for r in rows if r["ok"]]
         log_c = np.array([-np.log(r["ratio"]) for r in ok])
-        widened = floor * pipeline.domain_gap.interval_widening
+        widened = pipeline.calibrator.interval_floor  # the floor the run took for this camera
         # The interval's half-width in log scale is z * sqrt(se_jackknife^2 + floor^2): take se back.
         se_total = np.arcsinh(np.array([r["width"] for r in ok]) / 2.0) / Z  # width = 2 sinh(z se)
         jackknife = np.sqrt(np.maximum(se_total**2 - widened**2, 0.0))

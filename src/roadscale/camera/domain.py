@@ -9,7 +9,7 @@ far from it gets worse metres, and a run should say so once, with what was measu
 | --- | --- | --- |
 | height | +-10% of 1.65 m | at 1.30 m: GT-median Abs Rel 0.163 -> 0.297 |
 | mounting | 2 deg of pitch or roll | pitched 3 deg down: ours 1.084x the GT-median row |
-| horizon on the grid | 1 deg from the training images' | 2.7 deg above: our metres 21% off |
+| horizon on the grid | 1 deg from the training images' | 2.9 deg above: our metres 21% off |
 | focal on the grid | 0.8-1.25x the training focal | a lens cropped at 1.8x: GT-median 0.284 |
 | image on the grid | under 60% of its columns or rows | the rest is black, never road |
 
@@ -42,8 +42,9 @@ _MIN_GRID_FILL = 0.6
 #: in crop, the floor each needed for 90% coverage against the LiDAR (docs/cameras.md):
 #: - height, |log(h / 1.65)|: 1.30 / 1.45 / 1.85 / 2.00 m needed 0.116 / 0.085 / 0.063 / 0.088
 #:   against the training camera's 0.056: 0.11-0.22 a floor, 0.13 taken;
-#: - the horizon's angle from the training images' on the grid, beyond 1 deg (within it, none was
-#:   needed: 0.032-0.056): 1.8 / 2.7 / 4.2 deg needed 0.122 / 0.193 / 0.342, 0.43-0.52 deg a floor;
+#: - the horizon's angle from the training images' on the grid, beyond 1 deg (up to 1.4 deg none
+#:   was needed: 0.032-0.056): 1.6 / 2.9 / 4.3 deg needed 0.122 / 0.193 / 0.342, 0.31-0.58 deg a
+#:   floor, 0.45 taken;
 #: - roll: 3 / 6 deg needed 0.126 / 0.144, 1.5-2.5 deg a floor, 1.7 taken;
 #: - focal on the grid, |log| beyond 1.25x: 1.66x needed 0.093, 1.38x none (0.049).
 _WIDENING_HEIGHT_LOG = 0.13
@@ -125,7 +126,7 @@ def domain_gap(camera: Camera, view: FramedView) -> DomainGap:
         where = "above" if horizon > 0 else "below"
         found.append(
             f"its horizon sits {abs(horizon):.1f} deg {where} the training images' on the network's grid "
-            "(2.7 deg above on a KITTI-like frame pitched 1.5 deg down, where the framing cannot move it: "
+            "(2.9 deg above on a KITTI-like frame pitched 1.5 deg down, where the framing cannot move it: "
             "our metres 21% off)"
         )
     focal = view.focal_ratio

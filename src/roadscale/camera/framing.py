@@ -286,7 +286,10 @@ class Framing:
 
     def _view(self, camera: Camera, mode: str) -> FramedView:
         top, left, height, width, grid = _WINDOWS[mode](self, camera)
-        # crop places the horizon at horizon_fraction; the others where the training images had it.
+        # The training horizon a view is measured from (``camera.domain``): crop's horizon_fraction,
+        # where it places the horizon; the others' training_centre row. (pad places it by
+        # horizon_fraction too, but its domain gap, and so its widening, was measured from
+        # training_centre: benchmarks/right_metres.py's pad rows.)
         horizon = self.horizon_fraction if mode == "crop" else self.training_centre[1]
         return FramedView.of_window(
             camera, top, left, height, width, grid, mode, horizon, self.training_focal[0]

@@ -366,7 +366,7 @@ def run_predict(
     # sequence's jitter widens as its frames' floor does (``DomainGap.interval_widening``).
     jitters = {
         group: widened(options.fused_jitter, stages.pipeline(camera).domain_gap.interval_widening)
-        for group, camera in stages.cameras.items()
+        for group, camera in (stages.cameras.items() if options.temporal != "none" else ())
     }
     return _finish(run, rows, groups, keys, options, stages.bands, computed, jitters)
 
